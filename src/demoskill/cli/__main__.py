@@ -1,0 +1,5 @@
+import sys
+
+from demoskill.cli import main
+
+sys.exit(main())

@@ -1,0 +1,234 @@
+"""The result of segmentation: :class:`Segmentation` and its JSON form.
+
+A segment is a maximal run of equal labels. ``start`` is the first row of the run and ``end`` is
+one past its last row (Python slice convention: ``values[start:end]``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from demoskill._atomic import write_text_atomic
+from demoskill.exceptions import SegmentationError
+
+SCHEMA_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Segment:
+    """Rows ``start:end`` (end exclusive) of one demonstration, performed by skill ``skill``."""
+
+    start: int
+    end: int
+    skill: int
+
+    def to_dict(self) -> dict[str, int]:
+        return {"start": self.start, "end": self.end, "skill": self.skill}
+
+
+def segments_from_labels(labels: Sequence[int] | np.ndarray) -> tuple[Segment, ...]:
+    """Split a label sequence into its maximal constant runs.
+
+    >>> segments_from_labels([2, 2, 0, 0, 0, 2])
+    (Segment(start=0, end=2, skill=2), Segment(start=2, end=5, skill=0), Segment(start=5, end=6, skill=2))
+    """  # noqa: E501
+    labels = np.asarray(labels, dtype=int)
+    if labels.ndim != 1 or labels.size == 0:
+        raise SegmentationError(f"labels must be a non-empty 1-D sequence; got {labels.shape}")
+    cuts = np.flatnonzero(np.diff(labels)) + 1
+    starts = np.concatenate([[0], cuts])
+    ends = np.concatenate([cuts, [labels.size]])
+    return tuple(Segment(int(s), int(e), int(labels[s])) for s, e in zip(starts, ends, strict=True))
+
+
+@dataclass(frozen=True, eq=False)
+class DemoSegmentation:
+    """Labels of one demonstration, one per input row, and the segments they form."""
+
+    name: str
+    labels: np.ndarray
+
+    def __post_init__(self) -> None:
+        labels = np.array(self.labels, dtype=np.int64, copy=True)
+        if labels.ndim != 1 or labels.size == 0:
+            raise SegmentationError(f"labels of {self.name!r} must be a non-empty 1-D array")
+        labels.flags.writeable = False
+        object.__setattr__(self, "labels", labels)
+
+    @property
+    def segments(self) -> tuple[Segment, ...]:
+        return segments_from_labels(self.labels)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "labels": self.labels.tolist(),
+            "segments": [s.to_dict() for s in self.segments],
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class ChainSummary:
+    """What one MCMC chain produced: its seed, final log likelihood and traces per sweep."""
+
+    seed: int
+    log_likelihood: float
+    n_skills: int
+    log_likelihood_trace: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    n_skills_trace: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "seed": int(self.seed),
+            "log_likelihood": float(self.log_likelihood),
+            "n_skills": int(self.n_skills),
+            "log_likelihood_trace": np.asarray(self.log_likelihood_trace, float).tolist(),
+            "n_skills_trace": np.asarray(self.n_skills_trace, int).tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> ChainSummary:
+        return cls(
+            seed=int(data["seed"]),
+            log_likelihood=float(data["log_likelihood"]),
+            n_skills=int(data.get("n_skills", 0)),
+            log_likelihood_trace=np.asarray(data.get("log_likelihood_trace", []), float),
+            n_skills_trace=np.asarray(data.get("n_skills_trace", []), int),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Segmentation:
+    """Skills and segments of a set of demonstrations.
+
+    Attributes
+    ----------
+    demos : tuple of DemoSegmentation
+        One per demonstration, in input order; ``labels`` has one entry per input row.
+    chains : tuple of ChainSummary
+        Every chain that was run (empty for a segmentation given by hand).
+    best_chain : int
+        Index into ``chains`` of the chain these labels come from (``-1`` if none).
+    settings : dict
+        The estimator settings and seed that produced it.
+    """
+
+    demos: tuple[DemoSegmentation, ...]
+    chains: tuple[ChainSummary, ...] = ()
+    best_chain: int = -1
+    settings: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "demos", tuple(self.demos))
+        object.__setattr__(self, "chains", tuple(self.chains))
+
+    # -- construction --------------------------------------------------------------------
+    @classmethod
+    def from_labels(
+        cls,
+        labels: Sequence[Sequence[int] | np.ndarray],
+        names: Sequence[str] | None = None,
+        **kwargs: Any,
+    ) -> Segmentation:
+        """A segmentation from per-demonstration label sequences (e.g. ground truth)."""
+        names = list(names) if names is not None else [f"demo{i}" for i in range(len(labels))]
+        if len(names) != len(labels):
+            raise SegmentationError(f"{len(labels)} label sequences for {len(names)} names")
+        demos = tuple(DemoSegmentation(n, np.asarray(lab)) for n, lab in zip(names, labels, strict=True))
+        return cls(demos, **kwargs)
+
+    # -- queries -------------------------------------------------------------------------
+    @property
+    def labels(self) -> list[np.ndarray]:
+        """Label arrays, one per demonstration."""
+        return [d.labels for d in self.demos]
+
+    @property
+    def skills(self) -> tuple[int, ...]:
+        """Sorted ids of the skills used by at least one demonstration."""
+        return tuple(sorted({int(k) for d in self.demos for k in np.unique(d.labels)}))
+
+    @property
+    def n_skills(self) -> int:
+        return len(self.skills)
+
+    def segments(self, demo: int) -> tuple[Segment, ...]:
+        """Segments of demonstration number ``demo``."""
+        return self.demos[demo].segments
+
+    def check_matches(self, demos: Sequence[Any]) -> None:
+        """Raise :class:`SegmentationError` unless there is one label per row of each demo."""
+        if len(demos) != len(self.demos):
+            raise SegmentationError(
+                f"segmentation has {len(self.demos)} demonstrations; {len(demos)} were given"
+            )
+        for i, (seg, demo) in enumerate(zip(self.demos, demos, strict=True)):
+            if seg.labels.size != demo.n_steps:
+                raise SegmentationError(
+                    f"demos[{i}] ({demo.name!r}) has {demo.n_steps} rows but the segmentation "
+                    f"has {seg.labels.size} labels for it"
+                )
+
+    # -- JSON ----------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form of DESIGN.md."""
+        return {
+            "schema_version": SCHEMA_VERSION,
+            "demos": [d.to_dict() for d in self.demos],
+            "skills": list(self.skills),
+            "chains": [c.to_dict() for c in self.chains],
+            "best_chain": int(self.best_chain),
+            "settings": _jsonable(dict(self.settings)),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], source: str = "segmentation") -> Segmentation:
+        try:
+            version = int(data.get("schema_version", SCHEMA_VERSION))
+            if version > SCHEMA_VERSION:
+                raise SegmentationError(
+                    f"{source}: schema version {version} is newer than this demoskill "
+                    f"understands ({SCHEMA_VERSION})"
+                )
+            demos = tuple(
+                DemoSegmentation(str(d["name"]), np.asarray(d["labels"], dtype=np.int64))
+                for d in data["demos"]
+            )
+            chains = tuple(ChainSummary.from_dict(c) for c in data.get("chains", []))
+            return cls(demos, chains, int(data.get("best_chain", -1)), dict(data.get("settings", {})))
+        except SegmentationError:
+            raise
+        except (KeyError, TypeError, ValueError) as exc:
+            raise SegmentationError(f"{source}: not a valid segmentation ({exc!r})") from None
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the JSON form to ``path`` atomically (temporary file, then rename)."""
+        write_text_atomic(path, json.dumps(self.to_dict(), indent=1))
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Segmentation:
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise SegmentationError(f"{path}: cannot read segmentation ({exc})") from None
+        return cls.from_dict(data, source=str(path))
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return value

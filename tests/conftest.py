@@ -1,0 +1,35 @@
+"""Shared test fixtures."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+#: The shared data folder beside the repository (../shared/data), when it is there.
+SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+MOCAP6 = SHARED_DATA / "mocap6"
+
+
+@pytest.fixture
+def seed(request: pytest.FixtureRequest) -> int:
+    """A fixed seed per test, printed when the test fails."""
+    value = 20121007 + sum(map(ord, request.node.name)) % 1000
+    print(f"seed = {value}")
+    return value
+
+
+@pytest.fixture
+def rng(seed: int) -> np.random.Generator:
+    return np.random.default_rng(seed)
+
+
+@pytest.fixture(scope="session")
+def mocap6_dir() -> Path:
+    if not (MOCAP6 / "demos").is_dir():
+        pytest.skip("shared/data/mocap6 is not beside the repository")
+    return MOCAP6

@@ -16,8 +16,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "CARTESIAN_CHANNELS",
-    "DemoskillError",
     "Demonstration",
+    "DemoskillError",
     "ObjectPose",
     "Scene",
     "__version__",

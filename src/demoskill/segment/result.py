@@ -141,7 +141,9 @@ class Segmentation:
         names = list(names) if names is not None else [f"demo{i}" for i in range(len(labels))]
         if len(names) != len(labels):
             raise SegmentationError(f"{len(labels)} label sequences for {len(names)} names")
-        demos = tuple(DemoSegmentation(n, np.asarray(lab)) for n, lab in zip(names, labels, strict=True))
+        demos = tuple(
+            DemoSegmentation(n, np.asarray(lab)) for n, lab in zip(names, labels, strict=True)
+        )
         return cls(demos, **kwargs)
 
     # -- queries -------------------------------------------------------------------------
@@ -202,7 +204,9 @@ class Segmentation:
                 for d in data["demos"]
             )
             chains = tuple(ChainSummary.from_dict(c) for c in data.get("chains", []))
-            return cls(demos, chains, int(data.get("best_chain", -1)), dict(data.get("settings", {})))
+            return cls(
+                demos, chains, int(data.get("best_chain", -1)), dict(data.get("settings", {}))
+            )
         except SegmentationError:
             raise
         except (KeyError, TypeError, ValueError) as exc:

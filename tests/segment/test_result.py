@@ -46,7 +46,7 @@ def test_json_round_trip_is_exact(tmp_path):
 def test_corrupt_and_newer_files_raise_naming_the_file(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text('{"demos": [{"name": "a"}]}')
-    with pytest.raises(SegmentationError, match="bad.json"):
+    with pytest.raises(SegmentationError, match=r"bad\.json"):
         Segmentation.load(bad)
     newer = tmp_path / "newer.json"
     newer.write_text('{"schema_version": 99, "demos": []}')
@@ -54,7 +54,7 @@ def test_corrupt_and_newer_files_raise_naming_the_file(tmp_path):
         Segmentation.load(newer)
     truncated = tmp_path / "trunc.json"
     truncated.write_text('{"demos": [')
-    with pytest.raises(SegmentationError, match="trunc.json"):
+    with pytest.raises(SegmentationError, match=r"trunc\.json"):
         Segmentation.load(truncated)
 
 

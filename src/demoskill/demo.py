@@ -239,8 +239,8 @@ class Demonstration:
         if np.any(steps <= 0):
             row = int(np.flatnonzero(steps <= 0)[0]) + 1
             raise InvalidDemonstrationError(
-                f"{who}: times must strictly increase; row {row} has t={times[row]!r} after "
-                f"t={times[row - 1]!r}"
+                f"{who}: times must strictly increase; row {row} has t={float(times[row])!r} after "
+                f"t={float(times[row - 1])!r}"
             )
         channels = tuple(self.channels) or tuple(f"c{j}" for j in range(values.shape[1]))
         if len(channels) != values.shape[1]:

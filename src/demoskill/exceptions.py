@@ -41,3 +41,7 @@ class KinematicsError(DemoskillError):
 
 class SimulationError(DemoskillError):
     """The simulator is unavailable or a simulated run went wrong."""
+
+
+class DMPError(DemoskillError, ValueError):
+    """A DMP's settings or the arguments of a plan are invalid (names the setting and value)."""

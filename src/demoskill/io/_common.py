@@ -1,0 +1,141 @@
+"""Helpers shared by the readers and writers: errors naming the file, validation, text."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from demoskill.demo import QUATERNION_CHANNELS, QUATERNION_NORM_TOLERANCE, Demonstration
+from demoskill.exceptions import DemoFormatError, InvalidDemonstrationError
+
+#: Metadata keys the readers add (where the data came from); writers do not store them.
+READER_METADATA_KEYS = ("source", "format")
+
+#: Rate assumed for files that carry no time stamps, in Hz (the paper's 10 Hz).
+DEFAULT_RATE = 10.0
+
+
+def fail(path: str | Path, what: str) -> DemoFormatError:
+    """A :class:`DemoFormatError` whose message starts with the file name."""
+    return DemoFormatError(f"{path}: {what}")
+
+
+def build_demonstration(path: str | Path, **fields: Any) -> Demonstration:
+    """Create a :class:`Demonstration`, turning a validation error into one naming ``path``."""
+    try:
+        return Demonstration(**fields)
+    except InvalidDemonstrationError as exc:
+        raise fail(path, str(exc)) from None
+
+
+def reader_metadata(path: str | Path, fmt: str, stored: Mapping[str, Any] | None = None) -> dict:
+    """``stored`` metadata plus where it was read from."""
+    return {**dict(stored or {}), "source": str(path), "format": fmt}
+
+
+def stored_metadata(demo: Demonstration) -> dict[str, Any]:
+    """The metadata a writer stores: everything but the reader-added keys."""
+    return {k: v for k, v in demo.metadata.items() if k not in READER_METADATA_KEYS}
+
+
+def metadata_json(path: str | Path, data: Any) -> str:
+    """``json.dumps(data)``, or a :class:`DemoFormatError` naming what cannot be stored."""
+    try:
+        return json.dumps(data, allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        raise fail(path, f"metadata/scene cannot be written as JSON: {exc}") from None
+
+
+def check_rate(path: str | Path, rate: Any) -> float:
+    """A positive, finite sampling rate in Hz."""
+    try:
+        value = float(rate)
+    except (TypeError, ValueError):
+        raise fail(path, f"rate must be a number of Hz; got {rate!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise fail(path, f"rate must be a positive number of Hz; got {rate!r}")
+    return value
+
+
+def uniform_times(n_steps: int, rate: float) -> np.ndarray:
+    """``k / rate`` for ``k = 0 .. n_steps - 1`` (seconds): the time base of unstamped rows."""
+    return np.arange(n_steps) / rate
+
+
+def check_times(path: str | Path, times: np.ndarray, where: Sequence[str]) -> None:
+    """Finite, strictly increasing ``times``; ``where[i]`` names sample ``i`` in messages."""
+    bad = np.flatnonzero(~np.isfinite(times))
+    if bad.size:
+        raise fail(path, f"{where[bad[0]]}: time is not finite ({float(times[bad[0]])!r})")
+    steps = np.flatnonzero(np.diff(times) <= 0)
+    if steps.size:
+        i = int(steps[0]) + 1
+        raise fail(
+            path,
+            f"{where[i]}: times must strictly increase; got {float(times[i])!r} after "
+            f"{float(times[i - 1])!r}",
+        )
+
+
+def check_quaternion_channels(
+    path: str | Path, values: np.ndarray, channels: Sequence[str], where: Sequence[str]
+) -> None:
+    """Unit-norm rows in the ``qx qy qz qw`` channels, if all four are present."""
+    if not all(c in channels for c in QUATERNION_CHANNELS):
+        return
+    q = values[:, [list(channels).index(c) for c in QUATERNION_CHANNELS]]
+    norms = np.linalg.norm(q, axis=1)
+    bad = np.flatnonzero(np.abs(norms - 1.0) > QUATERNION_NORM_TOLERANCE)
+    if bad.size:
+        i = int(bad[0])
+        raise fail(
+            path,
+            f"{where[i]}: quaternion qx qy qz qw = {q[i].tolist()} is not unit "
+            f"(norm {norms[i]:.6g}; tolerance {QUATERNION_NORM_TOLERANCE})",
+        )
+
+
+def read_text(path: Path) -> str:
+    """The UTF-8 text of ``path``, or a :class:`DemoFormatError` (missing, binary, ...)."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise fail(path, f"cannot read: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise fail(path, f"not UTF-8 text (bad byte at offset {exc.start})") from None
+    if "\x00" in text:
+        raise fail(path, f"not a text file (NUL byte at offset {text.index(chr(0))})")
+    return text.removeprefix("\ufeff")
+
+
+def parse_number(path: str | Path, token: str, where: str) -> float:
+    """``float(token)``, finite, or a :class:`DemoFormatError` naming ``where``."""
+    try:
+        value = float(token)
+    except ValueError:
+        raise fail(path, f"{where}: {token.strip()!r} is not a number") from None
+    if not math.isfinite(value):
+        raise fail(path, f"{where}: value {token.strip()!r} is not finite (NaN or inf)")
+    return value
+
+
+def check_names(path: str | Path, names: Sequence[Any], what: str) -> tuple[str, ...]:
+    """Non-empty, unique string names."""
+    if isinstance(names, str) or not isinstance(names, Sequence):
+        raise fail(path, f"{what} must be a list of names; got {names!r}")
+    for name in names:
+        if not isinstance(name, str) or not name.strip():
+            raise fail(path, f"{what}: every name must be a non-empty string; got {name!r}")
+    seen = set()
+    for name in names:
+        if name in seen:
+            raise fail(path, f"{what}: name {name!r} appears twice")
+        seen.add(name)
+    return tuple(names)

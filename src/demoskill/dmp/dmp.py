@@ -1,0 +1,496 @@
+"""The paper's discrete DMP over several dimensions with one shared phase.
+
+Niekum et al. (2012), section II-B:
+
+.. math::
+
+    \\tau \\dot v = K (g - x) - D v - K (g - x_0) s + K f(s), \\qquad \\tau \\dot x = v, \\qquad
+    \\tau \\dot s = -\\alpha s, \\qquad f(s) = s \\sum_i w_i \\psi_i
+
+``α = -ln(1 - convergence)`` and ``τ`` is the demonstration's duration ``T``, so the phase has
+decayed to ``1 - convergence`` (5 % by default, "95 % convergence") at ``t = T``. The weights
+solve a regularised linear least-squares problem: the paper's ``f(s(t_k)) ≈ f_target(t_k)``
+(eq. 4), or the plan's positions against the demonstration's (``fit_method="trajectory"``), with
+the exact constraint ``Σ w ψ(1) = g - x0`` that keeps the plan at the goal after ``τ``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from demoskill.dmp import linear
+from demoskill.dmp._validate import (
+    as_points,
+    as_segments,
+    broadcast_rows,
+    check_settings,
+    positive,
+    thresholds,
+)
+from demoskill.dmp.bases import basis_matrix
+from demoskill.dmp.degenerate import degenerate_amplitudes, warn, warn_if_short_plan
+from demoskill.dmp.derivatives import MIN_WINDOW, Derivatives, smoothed_derivatives
+from demoskill.dmp.rollout import run_until_converged
+from demoskill.dmp.trajectory import Trajectory
+from demoskill.exceptions import DMPError, NotFittedError
+
+#: Relative goal threshold: a plan has arrived when it is within this fraction of the
+#: demonstration's range (or of the planned movement, if larger) in every dimension.
+THRESHOLD_FRACTION = 0.01
+#: How the weights are fitted (see :class:`DMP`).
+FIT_METHODS = ("forcing", "trajectory")
+#: Default hard cap on a plan's length, in multiples of τ.
+MAX_DURATION_FACTOR = 3.0
+
+
+def default_n_basis(n_steps: int) -> int:
+    """Basis size scaled to the longest segment: half its samples, between 5 and 50."""
+    return int(np.clip(n_steps // 2, 5, 50))
+
+
+def alpha_from_convergence(convergence: float) -> float:
+    """``α`` such that ``s(T) = 1 - convergence`` when ``τ = T``."""
+    return -math.log(1.0 - convergence)
+
+
+class DMP:
+    """A discrete Dynamic Movement Primitive (Niekum et al. 2012) for ``d`` dimensions.
+
+    Parameters
+    ----------
+    n_basis : int, optional
+        Number of basis functions per dimension; default half the samples of the longest
+        segment, between 5 and 50.
+    basis : {"fourier", "rbf"}
+        The univariate Fourier basis ``cos(i π t/τ)`` (the paper) or normalised Gaussian radial
+        basis functions in the phase.
+    stiffness : float
+        K. Default 100 (Niekum's PR2 value).
+    damping : float, optional
+        D; default critical damping ``2 √K``.
+    convergence : float
+        Phase decay reached at the end of the demonstration, ``s(T) = 1 - convergence``; 0.95 in
+        the paper, 0.99 in Niekum's ROS code.
+    regularization : float
+        Ridge penalty relative to the largest squared singular value of the design matrix.
+    smoothing_window : int, optional
+        Savitzky–Golay window (samples) for the derivatives; default about 1/15 of the segment.
+    amplitude_scaling : bool
+        False (the paper's form): the forcing term is added unscaled, so a new start and goal
+        translate and stretch the attractor but keep the demonstrated shape. True: the forcing
+        term of each dimension is also multiplied by ``(g - x0) / (g_demo - x0_demo)``
+        (Ijspeert et al. 2013 style), which collapses where the demonstration's goal equals its
+        start; such dimensions are left unscaled with a :class:`DMPWarning`.
+    fit_method : {"trajectory", "forcing"}
+        ``"forcing"`` (the paper): regress ``f`` on ``f_target`` of eq. 4, computed from smoothed
+        derivatives; reproduces best when planned with ``initial_velocity=initial_velocity_``.
+        ``"trajectory"`` (default): the plan from rest is linear in the weights, so regress the
+        demonstrated positions on the integrated responses of the basis functions. Same model,
+        same linear least squares, but no second derivatives of the data: 3–5x smaller
+        reproduction error on coarse segments, lower error on noisy ones, and segments cut out
+        of a moving demonstration are reproduced from rest (see ``docs/dmp.md``).
+
+    Attributes
+    ----------
+    weights_ : (n_basis_, n_dims_) forcing-term weights; settable (e.g. for policy improvement).
+    start_, goal_ : (n_dims_,) mean start and goal of the demonstrations.
+    tau_ : float, seconds (mean demonstration duration).
+    duration_ : float, seconds; equals ``tau_`` because ``α`` absorbs the convergence level.
+    alpha_ : float. damping_ : float (the D used). n_basis_ : int. n_dims_ : int.
+    dt_ : float, median sample period of the demonstrations.
+    range_ : (n_dims_,) largest peak-to-peak range over the demonstrations.
+    initial_velocity_ : (n_dims_,) mean demonstrated velocity at the start (units/s).
+    n_samples_ : int, samples in the longest segment. n_segments_ : int.
+    amplitude_ : (n_dims_,) ``goal_ - start_``; scaled_ : (n_dims_,) bool, dimensions whose
+        forcing term is amplitude-scaled (all False unless ``amplitude_scaling``).
+    fit_residual_ : (n_dims_,) RMS residual of the least-squares fit (forcing units for
+        ``"forcing"``, position units for ``"trajectory"``).
+
+    Notes
+    -----
+    ``start_`` and ``goal_`` are the Savitzky–Golay smoothed first and last samples (for smooth
+    data equal to the raw ones up to the filter's error; for noisy data better estimates).
+    After ``τ`` the basis holds its end value (see :mod:`demoskill.dmp.bases`) and the weights
+    satisfy ``Σ w ψ(1) = g - x0`` exactly, so the reproduced plan rests at the goal after ``τ``.
+    """
+
+    def __init__(
+        self,
+        n_basis: int | None = None,
+        basis: str = "fourier",
+        stiffness: float = 100.0,
+        damping: float | None = None,
+        convergence: float = 0.95,
+        regularization: float = 1e-8,
+        smoothing_window: int | None = None,
+        amplitude_scaling: bool = False,
+        fit_method: str = "trajectory",
+    ) -> None:
+        self.n_basis = n_basis
+        self.basis = basis
+        self.stiffness = stiffness
+        self.damping = damping
+        self.convergence = convergence
+        self.regularization = regularization
+        self.smoothing_window = smoothing_window
+        self.amplitude_scaling = amplitude_scaling
+        self.fit_method = fit_method
+
+    # ------------------------------------------------------------------ fitting
+
+    def fit(self, times: Any, positions: Any) -> DMP:
+        """Learn the weights from one segment or from several segments of one skill.
+
+        Parameters
+        ----------
+        times : (n,) seconds, or a list of such arrays (one per segment).
+        positions : (n, d), or a list of such arrays. Several segments are time-normalised
+            (each by its own duration, start and goal) and solved as one least-squares problem.
+
+        Returns
+        -------
+        self
+        """
+        check_settings(
+            type(self).__name__,
+            self.n_basis,
+            self.basis,
+            self.stiffness,
+            self.damping,
+            self.convergence,
+            self.regularization,
+        )
+        self._fit_method()
+        segments = as_segments(times, positions, type(self).__name__)
+        self._fit_derivatives([self._derivatives(t, x) for t, x in segments])
+        return self
+
+    def _derivatives(self, times: np.ndarray, positions: np.ndarray) -> Derivatives:
+        if len(times) < MIN_WINDOW:
+            warn(
+                f"a segment of {len(times)} samples ({times[-1] - times[0]:.3g} s) is too short "
+                f"for smoothed derivatives (needs {MIN_WINDOW}); plain differences are used"
+            )
+        return smoothed_derivatives(times, positions, self.smoothing_window)
+
+    def _fit_derivatives(self, segments: list[Derivatives]) -> None:
+        """Fit from smoothed segments (shared with the orientation DMPs through ``_targets``)."""
+        self.alpha_ = alpha_from_convergence(self.convergence)
+        self.damping_ = (
+            2.0 * math.sqrt(self.stiffness) if self.damping is None else float(self.damping)
+        )
+        self.n_samples_ = max(len(d.times) for d in segments)
+        self.n_segments_ = len(segments)
+        self.n_basis_ = self.n_basis or default_n_basis(self.n_samples_)
+        durations = np.array([d.times[-1] for d in segments])
+        self.tau_ = float(np.mean(durations))
+        self.duration_ = self.tau_
+        self.dt_ = float(np.median(np.concatenate([np.diff(d.times) for d in segments])))
+        self._set_endpoints(segments)
+        rows, targets = [], []
+        trajectory = self._fit_method() == "trajectory"
+        for der, amplitude in zip(segments, self._segment_amplitudes(segments), strict=True):
+            design, target = self._trajectory_rows(der) if trajectory else self._forcing_rows(der)
+            rows.append(design)
+            targets.append(target * self._scale(amplitude)[None, :])
+        design = np.concatenate(rows)
+        target = np.concatenate(targets)
+        # f(s) = s Σ w ψ(1) after τ must cancel the -(g - x0) s term, or the plan drifts away
+        # from the goal after τ (by several % of the range) before the phase ends it.
+        end = basis_matrix(self.basis, np.ones(1), self.n_basis_, self.alpha_)[0]
+        self._weights = linear.solve_weights(
+            design, target, self.regularization, constraint=(end, self._end_forcing(segments))
+        )
+        self.fit_residual_ = np.sqrt(np.mean((design @ self._weights - target) ** 2, axis=0))
+
+    def _fit_method(self) -> str:
+        if self.fit_method not in FIT_METHODS:
+            raise DMPError(
+                f"{type(self).__name__}: fit_method must be one of {FIT_METHODS}; "
+                f"got {self.fit_method!r}"
+            )
+        return self.fit_method
+
+    def _forcing_rows(self, der: Derivatives) -> tuple[np.ndarray, np.ndarray]:
+        """Design ``s ψ(u)`` and targets ``f_target`` (eq. 4) at the samples of one segment."""
+        tau = der.times[-1]
+        u = der.times / tau
+        s = np.exp(-self.alpha_ * u)
+        design = s[:, None] * basis_matrix(self.basis, u, self.n_basis_, self.alpha_)
+        return design, self._targets(tau, s, der)
+
+    def _trajectory_rows(self, der: Derivatives) -> tuple[np.ndarray, np.ndarray]:
+        """Responses of the plan from rest to each basis function, and the residual positions.
+
+        With start and goal fixed, the plan is ``x(t) = x_free(t) + Σ_i R_i(t) w_i`` where
+        ``x_free`` is the plan with ``f = 0`` and ``R_i`` the response to ``K/τ² s ψ_i``;
+        both come from the same exact integrator as :meth:`plan`.
+        """
+        tau = der.times[-1]
+        step = der.times[1]
+        n_sub = substeps(step, tau, self.n_basis_)
+        h = step / n_sub
+        fine = h * np.arange((len(der.times) - 1) * n_sub + 1)
+        s = np.exp(-self.alpha_ * fine / tau)
+        psi = basis_matrix(self.basis, fine / tau, self.n_basis_, self.alpha_)
+        gain = self.stiffness / tau**2
+        matrices = linear.step_matrices(self.stiffness, self.damping_, tau, h)
+        x0, goal = der.positions[0], der.positions[-1]
+        # One filter run: the N basis responses (from rest at 0) and the f = 0 plan (from x0).
+        inputs = np.concatenate(
+            [gain * s[:, None] * psi, gain * (goal - (goal - x0) * s[:, None])], 1
+        )
+        start = np.concatenate([np.zeros(self.n_basis_), x0])
+        x, _ = linear.integrate_linear(
+            *matrices, h, start, np.zeros_like(start), inputs, velocities=False
+        )
+        x = x[::n_sub]
+        return x[:, : self.n_basis_], der.positions - x[:, self.n_basis_ :]
+
+    def _set_endpoints(self, segments: list[Derivatives]) -> None:
+        self.start_ = np.mean([d.positions[0] for d in segments], axis=0)
+        self.goal_ = np.mean([d.positions[-1] for d in segments], axis=0)
+        self.n_dims_ = int(self.start_.shape[0])
+        self.range_ = np.max([np.ptp(d.positions, axis=0) for d in segments], axis=0)
+        self.initial_velocity_ = np.mean([d.velocities[0] for d in segments], axis=0)
+        self.amplitude_ = self.goal_ - self.start_
+        self.scaled_ = np.zeros(self.n_dims_, dtype=bool)
+        if self.amplitude_scaling:
+            flat = degenerate_amplitudes(self.amplitude_, self.range_)
+            if np.any(flat):
+                warn(
+                    f"dimensions {np.flatnonzero(flat).tolist()} end where they start "
+                    f"(|g - x0| = {np.abs(self.amplitude_[flat]).tolist()}): (g - x0) amplitude "
+                    f"scaling would collapse them, so their forcing term is used unscaled"
+                )
+            self.scaled_ = ~flat
+
+    def _segment_amplitudes(self, segments: list[Derivatives]) -> list[np.ndarray]:
+        return [d.positions[-1] - d.positions[0] for d in segments]
+
+    def _end_forcing(self, segments: list[Derivatives]) -> np.ndarray:
+        """``Σ w ψ(1)`` that keeps the plan at rest at the goal after τ: ``g - x0``."""
+        return self.amplitude_.copy()
+
+    def _scale(self, amplitude: np.ndarray) -> np.ndarray:
+        """Factor mapping a movement of ``amplitude`` to the reference amplitude (fit side)."""
+        ratio = np.ones(self.n_dims_)
+        ok = self.scaled_ & ~degenerate_amplitudes(amplitude, self.range_)
+        ok &= np.sign(amplitude) == np.sign(self.amplitude_)
+        ratio[ok] = self.amplitude_[ok] / amplitude[ok]
+        return ratio
+
+    def _targets(self, tau: float, phase: np.ndarray, der: Derivatives) -> np.ndarray:
+        return linear.forcing_target(
+            tau,
+            self.stiffness,
+            self.damping_,
+            phase,
+            der.positions,
+            der.velocities,
+            der.accelerations,
+        )
+
+    @property
+    def weights_(self) -> np.ndarray:
+        """Forcing-term weights ``(n_basis_, n_dims_)``."""
+        self._check_fitted()
+        return self._weights
+
+    @weights_.setter
+    def weights_(self, value: Any) -> None:
+        self._check_fitted()
+        value = np.array(value, dtype=float)
+        if value.shape != self._weights.shape or not np.all(np.isfinite(value)):
+            raise DMPError(
+                f"{type(self).__name__}.weights_ must be finite with shape "
+                f"{self._weights.shape}; got shape {value.shape}"
+            )
+        self._weights = value
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "_weights"):
+            raise NotFittedError(f"this {type(self).__name__} is not fitted yet: call fit first")
+
+    # ------------------------------------------------------------------ planning
+
+    def forcing(self, times: np.ndarray, tau: float | None = None) -> np.ndarray:
+        """The learned forcing term ``f(s(t))`` ``(m, n_dims_)`` at ``times`` (seconds)."""
+        self._check_fitted()
+        tau = self.tau_ if tau is None else float(tau)
+        u = np.asarray(times, dtype=float) / tau
+        s = np.exp(-self.alpha_ * u)
+        return s[:, None] * (
+            basis_matrix(self.basis, u, self.n_basis_, self.alpha_) @ self._weights
+        )
+
+    def plan(
+        self,
+        start: Any = None,
+        goal: Any = None,
+        tau: float | None = None,
+        dt: float | None = None,
+        threshold: Any = None,
+        max_duration: float | None = None,
+        initial_velocity: Any = None,
+    ) -> Trajectory:
+        """Integrate the DMP from ``start`` to ``goal``.
+
+        Parameters
+        ----------
+        start, goal : (n_dims_,), default the demonstration's.
+        tau : seconds, default ``tau_``; a smaller τ runs faster along the same path.
+        dt : output sample period (seconds), default the demonstration's ``dt_``; the
+            integration sub-steps internally and is exact for the linear system.
+        threshold : scalar or (n_dims_,) allowed final distance to the goal per dimension;
+            default 1 % of the larger of the demonstration's range and ``|goal - start|``.
+        max_duration : hard cap in seconds, default ``3 τ``.
+        initial_velocity : (n_dims_,) ``ẋ(0)`` in units per second, default zero (at rest);
+            internally ``v0 = τ ẋ0``.
+
+        Returns
+        -------
+        Trajectory
+            Samples from ``t = 0`` to the first sample with ``t >= τ`` at which every dimension
+            is within its threshold (or to the cap, with ``converged=False`` and a warning).
+        """
+        for value, what in ((start, "start"), (goal, "goal"), (initial_velocity, "velocity")):
+            if value is not None and np.ndim(value) != 1:
+                raise DMPError(f"plan: {what} must be one point (n_dims,); use plan_batch")
+        return self.plan_batch(start, goal, tau, dt, threshold, max_duration, initial_velocity)[0]
+
+    def plan_batch(
+        self,
+        starts: Any = None,
+        goals: Any = None,
+        tau: float | None = None,
+        dt: float | None = None,
+        threshold: Any = None,
+        max_duration: float | None = None,
+        initial_velocities: Any = None,
+    ) -> list[Trajectory]:
+        """:meth:`plan` for many starts and/or goals at once, integrated as one array.
+
+        ``starts`` and ``goals`` are ``(B, n_dims_)`` (or one point, broadcast); returns B
+        trajectories, each stopped at its own convergence.
+        """
+        rollout, tau, dt, max_duration = self._prepare(
+            starts, goals, tau, dt, threshold, max_duration, initial_velocities
+        )
+        return run_until_converged([rollout], tau, dt, max_duration)
+
+    def _prepare(
+        self,
+        starts: Any,
+        goals: Any,
+        tau: Any,
+        dt: Any,
+        threshold: Any,
+        max_duration: Any,
+        initial_velocities: Any,
+    ) -> tuple[Any, float, float, float]:
+        self._check_fitted()
+        x0, g, xd0 = broadcast_rows(
+            [
+                as_points(starts, self.start_, None, "start"),
+                as_points(goals, self.goal_, None, "goal"),
+                as_points(initial_velocities, np.zeros(self.n_dims_), None, "initial_velocity"),
+            ],
+            ["start", "goal", "initial_velocity"],
+        )
+        tau = positive(tau, self.tau_, "tau")
+        dt = positive(dt, self.dt_, "dt")
+        max_duration = positive(max_duration, MAX_DURATION_FACTOR * tau, "max_duration")
+        warn_if_short_plan(tau, dt, self.n_samples_)
+        rollout = self._rollout(x0, g, xd0, tau, dt)
+        # The rollout's own start and goal (the component-wise quaternion DMP flips signs).
+        rollout.thresholds = thresholds(
+            threshold, self._default_thresholds(rollout.x0, rollout.goal)
+        )
+        return rollout, tau, dt, max_duration
+
+    def _default_thresholds(self, x0: np.ndarray, g: np.ndarray) -> np.ndarray:
+        scale = np.maximum(self.range_[None, :], np.abs(g - x0))
+        return THRESHOLD_FRACTION * scale + 1e-9 * (1.0 + np.abs(g))
+
+    def _plan_scale(self, x0: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """Per-plan amplitude factor ``(B, d)`` of the forcing term (ones in the paper's form)."""
+        ratio = np.ones_like(x0)
+        if not np.any(self.scaled_):
+            return ratio
+        cols = self.scaled_
+        ratio[:, cols] = (g - x0)[:, cols] / self.amplitude_[cols]
+        if np.any(ratio[:, cols] < 0):
+            warn(
+                "a planned goal lies on the other side of the start than in the demonstration; "
+                "amplitude scaling mirrors the demonstrated shape there"
+            )
+        return ratio
+
+    def _rollout(
+        self, x0: np.ndarray, g: np.ndarray, xd0: np.ndarray, tau: float, dt: float
+    ) -> LinearRollout:
+        return LinearRollout(self, x0, g, xd0, tau, dt, self._plan_scale(x0, g))
+
+
+def substeps(dt: float, tau: float, n_basis: int) -> int:
+    """Sub-steps per output step: about 32 per period of the fastest Fourier basis function.
+
+    The homogeneous system is integrated exactly; only the first-order hold of the input is
+    approximate, with an error O(h²).
+    """
+    return max(1, math.ceil(dt / (tau / (16.0 * max(n_basis, 4))) - 1e-9))
+
+
+class LinearRollout:
+    """A batch of plans of one :class:`DMP`, integrated exactly (see :mod:`.linear`)."""
+
+    def __init__(
+        self,
+        dmp: DMP,
+        x0: np.ndarray,
+        goal: np.ndarray,
+        xdot0: np.ndarray,
+        tau: float,
+        dt: float,
+        scale: np.ndarray,
+    ) -> None:
+        self.dmp, self.x0, self.goal, self.tau, self.dt, self.scale = dmp, x0, goal, tau, dt, scale
+        self.n_sub = substeps(dt, tau, dmp.n_basis_)
+        self.step = dt / self.n_sub
+        self.matrices = linear.step_matrices(dmp.stiffness, dmp.damping_, tau, self.step)
+        self.x, self.xdot, self.k = x0.copy(), xdot0.copy(), 0
+        self.thresholds = np.zeros_like(x0)
+
+    def _inputs(self, times: np.ndarray) -> np.ndarray:
+        """``u(t)`` ``(m, B, d)``: the input of the linear system at ``times``."""
+        dmp, tau = self.dmp, self.tau
+        s = np.exp(-dmp.alpha_ * times / tau)[:, None, None]
+        f = dmp.forcing(times, tau)[:, None, :] * self.scale[None]
+        return dmp.stiffness / tau**2 * (self.goal - (self.goal - self.x0) * s + f)
+
+    def _acceleration(self, x: np.ndarray, xdot: np.ndarray, u: np.ndarray) -> np.ndarray:
+        dmp, tau = self.dmp, self.tau
+        return -dmp.stiffness / tau**2 * x - dmp.damping_ / tau * xdot + u
+
+    def initial(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        u = self._inputs(np.zeros(1))[0]
+        return self.x.copy(), self.xdot.copy(), self._acceleration(self.x, self.xdot, u)
+
+    def advance(self, n_out: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t0 = self.k * self.dt
+        times = t0 + self.step * np.arange(n_out * self.n_sub + 1)
+        u = self._inputs(times)
+        x, xdot = linear.integrate_linear(
+            *self.matrices[:1], *self.matrices[1:], self.step, self.x, self.xdot, u
+        )
+        pick = slice(self.n_sub, None, self.n_sub)
+        x, xdot, u = x[pick], xdot[pick], u[pick]
+        self.x, self.xdot, self.k = x[-1], xdot[-1], self.k + n_out
+        return x, xdot, self._acceleration(x, xdot, u)
+
+    def distances(self, positions: np.ndarray) -> np.ndarray:
+        return np.abs(positions - self.goal[None])

@@ -1,0 +1,309 @@
+"""A DMP for an end-effector pose and gripper, in the layout x y z qx qy qz qw gripper.
+
+Position, orientation and gripper are three DMPs on one phase and one clock (the same τ and
+sample times), stopped together when all three are within their thresholds of the goal, which is
+what task replay needs: one Cartesian trajectory plus a synchronised gripper command.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from demoskill.demo import CARTESIAN_CHANNELS, POSITION_CHANNELS, QUATERNION_CHANNELS
+from demoskill.dmp._validate import as_segments, broadcast_rows, channel_columns, positive
+from demoskill.dmp.dmp import DMP, MAX_DURATION_FACTOR
+from demoskill.dmp.quaternion import (
+    ComponentwiseQuaternionDMP,
+    QuaternionDMP,
+)
+from demoskill.dmp.rollout import run_until_converged
+from demoskill.dmp.trajectory import Trajectory
+from demoskill.exceptions import DMPError, NotFittedError
+from demoskill.rotations import quaternion_conjugate, quaternion_multiply
+
+ORIENTATIONS = ("quaternion", "componentwise")
+
+
+class PoseDMP:
+    """Position (:class:`DMP`), orientation and gripper DMPs sharing one phase and clock.
+
+    Parameters
+    ----------
+    orientation : {"quaternion", "componentwise"}
+        :class:`~demoskill.dmp.quaternion.QuaternionDMP` on SO(3) (Ude et al. 2014), or the
+        paper's per-component DMP with sign continuity and renormalisation.
+    n_basis, basis, stiffness, damping, convergence, regularization, smoothing_window
+        As in :class:`DMP`, shared by the three parts.
+    fit_method : as in :class:`DMP`, for position, gripper and the component-wise orientation
+        (the SO(3) orientation DMP is always fitted on its forcing target).
+
+    The gripper is its own 1-D :class:`DMP`; its plan is clipped to the range spanned by the
+    demonstrations, the start and the goal (an opening can't overshoot), with zero velocity
+    and acceleration where it is clipped.
+
+    Attributes
+    ----------
+    position_dmp_, orientation_dmp_, gripper_dmp_ (None without a gripper channel).
+    channels_ : the output layout, ``CARTESIAN_CHANNELS`` or the same without ``gripper``.
+    start_, goal_ : (7,) or (8,) in that layout. tau_, duration_, dt_ : seconds.
+    """
+
+    def __init__(
+        self,
+        orientation: str = "quaternion",
+        n_basis: int | None = None,
+        basis: str = "fourier",
+        stiffness: float = 100.0,
+        damping: float | None = None,
+        convergence: float = 0.95,
+        regularization: float = 1e-8,
+        smoothing_window: int | None = None,
+        fit_method: str = "trajectory",
+    ) -> None:
+        self.orientation = orientation
+        self.n_basis = n_basis
+        self.basis = basis
+        self.stiffness = stiffness
+        self.damping = damping
+        self.convergence = convergence
+        self.regularization = regularization
+        self.smoothing_window = smoothing_window
+        self.fit_method = fit_method
+
+    def _settings(self) -> dict[str, Any]:
+        return {
+            "n_basis": self.n_basis,
+            "basis": self.basis,
+            "stiffness": self.stiffness,
+            "damping": self.damping,
+            "convergence": self.convergence,
+            "regularization": self.regularization,
+            "smoothing_window": self.smoothing_window,
+        }
+
+    def _linear_settings(self) -> dict[str, Any]:
+        return {**self._settings(), "fit_method": self.fit_method}
+
+    def fit(self, times: Any, values: Any, channels: Sequence[str] | None = None) -> PoseDMP:
+        """Learn from one segment or several segments of one skill.
+
+        Parameters
+        ----------
+        times : (n,) seconds, or a list of such arrays.
+        values : (n, 8) x y z qx qy qz qw gripper, (n, 7) without the gripper, or lists of them.
+        channels : names of the columns of ``values`` (e.g. a Demonstration's ``channels``),
+            in any order; must contain x y z qx qy qz qw and may contain gripper. Default: the
+            column count decides between the two layouts above.
+
+        Returns
+        -------
+        self
+        """
+        if self.orientation not in ORIENTATIONS:
+            raise DMPError(
+                f"PoseDMP: orientation must be one of {ORIENTATIONS}; got {self.orientation!r}"
+            )
+        segments = as_segments(times, values, "PoseDMP")
+        required = (*POSITION_CHANNELS, *QUATERNION_CHANNELS)
+        cols, has_gripper = channel_columns(channels, segments[0][1].shape[1], required, "gripper")
+        ts = [t for t, _ in segments]
+        parts = [v[:, cols] for _, v in segments]
+        settings = self._settings()
+        linear_settings = self._linear_settings()
+        self.position_dmp_ = DMP(**linear_settings).fit(ts, [p[:, :3] for p in parts])
+        orientation_cls = (
+            QuaternionDMP if self.orientation == "quaternion" else ComponentwiseQuaternionDMP
+        )
+        orientation_settings = settings if self.orientation == "quaternion" else linear_settings
+        self.orientation_dmp_ = orientation_cls(**orientation_settings).fit(
+            ts, [p[:, 3:7] for p in parts]
+        )
+        self.gripper_dmp_ = None
+        if has_gripper:
+            self.gripper_dmp_ = DMP(**linear_settings).fit(ts, [p[:, 7:8] for p in parts])
+            self.gripper_range_ = (
+                min(float(p[:, 7].min()) for p in parts),
+                max(float(p[:, 7].max()) for p in parts),
+            )
+        self.channels_ = CARTESIAN_CHANNELS if has_gripper else CARTESIAN_CHANNELS[:7]
+        self.tau_ = self.position_dmp_.tau_
+        self.duration_ = self.position_dmp_.duration_
+        self.dt_ = self.position_dmp_.dt_
+        self.start_ = np.concatenate([d.start_ for d in self._parts()])
+        self.goal_ = np.concatenate([d.goal_ for d in self._parts()])
+        return self
+
+    def _parts(self) -> list[DMP]:
+        parts = [self.position_dmp_, self.orientation_dmp_]
+        return parts if self.gripper_dmp_ is None else [*parts, self.gripper_dmp_]
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "position_dmp_"):
+            raise NotFittedError("this PoseDMP is not fitted yet: call fit first")
+
+    @property
+    def weights_(self) -> np.ndarray:
+        """All forcing weights side by side, ``(n_basis, 3 + 3 | 4 + 1)`` (position,
+        orientation: 3 for the quaternion DMP, 4 component-wise, gripper); settable."""
+        self._check_fitted()
+        return np.concatenate([d.weights_ for d in self._parts()], axis=1)
+
+    @weights_.setter
+    def weights_(self, value: Any) -> None:
+        self._check_fitted()
+        value = np.asarray(value, dtype=float)
+        widths = [d.weights_.shape[1] for d in self._parts()]
+        if value.ndim != 2 or value.shape[1] != sum(widths):
+            raise DMPError(
+                f"PoseDMP.weights_ needs {sum(widths)} columns {widths}; got shape {value.shape}"
+            )
+        edges = np.cumsum([0, *widths])
+        for d, lo, hi in zip(self._parts(), edges[:-1], edges[1:], strict=True):
+            d.weights_ = value[:, lo:hi]
+
+    def plan(
+        self,
+        start: Any = None,
+        goal: Any = None,
+        tau: float | None = None,
+        dt: float | None = None,
+        max_duration: float | None = None,
+        initial_velocity: Any = None,
+        position_threshold: Any = None,
+        orientation_threshold: Any = None,
+        gripper_threshold: Any = None,
+    ) -> Trajectory:
+        """Plan a pose trajectory from ``start`` to ``goal``.
+
+        Parameters
+        ----------
+        start, goal : (8,) or (7,) in :attr:`channels_` layout (quaternions x y z w, any
+            norm); default the demonstration's.
+        tau, dt, max_duration : seconds, as in :meth:`DMP.plan` (one clock for all parts).
+        initial_velocity : (8,) or (7,) time derivatives in the same layout (``q̇`` for the
+            quaternion); default at rest.
+        position_threshold : metres, scalar or (3,); default 1 % of the range.
+        orientation_threshold : radians for ``"quaternion"`` (scalar), per component for
+            ``"componentwise"``; default 1 % of the demonstrated rotation.
+        gripper_threshold : scalar; default 1 % of the gripper's range.
+
+        Returns
+        -------
+        Trajectory
+            positions ``(m, 8)`` (or 7) with unit quaternions; stops when every part is within
+            its threshold and ``t >= τ``.
+        """
+        for value, what in ((start, "start"), (goal, "goal"), (initial_velocity, "velocity")):
+            if value is not None and np.ndim(value) != 1:
+                raise DMPError(f"PoseDMP.plan: {what} must be one pose; use plan_batch")
+        return self.plan_batch(
+            start,
+            goal,
+            tau,
+            dt,
+            max_duration,
+            initial_velocity,
+            position_threshold,
+            orientation_threshold,
+            gripper_threshold,
+        )[0]
+
+    def plan_batch(
+        self,
+        starts: Any = None,
+        goals: Any = None,
+        tau: float | None = None,
+        dt: float | None = None,
+        max_duration: float | None = None,
+        initial_velocities: Any = None,
+        position_threshold: Any = None,
+        orientation_threshold: Any = None,
+        gripper_threshold: Any = None,
+    ) -> list[Trajectory]:
+        """:meth:`plan` for ``(B, 8)`` starts and/or goals at once."""
+        self._check_fitted()
+        width = len(self.channels_)
+        starts = self._poses(starts, self.start_, width, "start")
+        goals = self._poses(goals, self.goal_, width, "goal")
+        rates = self._poses(initial_velocities, np.zeros(width), width, "initial_velocity")
+        starts, goals, rates = broadcast_rows(
+            [starts, goals, rates], ["start", "goal", "initial_velocity"]
+        )
+        tau = positive(tau, self.tau_, "tau")
+        dt = positive(dt, self.dt_, "dt")
+        max_duration = positive(max_duration, MAX_DURATION_FACTOR * tau, "max_duration")
+        q_rate = rates[:, 3:7]
+        if self.orientation == "quaternion":
+            q0 = starts[:, 3:7] / np.linalg.norm(starts[:, 3:7], axis=1, keepdims=True)
+            q_rate = 2.0 * quaternion_multiply(q_rate, quaternion_conjugate(q0))[:, :3]
+        rollouts = [
+            self.position_dmp_._prepare(
+                starts[:, :3], goals[:, :3], tau, dt, position_threshold, max_duration, rates[:, :3]
+            )[0],
+            self.orientation_dmp_._prepare(
+                starts[:, 3:7],
+                goals[:, 3:7],
+                tau,
+                dt,
+                orientation_threshold,
+                max_duration,
+                q_rate,
+            )[0],
+        ]
+        if self.gripper_dmp_ is not None:
+            inner = self.gripper_dmp_._prepare(
+                starts[:, 7:8],
+                goals[:, 7:8],
+                tau,
+                dt,
+                gripper_threshold,
+                max_duration,
+                rates[:, 7:8],
+            )[0]
+            lo = np.minimum(np.minimum(starts[:, 7:8], goals[:, 7:8]), self.gripper_range_[0])
+            hi = np.maximum(np.maximum(starts[:, 7:8], goals[:, 7:8]), self.gripper_range_[1])
+            rollouts.append(ClippedRollout(inner, lo, hi))
+        return run_until_converged(rollouts, tau, dt, max_duration, tuple(self.channels_))
+
+    @staticmethod
+    def _poses(value: Any, default: np.ndarray, width: int, what: str) -> np.ndarray:
+        arr = np.asarray(default if value is None else value, dtype=float)
+        arr = arr[None, :] if arr.ndim == 1 else arr
+        if arr.ndim != 2 or arr.shape[1] != width:
+            raise DMPError(
+                f"PoseDMP.plan: {what} must have {width} values per pose "
+                f"({' '.join(CARTESIAN_CHANNELS[:width])}); got shape {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise DMPError(f"PoseDMP.plan: {what} must be finite")
+        return arr
+
+
+class ClippedRollout:
+    """A 1-D rollout whose positions are clipped to ``[lo, hi]`` per batch item."""
+
+    def __init__(self, inner: Any, lo: np.ndarray, hi: np.ndarray) -> None:
+        self.inner, self.lo, self.hi = inner, lo, hi
+        self.thresholds = inner.thresholds
+
+    def _clip(
+        self, x: np.ndarray, xdot: np.ndarray, xddot: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        clipped = (x < self.lo) | (x > self.hi)
+        return (
+            np.clip(x, self.lo, self.hi),
+            np.where(clipped, 0.0, xdot),
+            np.where(clipped, 0.0, xddot),
+        )
+
+    def initial(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self._clip(*self.inner.initial())
+
+    def advance(self, n_out: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self._clip(*self.inner.advance(n_out))
+
+    def distances(self, positions: np.ndarray) -> np.ndarray:
+        return self.inner.distances(positions)

@@ -1,0 +1,105 @@
+"""Running one or several DMP rollouts until every dimension reaches its goal.
+
+A *rollout* integrates a batch of plans forward on the output grid ``t_k = k dt`` and reports its
+distances to the goal; :func:`run_until_converged` advances rollouts together in chunks and stops
+each plan at the first sample with ``t >= τ`` where every distance is within its threshold, or at
+the hard cap ``max_duration``. Several rollouts (position, orientation, gripper of a pose) share
+one stopping time, so their samples line up.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+import numpy as np
+
+from demoskill.dmp.degenerate import warn
+from demoskill.dmp.trajectory import Trajectory
+
+
+class Rollout(Protocol):
+    """What :func:`run_until_converged` needs from a batch of plans of one DMP."""
+
+    thresholds: np.ndarray  # (B, k) allowed distance to the goal per distance column
+
+    def initial(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions, velocities, accelerations ``(B, d)`` at ``t = 0``."""
+
+    def advance(self, n_out: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The next ``n_out`` output samples, each ``(n_out, B, d)``."""
+
+    def distances(self, positions: np.ndarray) -> np.ndarray:
+        """Distances ``(n, B, k)`` of positions ``(n, B, d)`` to the goal."""
+
+
+def run_until_converged(
+    rollouts: list[Rollout],
+    tau: float,
+    dt: float,
+    max_duration: float,
+    channels: tuple[str, ...] | None = None,
+) -> list[Trajectory]:
+    """Advance ``rollouts`` together; one :class:`Trajectory` per batch item.
+
+    Each trajectory ends at its first sample with ``t >= τ`` and every distance within its
+    threshold; an item that is not there by ``max_duration`` ends at the cap, is marked
+    ``converged=False`` and a :class:`DMPWarning` says how far it was.
+    """
+    n_cap = max(1, math.floor(max_duration / dt + 1e-9))
+    k_tau = min(n_cap, math.ceil(tau / dt - 1e-9))
+    chunks = [_parts(r.initial()) for r in rollouts]
+    n_batch = rollouts[0].thresholds.shape[0]
+    first = np.full(n_batch, -1)
+    n_done = 0
+    size = max(1, k_tau)
+    last_far = None
+    while n_done < n_cap and np.any(first < 0):
+        size = min(size, n_cap - n_done)
+        parts = [r.advance(size) for r in rollouts]
+        within = np.ones((size, n_batch), dtype=bool)
+        far = []
+        for r, (pos, vel, acc), store in zip(rollouts, parts, chunks, strict=True):
+            dist = r.distances(pos)
+            within &= np.all(dist <= r.thresholds[None], axis=2)
+            far.append(dist[-1] / np.maximum(r.thresholds, 1e-300))
+            for column, value in zip(store, (pos, vel, acc), strict=True):
+                column.append(value)
+        last_far = np.concatenate(far, axis=1)
+        steps = n_done + 1 + np.arange(size)
+        within &= (steps >= k_tau)[:, None]
+        for b in np.flatnonzero(first < 0):
+            hits = np.flatnonzero(within[:, b])
+            if hits.size:
+                first[b] = steps[hits[0]]
+        n_done += size
+        size = max(1, math.ceil(0.25 * tau / dt))
+    joined = [[np.concatenate(column, axis=0) for column in store] for store in chunks]
+    out = []
+    for b in range(n_batch):
+        end = first[b] if first[b] >= 0 else n_done
+        if first[b] < 0:
+            worst = float(np.max(last_far[b]))
+            warn(
+                f"plan {b} did not reach the goal within max_duration={max_duration:.4g} s "
+                f"(tau={tau:.4g} s): still {worst:.3g} thresholds away; returned up to the cap"
+            )
+        pieces = [
+            np.concatenate([column[: end + 1, b] for column in store], axis=1)
+            for store in zip(*joined, strict=True)
+        ]
+        out.append(
+            Trajectory(
+                times=np.arange(end + 1) * dt,
+                positions=pieces[0],
+                velocities=pieces[1],
+                accelerations=pieces[2],
+                converged=bool(first[b] >= 0),
+                channels=channels,
+            )
+        )
+    return out
+
+
+def _parts(initial: tuple[np.ndarray, np.ndarray, np.ndarray]) -> list[list[np.ndarray]]:
+    return [[value[None]] for value in initial]

@@ -63,6 +63,11 @@ def test_info_unreadable_input_is_one_line_exit_2(tmp_path, capsys):
     assert "non-empty list of channel groups" in capsys.readouterr().err
     assert main(["info", str(tmp_path / "missing")]) == 2
     assert "no such file or folder" in capsys.readouterr().err
+    # a mapping file is read even when no input is a bag, so a wrong one is never ignored
+    good = tmp_path / "ok.csv"
+    good.write_text("t,x\n0,1\n0.5,2\n")
+    assert main(["info", str(good), "--mapping", str(tmp_path / "no.json")]) == 2
+    assert f"{tmp_path / 'no.json'}: cannot read mapping file" in capsys.readouterr().err
 
 
 def test_info_topic_options_build_a_mapping(tmp_path, capsys):

@@ -433,6 +433,19 @@ def test_cli_reports_a_missing_object_in_one_line(seed: int, tmp_path, capsys) -
     code = main(["replay", "--library", str(tmp_path / "lib"), "--scene",
                  str(tmp_path / "bad.json")])  # fmt: skip
     assert code == 2 and "bad.json: not valid JSON" in capsys.readouterr().err
+    # output problems are one line too, and a bad figure format fails before the plan is made
+    scene = tmp_path / "full.json"
+    write_scene(scene, random_scene(np.random.default_rng(seed)))
+    code = main(["replay", "--library", str(tmp_path / "lib"), "--scene", str(scene), "--out",
+                 str(tmp_path / "plan.npz"), "--plot", str(tmp_path / "plan.bmp")])  # fmt: skip
+    (line,) = capsys.readouterr().err.splitlines()
+    assert code == 2 and f"{tmp_path / 'plan.bmp'}: cannot write a figure as 'bmp'" in line
+    assert not (tmp_path / "plan.npz").exists()
+    (tmp_path / "taken").mkdir()
+    code = main(["replay", "--library", str(tmp_path / "lib"), "--scene", str(scene),
+                 "--out", str(tmp_path / "taken"), "--quiet"])  # fmt: skip
+    (line,) = capsys.readouterr().err.splitlines()
+    assert code == 2 and line.endswith(f"{tmp_path / 'taken'}: cannot replace it (Is a directory)")
 
 
 @needs_pose_dmp

@@ -45,3 +45,8 @@ class SimulationError(DemoskillError):
 
 class DMPError(DemoskillError, ValueError):
     """A DMP's settings or the arguments of a plan are invalid (names the setting and value)."""
+
+
+class OutputError(DemoskillError, OSError):
+    """An output file cannot be written (folder missing or read-only, a folder in the way, an
+    unknown figure format); names the file. Also an :class:`OSError`, as before."""

@@ -302,6 +302,8 @@ def test_bad_demonstrations_and_plan_arguments_raise_clear_errors():
         dmp.plan(threshold=[0.1, 0.1])
     with pytest.raises(DMPError, match="batch sizes differ"):
         dmp.plan_batch(np.zeros((2, 3)), np.zeros((3, 3)))
+    with pytest.raises(DMPError, match=r"dt=1e-09 s is too small for tau=4 s"):
+        dmp.plan(dt=1e-9)  # would need 4e9 samples: refused, not allocated
 
 
 def test_short_tau_and_short_segments_warn():

@@ -47,7 +47,31 @@ def test_plot_writes_a_png(library_dir: Path, tmp_path: Path, capsys) -> None:
     assert f"wrote {out}" in capsys.readouterr().out
     assert main(["library", "plot", str(library_dir)]) == 0
     assert (library_dir / "library.png").stat().st_size > 1000
-    assert SkillLibrary.load(library_dir) is not None  # the figure beside it harms nothing
+    # the figure beside the library harms nothing: it loads as before
+    loaded = SkillLibrary.load(library_dir)
+    assert loaded.skill_ids == (0, 1, 2, 3, 4)
+    assert [t.name for t in loaded.tasks] == ["task0", "task1", "task2"]
+
+
+def test_bad_paths_are_one_line_errors(library_dir: Path, tmp_path: Path, capsys) -> None:
+    not_a_folder = tmp_path / "lib.txt"
+    not_a_folder.write_text("x")
+    assert main(["library", "show", str(not_a_folder)]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert (
+        line
+        == f"demoskill library: error: {not_a_folder}: not a directory; a skill library is a folder"
+    )
+    # an unknown image format fails before anything is read or written
+    out = tmp_path / "lib.bmp"
+    assert main(["library", "plot", str(library_dir), "--out", str(out)]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert f"{out}: cannot write a figure as 'bmp'; use one of" in line and "png" in line
+    assert not out.exists()
+    # an output path whose folder is a file
+    assert main(["library", "plot", str(library_dir), "--out", str(not_a_folder / "f.png")]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"demoskill library: error: {not_a_folder / 'f.png'}: cannot write here")
 
 
 def test_figure_content(seed: int) -> None:

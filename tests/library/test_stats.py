@@ -94,3 +94,13 @@ def test_conversion_to_and_from_the_sampler_stats(rng: np.random.Generator) -> N
     np.testing.assert_allclose(converted.Syx, theirs.Syx, rtol=1e-12)
     assert converted.n == theirs.n == 28
     assert SkillStats.from_any(theirs).equals(ours)
+
+
+def test_regressor_layout_is_the_samplers(rng: np.random.Generator) -> None:
+    """Library statistics are used as known features by the sampler: same lags, same order."""
+    ardata = pytest.importorskip("demoskill.segment.ardata")
+    values = rng.standard_normal((25, 3))
+    X, Y = lagged_regressors(values, 3)
+    data = ardata.make_ar_data([values], 3)
+    np.testing.assert_array_equal(data.X, X)
+    np.testing.assert_array_equal(data.Y, Y)

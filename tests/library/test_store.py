@@ -150,6 +150,10 @@ def test_not_a_library(tmp_path: Path) -> None:
     (tmp_path / "file").write_text("x")
     with pytest.raises(LibraryError, match="not a directory"):
         save_library(SkillLibrary(("a",)), tmp_path / "file")
+    expect_error(tmp_path / "file", "not a directory")  # loading names it too
+    with pytest.raises(LibraryError, match="cannot create the library folder"):
+        save_library(SkillLibrary(("a",)), tmp_path / "file" / "lib")  # its parent is a file
+    assert (tmp_path / "file").read_text() == "x"
 
 
 def test_manifest_cannot_point_outside_the_library(saved: tuple[SkillLibrary, Path]) -> None:

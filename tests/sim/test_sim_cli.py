@@ -78,3 +78,17 @@ def test_bad_configs_option_is_one_line_error(tmp_path, capsys, option):
     assert code == 2
     err = capsys.readouterr().err
     assert "--configs" in err and len(err.strip().splitlines()) == 1
+
+
+def test_empty_configs_and_unwritable_out_are_one_line_errors(tmp_path, capsys):
+    empty = tmp_path / "none.json"
+    empty.write_text(json.dumps({"configurations": []}))
+    code = main(
+        ["sim", "collect", "pick-place", "--configs", str(empty), "--out", str(tmp_path / "o")]
+    )
+    (line,) = capsys.readouterr().err.splitlines()
+    assert code == 2 and line.endswith("no configurations to record")
+    assert not (tmp_path / "o").exists()
+    code = main(["sim", "collect", "pick-place", "--configs", "demo", "--out", str(empty)])
+    (line,) = capsys.readouterr().err.splitlines()
+    assert code == 2 and line.endswith(f"--out {empty}: cannot create the folder (File exists)")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -70,6 +71,20 @@ def test_configuration_round_trip_and_errors(tmp_path):
     (tmp_path / "bad.json").write_text("{not json")
     with pytest.raises(SimulationError, match=r"bad\.json"):
         pp.load_configurations(tmp_path / "bad.json")
+    with pytest.raises(SimulationError, match=r"unknown key.*'blue'"):
+        pp.PickPlaceConfig.from_dict({"red": [0.5, 0.1], "green": [0.4, 0.0], "blue": [0, 0]})
+    with pytest.raises(SimulationError, match="must be a JSON object"):
+        pp.PickPlaceConfig.from_dict([0.5, 0.1])
+    with pytest.raises(SimulationError, match=r"red must be \(x, y\)"):
+        pp.PickPlaceConfig("ab", (0.5, -0.1))
+    with pytest.raises(SimulationError, match="speed must be > 0"):
+        pp.PickPlaceConfig((0.5, 0.1), (0.5, -0.1), speed="fast")
+    assert pp.PickPlaceConfig((0.5, 0.1), (0.5, -0.1), speed=np.int64(2)).speed == 2.0
+    (tmp_path / "third.json").write_text(
+        json.dumps({"configurations": [c.to_dict() for c in configs[:2]] + [{"red": "ab"}]})
+    )
+    with pytest.raises(SimulationError, match=r"third\.json: configurations\[2\]: "):
+        pp.load_configurations(tmp_path / "third.json")
 
 
 # -- the scripted plan -----------------------------------------------------------------------

@@ -88,7 +88,11 @@ def mapping_from_args(args: argparse.Namespace) -> Any:
     joint = getattr(args, "joint_topic", None)
     objects = getattr(args, "objects_topic", None)
     if not (topics or joint or objects):
-        return args.mapping
+        if args.mapping is None:
+            return None
+        from demoskill.io.mapping import load_mapping
+
+        return load_mapping(args.mapping)  # read now: a bad file fails whatever the inputs
     if args.mapping:
         raise DemoskillError("give either --mapping or --topic/--joint-topic/--objects-topic")
     if not topics:

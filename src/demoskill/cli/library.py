@@ -69,10 +69,12 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 def run_plot(args: argparse.Namespace) -> int:
+    from demoskill.viz._save import figure_format
     from demoskill.viz.library import plot_library
 
-    library = SkillLibrary.load(args.directory)
     out = Path(args.out) if args.out else Path(args.directory) / "library.png"
+    figure_format(out)  # a bad suffix fails before the library is read
+    library = SkillLibrary.load(args.directory)
     plot_library(library, out)
     print(f"wrote {out}")
     return 0

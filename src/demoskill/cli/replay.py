@@ -47,6 +47,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.dt is not None and not args.dt > 0:
         raise ReplayError(f"--dt must be a positive number of seconds; got {args.dt}")
+    if args.plot:
+        from demoskill.viz._save import figure_format
+
+        figure_format(args.plot)  # a bad suffix fails before any work
     scene = read_scene(args.scene)
     library = SkillLibrary.load(args.library)
     task = _choose_task(library, args.task, args.library)

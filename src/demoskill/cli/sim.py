@@ -5,8 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from demoskill.exceptions import SimulationError
+from demoskill.exceptions import KinematicsError, OutputError, SimulationError
+
+if TYPE_CHECKING:
+    from demoskill.sim.pickplace import PickPlaceConfig
 
 TASKS = ("pick-place",)
 
@@ -41,7 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=lambda args: parser.print_help() or 1)
 
 
-def configurations_from_option(option: str, seed: int):
+def configurations_from_option(option: str, seed: int) -> list[PickPlaceConfig]:
     """The configurations named by ``--configs``."""
     from demoskill.sim import pickplace
 
@@ -81,13 +85,24 @@ def _collect(args: argparse.Namespace) -> int:
     from demoskill.sim import pickplace
 
     configs = configurations_from_option(args.configs, args.seed)
-    args.out.mkdir(parents=True, exist_ok=True)
+    if not configs:
+        raise SimulationError(f"--configs {args.configs!r}: no configurations to record")
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"--out {args.out}: cannot create the folder ({exc.strerror})") from None
     pickplace.save_configurations(configs, args.out / "configs.json")
     summary = []
     for i, config in enumerate(
         tqdm(configs, desc="demonstrations", disable=not show_progress(args))
     ):
-        recording = pickplace.record_demonstration(config)
+        try:
+            recording = pickplace.record_demonstration(config)
+        except KinematicsError as exc:
+            raise SimulationError(
+                f"configuration {config.name or i + 1!r} (red {config.red}, green "
+                f"{config.green}): the arm cannot follow the demonstrator's path: {exc}"
+            ) from None
         demo = pickplace.demonstration_from_recording(recording)
         name = config.name or f"config{i + 1}"
         path = args.out / f"{name}.{args.format}"

@@ -16,6 +16,11 @@ import numpy as np
 
 from demoskill.dmp.degenerate import warn
 from demoskill.dmp.trajectory import Trajectory
+from demoskill.exceptions import DMPError
+
+#: Most output samples (summed over a batch) a plan may need before its convergence can be
+#: checked; a smaller ``dt`` would allocate gigabytes (and be killed) instead of failing.
+MAX_PLAN_SAMPLES = 2_000_000
 
 
 class Rollout(Protocol):
@@ -45,11 +50,22 @@ def run_until_converged(
     Each trajectory ends at its first sample with ``t >= τ`` and every distance within its
     threshold; an item that is not there by ``max_duration`` ends at the cap, is marked
     ``converged=False`` and a :class:`DMPWarning` says how far it was.
+
+    Raises
+    ------
+    DMPError
+        When reaching ``τ`` alone takes more than :data:`MAX_PLAN_SAMPLES` samples over the
+        batch (a ``dt`` far too small for ``τ``).
     """
     n_cap = max(1, math.floor(max_duration / dt + 1e-9))
     k_tau = min(n_cap, math.ceil(tau / dt - 1e-9))
-    chunks = [_parts(r.initial()) for r in rollouts]
     n_batch = rollouts[0].thresholds.shape[0]
+    if (k_tau + 1) * n_batch > MAX_PLAN_SAMPLES:
+        raise DMPError(
+            f"dt={dt:.3g} s is too small for tau={tau:.4g} s: {n_batch} plan(s) of at least "
+            f"{k_tau + 1} samples exceed {MAX_PLAN_SAMPLES} samples; use a larger dt"
+        )
+    chunks = [_parts(r.initial()) for r in rollouts]
     first = np.full(n_batch, -1)
     n_done = 0
     size = max(1, k_tau)

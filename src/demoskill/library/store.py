@@ -31,7 +31,6 @@ import io
 import json
 import os
 import re
-import tempfile
 import weakref
 import zipfile
 from collections.abc import Callable, Iterator, Mapping
@@ -41,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from demoskill import __version__
+from demoskill._atomic import atomic_path, write_bytes_atomic
 from demoskill.demo import Demonstration, Scene
 from demoskill.exceptions import DemoskillError, LibraryError
 from demoskill.library.model import (
@@ -89,7 +89,10 @@ def save_library(library: SkillLibrary, path: str | os.PathLike[str]) -> None:
     root = Path(path)
     if root.exists() and not root.is_dir():
         raise LibraryError(f"{root}: exists and is not a directory; cannot save a library there")
-    (root / ARRAY_DIR).mkdir(parents=True, exist_ok=True)
+    try:
+        (root / ARRAY_DIR).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LibraryError(f"{root}: cannot create the library folder ({exc.strerror})") from None
     with _directory_lock(root):
         tasks = [_task_entry(task) for task in library.tasks]  # refuses bad metadata first
         files: dict[str, dict[str, Any]] = {}
@@ -217,37 +220,16 @@ def _write_array_file(
     relative = f"{ARRAY_DIR}/{kind}-{digest[:16]}.npz"
     target = root / relative
     if not (target.is_file() and _sha256_of(target) == digest):
-        _write_durably(target, data)
+        write_bytes_atomic(target, data)
         _step("array")
     files[relative] = {"sha256": digest, "bytes": len(data)}
     return relative
 
 
-def _write_durably(target: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _commit_manifest(root: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=root, prefix=f".{MANIFEST}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
+    with atomic_path(root / MANIFEST) as tmp:
+        tmp.write_text(text, encoding="utf-8")
         _step("manifest")
-        os.replace(tmp, root / MANIFEST)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     _fsync_directory(root)
 
 
@@ -362,6 +344,8 @@ def load_library(path: str | os.PathLike[str]) -> SkillLibrary:
     """
     root = Path(path)
     manifest_path = root / MANIFEST
+    if root.exists() and not root.is_dir():
+        raise LibraryError(f"{root}: not a directory; a skill library is a folder")
     if not root.is_dir():
         raise LibraryError(f"{root}: no such library directory")
     if not manifest_path.is_file():

@@ -72,17 +72,25 @@ class PickPlaceConfig:
 
     def __post_init__(self) -> None:
         for attr in ("red", "green"):
-            xy = np.asarray(getattr(self, attr), dtype=float)
+            try:
+                xy = np.asarray(getattr(self, attr), dtype=float)
+            except (TypeError, ValueError):
+                xy = np.full(0, np.nan)  # not numbers: reported below
             if xy.shape != (2,) or not np.all(np.isfinite(xy)):
                 raise SimulationError(
                     f"configuration {self.name!r}: {attr} must be (x, y) in metres; "
                     f"got {getattr(self, attr)!r}"
                 )
             object.__setattr__(self, attr, (float(xy[0]), float(xy[1])))
-        if not np.isfinite(self.speed) or self.speed <= 0:
+        try:
+            speed = float(self.speed)
+        except (TypeError, ValueError):
+            speed = np.nan
+        if not np.isfinite(speed) or speed <= 0:
             raise SimulationError(
                 f"configuration {self.name!r}: speed must be > 0; got {self.speed!r}"
             )
+        object.__setattr__(self, "speed", speed)
 
     def scene(self) -> Scene:
         """The blocks' centres (and upright orientation) as a :class:`~demoskill.demo.Scene`."""
@@ -113,6 +121,26 @@ class PickPlaceConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> PickPlaceConfig:
+        """The configuration of :meth:`to_dict`'s mapping (``red``, ``green``, optional
+        ``speed`` and ``name``).
+
+        Raises
+        ------
+        SimulationError
+            Not a mapping, a key missing or unknown (another object than the two blocks), or a
+            value of the wrong kind.
+        """
+        if not isinstance(data, dict):
+            raise SimulationError(
+                f"a pick-place configuration must be a JSON object with 'red' and 'green'; "
+                f"got {data!r}"
+            )
+        unknown = sorted(set(data) - {"red", "green", "speed", "name"})
+        if unknown:
+            raise SimulationError(
+                f"a pick-place configuration has only 'red', 'green', 'speed' and 'name'; "
+                f"got unknown key(s) {', '.join(map(repr, unknown))}"
+            )
         try:
             return cls(
                 red=tuple(data["red"]),
@@ -198,7 +226,13 @@ def load_configurations(path: str | Path) -> list[PickPlaceConfig]:
     items = data.get("configurations") if isinstance(data, dict) else data
     if not isinstance(items, list):
         raise SimulationError(f"{path}: expected a list under 'configurations'")
-    return [PickPlaceConfig.from_dict(item) for item in items]
+    configs = []
+    for i, item in enumerate(items):
+        try:
+            configs.append(PickPlaceConfig.from_dict(item))
+        except SimulationError as exc:
+            raise SimulationError(f"{path}: configurations[{i}]: {exc}") from None
+    return configs
 
 
 # -- the scripted demonstrator ---------------------------------------------------------------
@@ -316,28 +350,58 @@ def scripted_plan(config: PickPlaceConfig, rate: float = CONTROL_RATE) -> Script
     from demoskill.robot.panda import PandaKinematics
 
     home_position, home_quaternion = PandaKinematics().forward(HOME_Q)
-    position, gripper = home_position, 0.0
-    times, positions, grippers, phases = [np.zeros(1)], [home_position[None]], [np.zeros(1)], []
+    waypoints = _waypoints(config, home_position)
+    return minimum_jerk_plan(PHASES, waypoints, home_position, home_quaternion, config.speed, rate)
+
+
+def minimum_jerk_plan(
+    phases: Sequence[tuple[str, float]],
+    waypoints: Sequence[tuple[np.ndarray, float]],
+    start: np.ndarray,
+    quaternion: np.ndarray,
+    speed: float = 1.0,
+    rate: float = CONTROL_RATE,
+) -> ScriptedPlan:
+    """A path through ``waypoints``, one minimum-jerk move per phase, sampled at ``rate`` Hz.
+
+    Phase ``k`` moves the position (m) and the gripper command from the end of phase ``k - 1``
+    (``start`` and gripper 0 for the first) to ``waypoints[k]`` in ``phases[k][1] / speed``
+    seconds along the profile of :func:`_minimum_jerk` (Flash & Hogan 1985):
+
+    .. math:: x(t) = x_0 + (x_1 - x_0)\\,(10 s^3 - 15 s^4 + 6 s^5), \\quad s = t / T.
+
+    The orientation is ``quaternion`` (x y z w) throughout; phases follow each other without
+    pauses; the first sample is ``start`` at t = 0.
+
+    Parameters
+    ----------
+    phases : sequence of (name, duration in s at speed 1)
+    waypoints : sequence of ((3,) end position in m, end gripper command), one per phase
+    start : (3,) position at t = 0, m
+    quaternion : (4,) hand orientation, x y z w
+    speed : duration divisor (> 0)
+    rate : samples per second
+    """
+    position, gripper = np.asarray(start, dtype=float), 0.0
+    times, positions, grippers, spans = [np.zeros(1)], [position[None]], [np.zeros(1)], []
     t = 0.0
-    for (name, duration), (target, target_gripper) in zip(
-        PHASES, _waypoints(config, home_position), strict=True
-    ):
-        duration /= config.speed
+    for (name, duration), (target, target_gripper) in zip(phases, waypoints, strict=True):
+        duration /= speed
         n = max(2, round(duration * rate))
         s = _minimum_jerk(np.arange(1, n + 1) / n)
         times.append(t + duration * np.arange(1, n + 1) / n)
         positions.append(position + s[:, None] * (target - position))
         grippers.append(gripper + s * (target_gripper - gripper))
-        phases.append(Phase(name, t, t + duration))
+        spans.append(Phase(name, t, t + duration))
         t += duration
         position, gripper = target, target_gripper
     all_times = np.concatenate(times)
     return ScriptedPlan(
         times=all_times,
         positions=np.vstack(positions),
-        quaternions=np.tile(home_quaternion, (len(all_times), 1)),
+        quaternions=np.tile(quaternion, (len(all_times), 1)),
         gripper=np.concatenate(grippers),
-        phases=tuple(phases),
+        phases=tuple(spans),
     )
 
 

@@ -6,11 +6,17 @@ Used for the paper's Figure 4 (start pose and the final point of each executed D
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from demoskill.exceptions import SimulationError
 from demoskill.sim.assets import require_mujoco
+
+if TYPE_CHECKING:  # mujoco is an optional dependency (the sim extra)
+    import mujoco
+
+    from demoskill.sim.pickplace import ExecutionResult
 from demoskill.sim.scene import (
     CAMERAS,
     HOME_Q,
@@ -63,7 +69,11 @@ def render_state(
 
 
 def render_data(
-    model, data, camera: str = "front", width: int = 640, height: int = 480
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    camera: str = "front",
+    width: int = 640,
+    height: int = 480,
 ) -> np.ndarray:
     """Render an existing ``(MjModel, MjData)`` pair from ``camera``; RGB uint8 array."""
     mujoco = require_mujoco()
@@ -97,7 +107,7 @@ def save_png(rgb: np.ndarray, path: str | Path) -> Path:
 
 
 def render_execution_frame(
-    result,  # demoskill.sim.pickplace.ExecutionResult
+    result: ExecutionResult,
     time: float,
     camera: str = "front",
     width: int = 640,

@@ -12,10 +12,14 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from demoskill.sim.assets import panda_fragment, panda_mesh_assets, require_mujoco
+
+if TYPE_CHECKING:  # mujoco is an optional dependency (the sim extra)
+    import mujoco
 
 #: Names of the seven arm joints in the model, base to wrist.
 ARM_JOINTS: tuple[str, ...] = tuple(f"robot:panda0_joint{i}" for i in range(1, 8))
@@ -88,7 +92,7 @@ def _scene_xml() -> str:
 
 
 @functools.cache
-def build_model():  # -> mujoco.MjModel
+def build_model() -> mujoco.MjModel:
     """Compile the pick-and-place scene (cached: one model per process, shared read-only).
 
     Returns
@@ -163,7 +167,13 @@ def block_centre(name: str, xy: np.ndarray) -> np.ndarray:
     return np.array([xy[0], xy[1], size / 2])
 
 
-def reset_data(model, data, red_xy: np.ndarray, green_xy: np.ndarray, q=None) -> None:
+def reset_data(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    red_xy: np.ndarray,
+    green_xy: np.ndarray,
+    q: np.ndarray | None = None,
+) -> None:
     """Put the arm at ``q`` (default :data:`HOME_Q`) with the gripper open, blocks on the table.
 
     Velocities are zeroed, the servos are set to hold the pose and ``mj_forward`` is called.

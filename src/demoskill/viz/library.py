@@ -17,8 +17,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 
-from demoskill._atomic import atomic_path
 from demoskill.library import SkillLibrary
+from demoskill.viz._save import save_figure
 
 #: Colour of the segments without a coordinate frame.
 UNASSIGNED_COLOR = "0.8"
@@ -70,10 +70,7 @@ def plot_library(library: SkillLibrary, path: str | os.PathLike[str] | None = No
     )
     fig.tight_layout()
     if path is not None:
-        text = os.fspath(path)
-        suffix = text.rsplit(".", 1)[-1] if "." in os.path.basename(text) else "png"
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=100, format=suffix)
+        save_figure(fig, path, dpi=100)
     return fig
 
 

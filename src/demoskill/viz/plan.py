@@ -9,9 +9,9 @@ import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
-from demoskill._atomic import atomic_path
 from demoskill.demo import POSITION_CHANNELS, Demonstration
 from demoskill.replay import Plan
+from demoskill.viz._save import save_figure
 
 
 def plot_plan(
@@ -70,7 +70,7 @@ def plot_plan(
     ax3d.legend(loc="upper left", fontsize="small")
     fig.tight_layout()
     if path is not None:
-        _save(fig, path)
+        save_figure(fig, path, dpi=120)
     return fig
 
 
@@ -90,9 +90,3 @@ def _goal_labels(plan: Plan) -> list[tuple[np.ndarray, str]]:
         else:
             groups.append([k])
     return [(xy[g[0]], ",".join(map(str, g))) for g in groups]
-
-
-def _save(fig: Figure, path: str | os.PathLike[str]) -> None:
-    suffix = os.path.splitext(os.fspath(path))[1].lstrip(".") or "png"
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format=suffix, dpi=120)

@@ -1,0 +1,132 @@
+"""``demoskill segment``: split demonstrations into shared skills with the BP-AR-HMM.
+
+    demoskill segment INPUT... [--chains 10] [--iters 1000] [--jobs N] [--seed S]
+                               [--preprocess paper|none] [--out seg.json] [--plot seg.png]
+                               [--quiet]
+
+Runs ``--chains`` independent MCMC chains of ``--iters`` sweeps each (the protocol of Niekum et
+al. 2012), keeps the chain whose final feature setting has the highest log likelihood, prints a
+short summary and optionally writes the segmentation as JSON (the format of DESIGN.md) and the
+figure of the paper's Figure 3. The labels have one entry per input row, also when the
+demonstrations were resampled by ``--preprocess paper`` (each input row takes the label of the
+nearest resampled step).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+from demoskill.cli._common import show_progress
+from demoskill.demo import Demonstration
+from demoskill.exceptions import DemoskillError
+from demoskill.segment.result import DemoSegmentation, Segmentation
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "segment",
+        help="segment demonstrations into skills (BP-AR-HMM)",
+        description="Segment demonstrations into shared skills with the BP-AR-HMM.",
+    )
+    parser.add_argument("inputs", nargs="+", metavar="INPUT", help="files or folders of demos")
+    parser.add_argument("--chains", type=_positive_int, default=10, help="MCMC chains (10)")
+    parser.add_argument("--iters", type=_positive_int, default=1000, help="sweeps per chain")
+    parser.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (1)")
+    parser.add_argument("--seed", type=int, default=None, help="random seed (default: fresh)")
+    parser.add_argument(
+        "--preprocess",
+        choices=("paper", "none"),
+        default="none",
+        help="'paper': resample to 10 Hz, smooth, quaternion continuity first (default none)",
+    )
+    parser.add_argument("--out", default=None, help="write the segmentation JSON here")
+    parser.add_argument("--plot", default=None, help="write the segmentation figure here")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    parser.set_defaults(func=run)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer; got {value}")
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    from demoskill.io import load_demonstrations
+    from demoskill.segment.estimator import BPARHMM
+
+    demos = list(load_demonstrations(args.inputs))
+    if not demos:
+        raise DemoskillError(f"no demonstrations found in {' '.join(args.inputs)}")
+    modelled = demos
+    if args.preprocess == "paper":
+        from demoskill.preprocess import preprocess_paper
+
+        modelled = preprocess_paper(demos)
+    model = BPARHMM()
+    fitted = model.fit(
+        modelled,
+        chains=args.chains,
+        iters=args.iters,
+        seed=args.seed,
+        jobs=args.jobs,
+        progress=show_progress(args),
+    )
+    segmentation = labels_for_input_rows(fitted, modelled, demos)
+    if args.out:
+        segmentation.save(args.out)
+    if args.plot:
+        from demoskill.viz.segmentation import plot_segmentation
+
+        plot_segmentation(demos, segmentation, path=args.plot)
+    if not args.quiet:
+        print(summary(segmentation), file=sys.stdout)
+    return 0
+
+
+def labels_for_input_rows(
+    segmentation: Segmentation,
+    modelled: Sequence[Demonstration],
+    inputs: Sequence[Demonstration],
+) -> Segmentation:
+    """Carry labels of (possibly resampled) demonstrations back to the input rows.
+
+    Each input row takes the label of the modelled step nearest in time; when the modelled
+    demonstrations are the inputs the segmentation is returned with the input names.
+    """
+    demos = []
+    for seg, mod, inp in zip(segmentation.demos, modelled, inputs, strict=True):
+        labels = seg.labels
+        if mod is not inp:
+            idx = np.searchsorted(mod.times, inp.times)
+            idx = np.clip(idx, 1, mod.times.size - 1)
+            left_closer = (inp.times - mod.times[idx - 1]) <= (mod.times[idx] - inp.times)
+            labels = labels[np.where(left_closer, idx - 1, idx)]
+        demos.append(DemoSegmentation(inp.name or seg.name, labels))
+    return Segmentation(
+        tuple(demos), segmentation.chains, segmentation.best_chain, segmentation.settings
+    )
+
+
+def summary(segmentation: Segmentation) -> str:
+    """A few lines: skills found, segments per demo, best chain's log likelihood."""
+    lines = [f"{segmentation.n_skills} skills: {' '.join(map(str, segmentation.skills))}"]
+    for i, demo in enumerate(segmentation.demos):
+        segs = segmentation.segments(i)
+        skills = " ".join(str(s.skill) for s in segs)
+        lines.append(f"  {demo.name}: {len(segs)} segments ({skills})")
+    if segmentation.chains and segmentation.best_chain >= 0:
+        best = segmentation.chains[segmentation.best_chain]
+        lines.append(
+            f"best chain {segmentation.best_chain} of {len(segmentation.chains)}: "
+            f"log likelihood {best.log_likelihood:.2f}"
+        )
+    return "\n".join(lines)

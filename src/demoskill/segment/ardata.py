@@ -1,0 +1,113 @@
+"""Demonstrations as vector-autoregression regression pairs ``(Y_i, X_i)``.
+
+For AR order ``r`` the steps ``t = r .. T_i - 1`` of demo ``i`` (0-based) are modelled:
+``Y_i[t - r] = y_t`` and ``X_i[t - r] = [y_{t-1}; ...; y_{t-r}]`` (Fox et al. 2009). The first
+``r`` rows are conditioning only. Everything is also kept concatenated over demos (``Y``,
+``X``, ``offsets``) for the numba kernels.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from demoskill.exceptions import DemoskillError
+
+
+@dataclass(frozen=True, eq=False)
+class ARData:
+    """AR regression data of ``N`` demonstrations.
+
+    Attributes
+    ----------
+    order : int
+        AR order ``r``.
+    Ys, Xs : list of ndarray
+        Per demo ``(T_i - r, D)`` outputs and ``(T_i - r, D r)`` regressors.
+    Y, X : ndarray
+        The same concatenated over demos: ``(n_steps, D)``, ``(n_steps, D r)``.
+    offsets : ndarray of int, shape (N + 1,)
+        Demo ``i`` is rows ``offsets[i]:offsets[i + 1]`` of ``Y`` and ``X``.
+    n_rows : tuple of int
+        ``T_i``, the number of input rows per demo.
+    """
+
+    order: int
+    Ys: list[np.ndarray]
+    Xs: list[np.ndarray]
+    Y: np.ndarray
+    X: np.ndarray
+    offsets: np.ndarray
+    n_rows: tuple[int, ...]
+
+    @property
+    def n_demos(self) -> int:
+        return len(self.Ys)
+
+    @property
+    def n_dims(self) -> int:
+        return int(self.Y.shape[1])
+
+    @property
+    def n_regressors(self) -> int:
+        return int(self.X.shape[1])
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """Number of AR steps per demo, ``T_i - r``."""
+        return np.diff(self.offsets)
+
+    def demo_slice(self, i: int) -> slice:
+        return slice(int(self.offsets[i]), int(self.offsets[i + 1]))
+
+
+def make_ar_data(arrays: Sequence[np.ndarray], order: int) -> ARData:
+    """Build :class:`ARData` from sequences of shape ``(T_i, D)``.
+
+    Raises
+    ------
+    DemoskillError
+        Not a non-empty list of 2-D finite arrays with equal ``D``, or a sequence with no
+        more than ``order`` rows.
+    """
+    if isinstance(order, bool) or not isinstance(order, int | np.integer) or order < 1:
+        raise DemoskillError(f"AR order must be a positive integer; got {order!r}")
+    order = int(order)
+    if len(arrays) == 0:
+        raise DemoskillError("no demonstrations to segment")
+    data = []
+    for i, a in enumerate(arrays):
+        a = np.asarray(a, dtype=float)
+        if a.ndim != 2:
+            raise DemoskillError(f"demos[{i}] must be a (T, D) array; got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise DemoskillError(f"demos[{i}] contains NaN or inf")
+        if a.shape[0] <= order:
+            raise DemoskillError(
+                f"demos[{i}] has {a.shape[0]} rows; AR order {order} needs more than {order}"
+            )
+        if a.shape[1] != np.asarray(arrays[0]).shape[1]:
+            raise DemoskillError(
+                f"demos[{i}] has {a.shape[1]} dimensions; expected "
+                f"{np.asarray(arrays[0]).shape[1]} as demos[0]"
+            )
+        data.append(a)
+    Ys, Xs = [], []
+    for a in data:
+        T = a.shape[0]
+        Ys.append(np.ascontiguousarray(a[order:]))
+        Xs.append(
+            np.ascontiguousarray(np.hstack([a[order - j : T - j] for j in range(1, order + 1)]))
+        )
+    offsets = np.concatenate([[0], np.cumsum([y.shape[0] for y in Ys])]).astype(np.int64)
+    return ARData(
+        order=order,
+        Ys=Ys,
+        Xs=Xs,
+        Y=np.ascontiguousarray(np.concatenate(Ys, axis=0)),
+        X=np.ascontiguousarray(np.concatenate(Xs, axis=0)),
+        offsets=offsets,
+        n_rows=tuple(int(a.shape[0]) for a in data),
+    )

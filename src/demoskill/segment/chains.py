@@ -1,0 +1,148 @@
+"""Many independent chains, in worker processes, with one progress bar.
+
+Each chain gets its own integer seed (from :func:`demoskill._random.spawn_seeds` of the user's
+seed, see :func:`chain_seeds`) and runs :func:`sampler.run_chain`; the result of chain ``c``
+depends only on its seed, never on ``jobs`` or on scheduling. Workers are started with the
+``spawn`` method (safe with numba and threads) and limit BLAS to one thread, since the
+matrices are tiny and the cores are taken by the chains. Workers report their sweeps through a
+queue; the parent draws a tqdm bar of chains x sweeps or calls ``progress(done, total)``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import threading
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from demoskill._random import SeedLike, spawn_seeds
+from demoskill.segment.ardata import ARData
+from demoskill.segment.sampler import ChainResult, SamplerSettings, run_chain
+
+#: Workers report progress every this many sweeps (and at the end).
+REPORT_EVERY = 10
+
+ProgressLike = bool | Callable[[int, int], None] | None
+
+
+def chain_seeds(seed: SeedLike, chains: int) -> list[int]:
+    """One 63-bit integer seed per chain, derived from ``seed`` by ``SeedSequence.spawn``."""
+    return [
+        int(s.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+        for s in spawn_seeds(seed, chains)
+    ]
+
+
+def _run_one(
+    data: ARData, settings: SamplerSettings, seed: int, iters: int, index: int, queue
+) -> ChainResult:
+    def report(sweep: int, _state: object) -> None:
+        if queue is not None and ((sweep + 1) % REPORT_EVERY == 0 or sweep + 1 == iters):
+            queue.put((index, sweep + 1))
+
+    with threadpool_limits(limits=1):
+        result = run_chain(data, settings, seed, iters, callback=report)
+    result.state.cache.clear()  # holds a reference to the data; do not send it back
+    return result
+
+
+class _Progress:
+    def __init__(self, progress: ProgressLike, total: int) -> None:
+        self.total = total
+        self.done_by_chain: dict[int, int] = {}
+        self.callback = progress if callable(progress) else None
+        self.bar = None
+        if progress is True:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=total, desc="BP-AR-HMM sweeps", unit="sweep")
+
+    def update(self, index: int, done: int) -> None:
+        before = sum(self.done_by_chain.values())
+        self.done_by_chain[index] = done
+        now = sum(self.done_by_chain.values())
+        if self.bar is not None:
+            self.bar.update(now - before)
+        if self.callback is not None:
+            self.callback(now, self.total)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_chains(
+    data: ARData,
+    settings: SamplerSettings,
+    seeds: Sequence[int],
+    iters: int,
+    jobs: int = 1,
+    progress: ProgressLike = False,
+) -> list[ChainResult]:
+    """Run one chain per seed, ``jobs`` at a time; results in seed order."""
+    tracker = _Progress(progress, len(seeds) * int(iters))
+    try:
+        if jobs <= 1 or len(seeds) <= 1:
+            return [_run_local(data, settings, s, iters, c, tracker) for c, s in enumerate(seeds)]
+        return _run_pool(data, settings, seeds, iters, jobs, tracker)
+    finally:
+        tracker.close()
+
+
+def _run_local(data, settings, seed, iters, index, tracker) -> ChainResult:
+    def report(sweep: int, _state: object) -> None:
+        if (sweep + 1) % REPORT_EVERY == 0 or sweep + 1 == iters:
+            tracker.update(index, sweep + 1)
+
+    with threadpool_limits(limits=1):
+        result = run_chain(data, settings, seed, iters, callback=report)
+    result.state.cache.clear()
+    return result
+
+
+_WORKER_QUEUE = None
+
+
+def _set_worker_queue(queue) -> None:
+    global _WORKER_QUEUE
+    _WORKER_QUEUE = queue
+
+
+def _run_in_worker(data, settings, seed, iters, index) -> ChainResult:
+    return _run_one(data, settings, seed, iters, index, _WORKER_QUEUE)
+
+
+def _run_pool(data, settings, seeds, iters, jobs, tracker) -> list[ChainResult]:
+    context = multiprocessing.get_context("spawn")
+    queue = context.Queue()
+
+    def drain() -> None:
+        while True:
+            item = queue.get()
+            if item is None:
+                return
+            tracker.update(*item)
+
+    reader = threading.Thread(target=drain, daemon=True)
+    reader.start()
+    try:
+        with ProcessPoolExecutor(
+            max_workers=int(jobs),
+            mp_context=context,
+            initializer=_set_worker_queue,
+            initargs=(queue,),
+        ) as pool:
+            futures = [
+                pool.submit(_run_in_worker, data, settings, s, iters, c)
+                for c, s in enumerate(seeds)
+            ]
+            results = [f.result() for f in futures]
+    finally:
+        queue.put(None)
+        reader.join(timeout=10)
+        queue.close()
+        queue.join_thread()
+    return results

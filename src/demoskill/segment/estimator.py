@@ -1,0 +1,259 @@
+"""The :class:`BPARHMM` estimator: many chains of the BP-AR-HMM sampler, best one kept.
+
+Fox, Sudderth, Jordan & Willsky (2009, 2014) with the split-merge moves of Hughes, Fox &
+Sudderth (2012), as Niekum et al. (2012) use it to segment demonstrations: every dimension
+is normalised so its first differences have unit variance (pooled), ``chains`` chains of
+``iters`` sweeps run from independent seeds, and the chain whose final state has the highest
+:math:`\\log p(y \\mid F, \\theta, \\eta)` gives the segmentation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from demoskill._random import SeedLike
+from demoskill.demo import Demonstration
+from demoskill.exceptions import DemoskillError, NotFittedError
+from demoskill.preprocess import DifferenceNormalizer
+from demoskill.segment.ardata import ARData, make_ar_data
+from demoskill.segment.chains import chain_seeds, run_chains
+from demoskill.segment.mniw import MNIWPrior
+from demoskill.segment.result import ChainSummary, DemoSegmentation, Segmentation
+from demoskill.segment.sampler import MOVES, ChainResult, SamplerSettings, log_likelihood
+
+
+class BPARHMM:
+    """Beta-process autoregressive HMM segmentation (skills shared across demonstrations).
+
+    Parameters
+    ----------
+    order : int, default 1
+        AR order ``r``.
+    prior : MNIWPrior, optional
+        Prior of every skill's AR parameters; default :meth:`MNIWPrior.from_data` of the
+        (normalised) demonstrations.
+    gamma, alpha, kappa, c : float
+        Initial IBP mass (5), transition concentration (1), sticky bias (25), IBP
+        concentration (1) (Hughes et al. 2012 start values).
+    gamma_prior, alpha_prior, kappa_prior, c_prior : (shape, rate)
+        Gamma hyperpriors, rate parametrisation.
+    sample_hyper : tuple of str
+        Which of ``gamma alpha kappa c`` are sampled (default all).
+    moves : tuple of str, optional
+        Moves per sweep (default all: ``sampler.MOVES``).
+    split_merge_trials : int, default 5
+    birth_proposal : {"data", "prior"}, default "data"
+    normalize : bool, default True
+        Apply :class:`~demoskill.preprocess.DifferenceNormalizer` first.
+    max_skills : int, optional
+        Cap on the number of skills (births and splits beyond it are rejected).
+    init : {"unique_blocks", "one_shared"}, default "unique_blocks"
+        Start from 5 unique contiguous blocks per demo (Fox's toolbox; the split-merge moves
+        then merge them: on mocap6 every chain ends at Hamming 0.21-0.31) or from one shared
+        skill (Hughes; chains end at 0.27-0.44, less often near the best).
+
+    Attributes
+    ----------
+    segmentation_ : Segmentation
+        The best chain's segmentation, with every chain's summary.
+    chains_ : list of ChainResult
+    normalizer_ : DifferenceNormalizer or None
+    prior_ : MNIWPrior
+    settings_ : SamplerSettings
+    data_ : ARData
+    """
+
+    def __init__(
+        self,
+        order: int = 1,
+        prior: MNIWPrior | None = None,
+        gamma: float = 5.0,
+        alpha: float = 1.0,
+        kappa: float = 25.0,
+        c: float = 1.0,
+        gamma_prior: tuple[float, float] = (1.0, 1.0),
+        alpha_prior: tuple[float, float] = (1.0, 1.0),
+        kappa_prior: tuple[float, float] = (1.0, 0.01),
+        c_prior: tuple[float, float] = (1.0, 1.0),
+        sample_hyper: tuple[str, ...] = ("gamma", "alpha", "kappa", "c"),
+        moves: tuple[str, ...] | None = None,
+        split_merge_trials: int = 5,
+        birth_proposal: str = "data",
+        normalize: bool = True,
+        max_skills: int | None = None,
+        init: str = "unique_blocks",
+    ) -> None:
+        self.order = order
+        self.prior = prior
+        self.gamma = gamma
+        self.alpha = alpha
+        self.kappa = kappa
+        self.c = c
+        self.gamma_prior = gamma_prior
+        self.alpha_prior = alpha_prior
+        self.kappa_prior = kappa_prior
+        self.c_prior = c_prior
+        self.sample_hyper = sample_hyper
+        self.moves = moves
+        self.split_merge_trials = split_merge_trials
+        self.birth_proposal = birth_proposal
+        self.normalize = normalize
+        self.max_skills = max_skills
+        self.init = init
+
+    # -- fitting ---------------------------------------------------------------------------
+    def fit(
+        self,
+        demos: Sequence[Demonstration | np.ndarray],
+        chains: int = 10,
+        iters: int = 1000,
+        seed: SeedLike = None,
+        jobs: int = 1,
+        progress: bool | Callable[[int, int], None] = False,
+        library: Any = None,
+    ) -> Segmentation:
+        """Run ``chains`` chains of ``iters`` sweeps and return the best chain's segmentation.
+
+        Parameters
+        ----------
+        demos : sequence of Demonstration or (T_i, D) arrays
+        chains, iters : int
+            Number of chains and sweeps per chain (the paper: 10 x 1000).
+        seed : None, int, SeedSequence or Generator
+            The same seed gives the same result for any ``jobs``.
+        jobs : int
+            Worker processes.
+        progress : bool or callable(done, total)
+            A tqdm bar of chains x sweeps, or a callback.
+        library : optional
+            Reserved for known skills from a skill library (not supported yet).
+
+        Returns
+        -------
+        Segmentation
+            Also stored as ``segmentation_``.
+        """
+        if library is not None:
+            raise DemoskillError(
+                "BPARHMM.fit(library=...) is not supported yet: segmenting against known "
+                "library skills comes with the skill library stage"
+            )
+        for name, value in (("chains", chains), ("iters", iters), ("jobs", jobs)):
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+                raise DemoskillError(f"{name} must be a positive integer; got {value!r}")
+        names, arrays = _as_arrays(demos)
+        if self.normalize:
+            self.normalizer_ = DifferenceNormalizer().fit(arrays)
+            arrays = [self.normalizer_.transform(a) for a in arrays]
+        else:
+            self.normalizer_ = None
+        self.data_ = make_ar_data(arrays, self.order)
+        self.prior_ = (
+            self.prior if self.prior is not None else MNIWPrior.from_data(arrays, self.order)
+        )
+        self.settings_ = self._settings(self.prior_)
+        self.settings_.validate()
+        seeds = chain_seeds(seed, int(chains))
+        self.chains_ = run_chains(
+            self.data_, self.settings_, seeds, int(iters), int(jobs), progress
+        )
+        self._names = names
+        self._seeds = seeds
+        finals = np.array([log_likelihood(r.state, self.data_) for r in self.chains_])
+        self.final_log_likelihoods_ = finals
+        self.best_chain_ = int(np.argmax(finals))
+        self.segmentation_ = self.segmentation()
+        return self.segmentation_
+
+    def _settings(self, prior: MNIWPrior) -> SamplerSettings:
+        return SamplerSettings(
+            prior=prior,
+            order=self.order,
+            gamma=self.gamma,
+            alpha=self.alpha,
+            kappa=self.kappa,
+            c=self.c,
+            gamma_prior=tuple(self.gamma_prior),
+            alpha_prior=tuple(self.alpha_prior),
+            kappa_prior=tuple(self.kappa_prior),
+            c_prior=tuple(self.c_prior),
+            sample_hyper=tuple(self.sample_hyper),
+            moves=MOVES if self.moves is None else tuple(self.moves),
+            split_merge_trials=self.split_merge_trials,
+            birth_proposal=self.birth_proposal,
+            max_skills=self.max_skills,
+            init=self.init,
+        )
+
+    # -- queries ---------------------------------------------------------------------------
+    def segmentation(self, chain: int | None = None) -> Segmentation:
+        """The segmentation of chain ``chain`` (default: the best), without refitting."""
+        if not hasattr(self, "chains_"):
+            raise NotFittedError("BPARHMM is not fitted; call fit(demos) first")
+        index = self.best_chain_ if chain is None else int(chain)
+        if not 0 <= index < len(self.chains_):
+            raise DemoskillError(f"chain must be in 0..{len(self.chains_) - 1}; got {chain!r}")
+        labels = labels_from_modes(self.chains_[index].state.modes, self.data_)
+        summaries = tuple(
+            _summary(r, s, ll)
+            for r, s, ll in zip(self.chains_, self._seeds, self.final_log_likelihoods_, strict=True)
+        )
+        settings = self.settings_.to_dict()
+        settings.update(normalize=self.normalize, chain=index)
+        return Segmentation(
+            demos=tuple(
+                DemoSegmentation(n, lab) for n, lab in zip(self._names, labels, strict=True)
+            ),
+            chains=summaries,
+            best_chain=self.best_chain_,
+            settings=settings,
+        )
+
+
+def _summary(result: ChainResult, seed: int, final_ll: float) -> ChainSummary:
+    return ChainSummary(
+        seed=int(seed),
+        log_likelihood=float(final_ll),
+        n_skills=int(result.state.n_skills),
+        log_likelihood_trace=result.log_likelihood_trace,
+        n_skills_trace=result.n_skills_trace,
+    )
+
+
+def labels_from_modes(modes: Sequence[np.ndarray], data: ARData) -> list[np.ndarray]:
+    """One label per input row, skill ids compacted to ``0..K-1`` by first appearance.
+
+    The first ``r`` rows of each demo (conditioning only) copy the label of row ``r``.
+    """
+    mapping: dict[int, int] = {}
+    out = []
+    for z, n_rows in zip(modes, data.n_rows, strict=True):
+        for k in z:
+            mapping.setdefault(int(k), len(mapping))
+        compact = np.array([mapping[int(k)] for k in z], dtype=np.int64)
+        labels = np.concatenate([np.full(n_rows - compact.size, compact[0]), compact])
+        out.append(labels)
+    return out
+
+
+def _as_arrays(demos: Sequence[Demonstration | np.ndarray]) -> tuple[list[str], list[np.ndarray]]:
+    if isinstance(demos, np.ndarray | Demonstration):
+        raise DemoskillError("demos must be a list of demonstrations or (T, D) arrays")
+    names, arrays = [], []
+    for i, d in enumerate(demos):
+        if isinstance(d, Demonstration):
+            names.append(d.name or f"demo{i}")
+            arrays.append(np.asarray(d.values, dtype=float))
+        else:
+            try:
+                a = np.asarray(d, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise DemoskillError(f"demos[{i}] is not a numeric array: {exc}") from None
+            names.append(f"demo{i}")
+            arrays.append(a)
+    if not arrays:
+        raise DemoskillError("no demonstrations to segment")
+    return names, arrays

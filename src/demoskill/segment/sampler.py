@@ -1,0 +1,299 @@
+"""The BP-AR-HMM Gibbs sampler: settings, initial state, one sweep, one chain.
+
+One sweep runs, in this order (../shared/reference/bparhmm.md, "One sweep"), the moves named
+in :attr:`SamplerSettings.moves`:
+
+1. ``shared_features``: MH flips of the features owned by other demos (z marginalised);
+2. ``unique_features``: a reversible-jump birth or death per demo;
+3. ``modes``: FFBS of every demo's mode sequence;
+4. ``split_merge``: sequentially-allocated split-merge trials (collapsed);
+5. ``eta``: transition weights (Dirichlet directions, prior scale);
+6. ``theta``: AR parameters from their MNIW posterior;
+7. ``hyper``: ``gamma`` (Gibbs), ``alpha``, ``kappa``, ``c`` (Metropolis);
+8. skills no demo owns are dropped (always).
+
+The per-skill log-likelihood matrix is computed once per sweep and shared by moves 1–3.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from demoskill._random import SeedLike, as_generator
+from demoskill.exceptions import DemoskillError
+from demoskill.segment import kernels
+from demoskill.segment.ardata import ARData
+from demoskill.segment.features import sample_shared_features, sample_unique_features
+from demoskill.segment.hyper import sample_hyper
+from demoskill.segment.mniw import MNIWPrior
+from demoskill.segment.modes import sample_modes
+from demoskill.segment.params import sample_eta, sample_theta_all
+from demoskill.segment.splitmerge import split_merge
+from demoskill.segment.state import ChainState, compute_stats
+
+MOVES = ("shared_features", "unique_features", "modes", "split_merge", "eta", "theta", "hyper")
+HYPERPARAMETERS = ("gamma", "alpha", "kappa", "c")
+BIRTH_PROPOSALS = ("prior", "data")
+INITS = ("one_shared", "unique_blocks")
+
+
+@dataclass(frozen=True)
+class SamplerSettings:
+    """Everything a chain needs besides the data.
+
+    Parameters
+    ----------
+    prior : MNIWPrior
+        Prior of every skill's ``(A, Sigma)``.
+    order : int
+        AR order ``r``.
+    gamma, alpha, kappa, c : float
+        Initial IBP mass, transition concentration, sticky bias, IBP concentration.
+    gamma_prior, alpha_prior, kappa_prior, c_prior : (shape, rate)
+        Gamma hyperpriors (rate parametrisation).
+    sample_hyper : tuple of str
+        Which of ``("gamma", "alpha", "kappa", "c")`` the ``hyper`` move updates.
+    moves : tuple of str
+        Which moves a sweep runs (subset of :data:`MOVES`, run in the canonical order).
+    split_merge_trials : int
+        Split-merge trials per sweep.
+    birth_proposal : {"data", "prior"}
+        Proposal of a newborn skill's ``theta``: the 50/50 prior / windowed-posterior mixture,
+        or the prior.
+    max_skills : int or None
+        Cap on ``K+``: births and splits beyond it are rejected (exact enumeration).
+    init : {"unique_blocks", "one_shared"}
+        ``init_blocks`` unique contiguous blocks per demo (default), or one skill shared by all
+        demos.
+    init_blocks : int
+        Blocks per demo for ``init="unique_blocks"``.
+    hyper_step : float
+        Standard deviation of the log-scale random walk of ``alpha``, ``kappa``, ``c``.
+    hyper_mh_steps : int
+        Metropolis steps per hyperparameter per sweep.
+    """
+
+    prior: MNIWPrior
+    order: int = 1
+    gamma: float = 5.0
+    alpha: float = 1.0
+    kappa: float = 25.0
+    c: float = 1.0
+    gamma_prior: tuple[float, float] = (1.0, 1.0)
+    alpha_prior: tuple[float, float] = (1.0, 1.0)
+    kappa_prior: tuple[float, float] = (1.0, 0.01)
+    c_prior: tuple[float, float] = (1.0, 1.0)
+    sample_hyper: tuple[str, ...] = HYPERPARAMETERS
+    moves: tuple[str, ...] = MOVES
+    split_merge_trials: int = 5
+    birth_proposal: str = "data"
+    max_skills: int | None = None
+    init: str = "unique_blocks"
+    init_blocks: int = 5
+    hyper_step: float = 0.3
+    hyper_mh_steps: int = 3
+
+    def validate(self) -> None:
+        """Raise :class:`DemoskillError` naming the first bad setting."""
+        if not isinstance(self.prior, MNIWPrior):
+            raise DemoskillError(f"prior must be an MNIWPrior; got {type(self.prior).__name__}")
+        for name in ("gamma", "alpha", "c"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise DemoskillError(f"{name} must be a positive number; got {value!r}")
+        if not (np.isfinite(self.kappa) and self.kappa >= 0):
+            raise DemoskillError(f"kappa must be >= 0; got {self.kappa!r}")
+        for name in ("gamma_prior", "alpha_prior", "kappa_prior", "c_prior"):
+            value = getattr(self, name)
+            if len(value) != 2 or not all(np.isfinite(v) and v > 0 for v in value):
+                raise DemoskillError(f"{name} must be (shape, rate) > 0; got {value!r}")
+        bad = [m for m in self.moves if m not in MOVES]
+        if bad:
+            raise DemoskillError(f"unknown moves {bad}; choose from {MOVES}")
+        bad = [h for h in self.sample_hyper if h not in HYPERPARAMETERS]
+        if bad:
+            raise DemoskillError(f"unknown hyperparameters {bad}; choose from {HYPERPARAMETERS}")
+        if self.birth_proposal not in BIRTH_PROPOSALS:
+            raise DemoskillError(
+                f"birth_proposal must be one of {BIRTH_PROPOSALS}; got {self.birth_proposal!r}"
+            )
+        if self.init not in INITS:
+            raise DemoskillError(f"init must be one of {INITS}; got {self.init!r}")
+        if int(self.split_merge_trials) < 0:
+            raise DemoskillError(
+                f"split_merge_trials must be >= 0; got {self.split_merge_trials!r}"
+            )
+        if self.max_skills is not None and int(self.max_skills) < 1:
+            raise DemoskillError(f"max_skills must be >= 1 or None; got {self.max_skills!r}")
+        if self.prior.n_regressors != self.prior.n_dims * self.order:
+            raise DemoskillError(
+                f"prior has {self.prior.n_regressors} regressors; AR order {self.order} with "
+                f"D = {self.prior.n_dims} needs {self.prior.n_dims * self.order}"
+            )
+
+    def to_dict(self) -> dict:
+        """JSON-ready settings (the prior as lists)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "prior"}
+        out["prior"] = {
+            "M": self.prior.M.tolist(),
+            "K": self.prior.K.tolist(),
+            "nu0": self.prior.nu0,
+            "S0": self.prior.S0.tolist(),
+        }
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class ChainResult:
+    """A finished chain: its final state and per-sweep traces."""
+
+    state: ChainState
+    log_likelihood_trace: np.ndarray
+    n_skills_trace: np.ndarray
+
+    @property
+    def log_likelihood(self) -> float:
+        return float(self.log_likelihood_trace[-1]) if self.log_likelihood_trace.size else np.nan
+
+
+def skill_log_likelihoods(state: ChainState, data: ARData) -> np.ndarray:
+    """``(n_steps, K)``: :math:`\\log N(y_t; A_k \\tilde y_t, \\Sigma_k)`, all steps and skills.
+
+    Cached on the state for the same ``data`` object until the AR parameters change.
+    """
+    cached = state.cache.get("log_lik")
+    if cached is not None and cached[0] is data and cached[1] == state.theta_version:
+        return cached[2]
+    log_lik = kernels.ar_log_likelihoods(data.Y, data.X, state.A, state.L_sigma)
+    state.cache["log_lik"] = (data, state.theta_version, log_lik)
+    return log_lik
+
+
+def log_likelihood(state: ChainState, data: ARData) -> float:
+    """:math:`\\log p(y \\mid F, \\theta, \\eta)`, modes marginalised (forward algorithm).
+
+    The quantity that selects the best chain (Fox et al. 2009; Niekum et al. 2012).
+    """
+    log_lik = skill_log_likelihoods(state, data)
+    return float(
+        sum(
+            kernels.forward_log_likelihood(
+                log_lik[data.demo_slice(i)], state.eta[i], state.active(i).astype(np.int64)
+            )
+            for i in range(state.n_demos)
+        )
+    )
+
+
+def init_state(data: ARData, settings: SamplerSettings, rng: np.random.Generator) -> ChainState:
+    """The starting state: features and modes by ``settings.init``, then η and θ drawn."""
+    settings.validate()
+    N = data.n_demos
+    lengths = data.lengths
+    if settings.init == "one_shared":
+        features = np.ones((N, 1), dtype=bool)
+        modes = [np.zeros(int(T), dtype=np.int64) for T in lengths]
+    else:
+        blocks = [max(1, min(settings.init_blocks, int(T))) for T in lengths]
+        if settings.max_skills is not None:
+            blocks = _cap_blocks(blocks, int(settings.max_skills))
+        features = np.zeros((N, sum(blocks)), dtype=bool)
+        modes = []
+        first = 0
+        for i, (T, b) in enumerate(zip(lengths, blocks, strict=True)):
+            features[i, first : first + b] = True
+            modes.append(first + (np.arange(int(T)) * b // int(T)).astype(np.int64))
+            first += b
+    K = features.shape[1]
+    D, Dr = settings.prior.n_dims, settings.prior.n_regressors
+    state = ChainState(
+        features=features,
+        modes=modes,
+        A=np.zeros((K, D, Dr)),
+        Sigma=np.tile(np.eye(D), (K, 1, 1)),
+        eta=[np.ones((K, K)) for _ in range(N)],
+        gamma=float(settings.gamma),
+        alpha=float(settings.alpha),
+        kappa=float(settings.kappa),
+        c=float(settings.c),
+    )
+    state.stats = compute_stats(state, data.Y, data.X)
+    sample_eta(state, rng)
+    sample_theta_all(state, settings.prior, rng)
+    return state
+
+
+def _cap_blocks(blocks: list[int], cap: int) -> list[int]:
+    blocks = list(blocks)
+    while sum(blocks) > cap and max(blocks) > 1:
+        blocks[int(np.argmax(blocks))] -= 1
+    if sum(blocks) > cap:
+        raise DemoskillError(f"max_skills = {cap} is below the number of demos ({len(blocks)})")
+    return blocks
+
+
+def sweep(
+    state: ChainState, data: ARData, settings: SamplerSettings, rng: np.random.Generator
+) -> ChainState:
+    """One sweep of the moves in ``settings.moves`` (mutates and returns ``state``)."""
+    moves = settings.moves
+    if {"shared_features", "unique_features", "modes"} & set(moves):
+        log_lik = skill_log_likelihoods(state, data)
+        demo_ll = None
+        if "shared_features" in moves:
+            demo_ll = sample_shared_features(state, data, settings, rng, log_lik)
+        if "unique_features" in moves:
+            log_lik = sample_unique_features(state, data, settings, rng, log_lik, demo_ll)
+        if "modes" in moves:
+            sample_modes(state, data, rng, log_lik)
+        state.stats = compute_stats(state, data.Y, data.X)
+    if "split_merge" in moves:
+        split_merge(state, data, settings, rng)
+    if "eta" in moves:
+        sample_eta(state, rng)
+    if "theta" in moves:
+        sample_theta_all(state, settings.prior, rng)
+    if "hyper" in moves:
+        sample_hyper(state, settings, rng)
+    owned = state.features.any(axis=0)
+    owned[: state.n_known] = True
+    state.keep_skills(owned)
+    return state
+
+
+def run_chain(
+    data: ARData,
+    settings: SamplerSettings,
+    seed: SeedLike,
+    iters: int,
+    callback: Callable[[int, ChainState], None] | None = None,
+) -> ChainResult:
+    """Initialise and run one chain for ``iters`` sweeps.
+
+    Parameters
+    ----------
+    seed : None, int, SeedSequence or Generator
+        The chain's random stream.
+    callback : callable(sweep_index, state), optional
+        Called after every sweep (progress, tests). It must not modify the state.
+
+    Returns
+    -------
+    ChainResult
+        Final state, ``log_likelihood`` (:func:`log_likelihood`) and ``K+`` after each sweep.
+    """
+    settings.validate()
+    rng = as_generator(seed)
+    state = init_state(data, settings, rng)
+    ll_trace = np.empty(int(iters))
+    k_trace = np.empty(int(iters), dtype=np.int64)
+    for it in range(int(iters)):
+        sweep(state, data, settings, rng)
+        ll_trace[it] = log_likelihood(state, data)
+        k_trace[it] = state.n_skills
+        if callback is not None:
+            callback(it, state)
+    return ChainResult(state, ll_trace, k_trace)

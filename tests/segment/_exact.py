@@ -1,0 +1,271 @@
+"""Exact posterior over (F, z) of a tiny BP-AR-HMM, by enumeration (test helper).
+
+Written independently of the sampler: nothing from ``demoskill.segment`` is imported. The model
+is the one of ``../shared/reference/bparhmm.md`` with D = 1, AR order 1 and fixed
+hyperparameters (gamma, alpha, kappa, c); theta and eta are integrated out:
+
+- theta_k = (a_k, s2_k): s2_k ~ InvGamma(nu0 / 2, S0 / 2) (the scalar inverse-Wishart
+  IW(nu0, S0)), a_k | s2_k ~ N(M, s2_k / K) (the scalar matrix normal with column precision K).
+  ``log_marginal_likelihood`` is the normal-inverse-gamma evidence of the steps assigned to
+  one skill, derived here from the conjugate update (and checked against numerical integration
+  in the tests).
+- eta: row j of demo i's transitions is pi_j ~ Dir(alpha + kappa e_j) over the demo's active
+  skills, so the modes have the Dirichlet-multinomial probability of their transition counts;
+  z_1 is uniform over the demo's active skills.
+- F: the two-parameter Indian buffet process with mass gamma and concentration c, truncated to
+  at most ``max_skills`` features (the sampler rejects moves beyond the cap, so it targets the
+  truncated posterior). Rows with no feature have probability 0 automatically: their modes
+  cannot be drawn.
+
+Labels and the canonical form
+-----------------------------
+The sampler stores F as an N x K+ matrix whose columns are in an arbitrary order (its history),
+with no all-zero column, and z indexes those columns. Column order carries no information, so
+states are compared as equivalence classes under permuting the columns of F together with the
+values of z.
+
+*Labelled probability.* Give the class [F] of the IBP (Ghahramani, Griffiths & Sollich 2007,
+two-parameter form)
+
+    P([F]) = (gamma c)^K+ / prod_h K_h!  exp(-gamma sum_{i=1..N} c / (c + i - 1))
+             prod_k B(m_k, N - m_k + c)
+
+(K_h = number of columns with ownership pattern h, m_k = owners of column k) to its
+K+! / prod_h K_h! distinct column orders equally, so that one labelled matrix has
+
+    P(F) = (gamma c)^K+ / K+!  exp(...)  prod_k B(m_k, N - m_k + c).
+
+p(z | F) and p(y | z) are equivariant under relabelling, so the labelled joint
+P(F) p(z | F) p(y | z) is too.
+
+*Canonical key.* Used skills are renamed 0, 1, ... in order of first use (scanning demo 0's
+steps, then demo 1's, ...); the key is (the ownership pattern of each used skill in that order,
+the sorted multiset of patterns of the owned-but-unused skills, the renamed z). Two labelled
+states have the same key iff a column permutation maps one to the other.
+
+*Class probability.* Summing the labelled joint over all labelled states with one key gives
+the class probability. In closed form: a permutation fixes (F, z) iff it only permutes unused
+columns of equal pattern (a used column cannot move without changing z), so a class has
+K+! / prod_h U_h! labelled members (U_h = unused columns with pattern h) and
+
+    P(class) = (gamma c)^K+ / prod_h U_h!  exp(...)  prod_k B(...)  p(z | F) p(y | z).
+
+``exact_posterior`` enumerates labelled states and sums; ``class_log_weight`` is the closed form;
+the tests check that they agree.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import betaln, gammaln, logsumexp
+
+Key = tuple[tuple[tuple[int, ...], ...], tuple[tuple[int, ...], ...], tuple[tuple[int, ...], ...]]
+
+
+@dataclass(frozen=True)
+class TinyModel:
+    """Fixed hyperparameters of the enumerated model (scalar MNIW prior, IBP, sticky HMM)."""
+
+    gamma: float = 1.0
+    c: float = 1.0
+    alpha: float = 1.0
+    kappa: float = 2.0
+    M: float = 0.0
+    K: float = 1.0
+    nu0: float = 3.0
+    S0: float = 1.0
+    max_skills: int = 3
+
+
+def log_marginal_likelihood(y: np.ndarray, x: np.ndarray, model: TinyModel) -> float:
+    """log p(y | x) for y_t = a x_t + e_t, e_t ~ N(0, s2), with (a, s2) normal-inverse-gamma.
+
+    Prior a | s2 ~ N(M, s2 / K), s2 ~ InvGamma(nu0/2, S0/2). Posterior precision
+    K_n = K + sum x^2, mean m_n = (K M + sum x y) / K_n, shape a_n = (nu0 + n)/2, rate
+    b_n = S0/2 + (sum y^2 + K M^2 - K_n m_n^2)/2; evidence
+    (2 pi)^(-n/2) sqrt(K / K_n) Gamma(a_n) / Gamma(a_0) b_0^a_0 / b_n^a_n.
+    """
+    y = np.asarray(y, float)
+    x = np.asarray(x, float)
+    n = y.size
+    if n == 0:
+        return 0.0
+    k_n = model.K + np.sum(x * x)
+    m_n = (model.K * model.M + np.sum(x * y)) / k_n
+    a_0, b_0 = model.nu0 / 2, model.S0 / 2
+    a_n = a_0 + n / 2
+    b_n = b_0 + 0.5 * (np.sum(y * y) + model.K * model.M**2 - k_n * m_n**2)
+    return float(
+        -0.5 * n * math.log(2 * math.pi)
+        + 0.5 * (math.log(model.K) - math.log(k_n))
+        + gammaln(a_n)
+        - gammaln(a_0)
+        + a_0 * math.log(b_0)
+        - a_n * math.log(b_n)
+    )
+
+
+def log_ibp_labelled(F: np.ndarray, model: TinyModel) -> float:
+    """log P(F) of one labelled matrix (no zero columns): (gamma c)^K+ / K+! exp(...) prod B."""
+    n_demos, k_plus = F.shape
+    m = F.sum(axis=0)
+    harmonic = sum(model.c / (model.c + i) for i in range(n_demos))
+    return float(
+        k_plus * math.log(model.gamma * model.c)
+        - gammaln(k_plus + 1)
+        - model.gamma * harmonic
+        + np.sum(betaln(m, n_demos - m + model.c))
+    )
+
+
+def log_modes_given_features(z: Sequence[np.ndarray], F: np.ndarray, model: TinyModel) -> float:
+    """log p(z | F): z_1 uniform over the active skills, Dirichlet-multinomial transitions."""
+    total = 0.0
+    for i, zi in enumerate(z):
+        active = np.flatnonzero(F[i])
+        if not np.all(np.isin(zi, active)):
+            return -math.inf
+        n_active = active.size
+        total -= math.log(n_active)
+        counts = Counter(zip(zi[:-1].tolist(), zi[1:].tolist(), strict=True))
+        for j in active:
+            row = np.array([counts.get((int(j), int(k)), 0) for k in active], float)
+            prior = model.alpha + model.kappa * (active == j)
+            total += gammaln(prior.sum()) - gammaln(prior.sum() + row.sum())
+            total += float(np.sum(gammaln(prior + row) - gammaln(prior)))
+    return total
+
+
+def log_data_given_modes(
+    ys: Sequence[np.ndarray], xs: Sequence[np.ndarray], z: Sequence[np.ndarray], model: TinyModel
+) -> float:
+    """log p(y | z) with theta integrated out, skill by skill."""
+    y_all = np.concatenate(ys)
+    x_all = np.concatenate(xs)
+    z_all = np.concatenate(z)
+    return sum(
+        log_marginal_likelihood(y_all[z_all == k], x_all[z_all == k], model)
+        for k in np.unique(z_all)
+    )
+
+
+def canonical_key(F: np.ndarray, z: Sequence[np.ndarray]) -> Key:
+    """Label-invariant form of (F, z); see the module docstring."""
+    F = np.asarray(F, bool)
+    order: list[int] = []
+    for zi in z:
+        for k in np.asarray(zi).tolist():
+            if k not in order:
+                order.append(k)
+    rename = {k: new for new, k in enumerate(order)}
+    used = tuple(tuple(int(v) for v in F[:, k]) for k in order)
+    unused = tuple(
+        sorted(tuple(int(v) for v in F[:, k]) for k in range(F.shape[1]) if k not in rename)
+    )
+    modes = tuple(tuple(rename[k] for k in np.asarray(zi).tolist()) for zi in z)
+    return used, unused, modes
+
+
+def class_log_weight(key: Key, ys, xs, model: TinyModel) -> float:
+    """Closed-form unnormalised log probability of one canonical class (module docstring)."""
+    used, unused, modes = key
+    columns = list(used) + list(unused)
+    F = np.array(columns, dtype=bool).T
+    z = [np.array(m, dtype=np.int64) for m in modes]
+    log_perm = sum(gammaln(u + 1) for u in Counter(unused).values())
+    return (
+        log_ibp_labelled(F, model)
+        + gammaln(F.shape[1] + 1)
+        - log_perm
+        + log_modes_given_features(z, F, model)
+        + log_data_given_modes(ys, xs, z, model)
+    )
+
+
+def ar1_design(arrays: Sequence[np.ndarray]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Targets y_t (t >= 1) and regressors y_{t-1} of each scalar series."""
+    ys = [np.asarray(a, float).reshape(-1)[1:] for a in arrays]
+    xs = [np.asarray(a, float).reshape(-1)[:-1] for a in arrays]
+    return ys, xs
+
+
+def exact_posterior(
+    arrays: Sequence[np.ndarray],
+    model: TinyModel,
+    allowed: Callable[[Key], bool] | None = None,
+) -> dict[Key, float]:
+    """Posterior probability of every canonical class of (F, z), by labelled enumeration.
+
+    Parameters
+    ----------
+    arrays : sequence of 1-D arrays
+        The scalar demonstrations (row 0 conditions, rows 1.. are modelled).
+    model : TinyModel
+    allowed : callable, optional
+        Restrict the support (e.g. to the classes a subset of moves can reach from its start),
+        renormalising.
+    """
+    ys, xs = ar1_design(arrays)
+    n_demos = len(ys)
+    patterns = [p for p in itertools.product((0, 1), repeat=n_demos) if any(p)]
+    log_weights: dict[Key, list[float]] = {}
+    for k_plus in range(1, model.max_skills + 1):
+        for columns in itertools.product(patterns, repeat=k_plus):
+            F = np.array(columns, dtype=bool).T
+            if not F.any(axis=1).all():
+                continue
+            log_f = log_ibp_labelled(F, model)
+            per_demo = [
+                itertools.product(np.flatnonzero(F[i]).tolist(), repeat=ys[i].size)
+                for i in range(n_demos)
+            ]
+            for z_tuple in itertools.product(*per_demo):
+                z = [np.array(zi, dtype=np.int64) for zi in z_tuple]
+                key = canonical_key(F, z)
+                if allowed is not None and not allowed(key):
+                    continue
+                lw = log_f + log_modes_given_features(z, F, model)
+                lw += log_data_given_modes(ys, xs, z, model)
+                log_weights.setdefault(key, []).append(lw)
+    keys = list(log_weights)
+    lw = np.array([logsumexp(log_weights[k]) for k in keys])
+    p = np.exp(lw - logsumexp(lw))
+    return dict(zip(keys, p.tolist(), strict=True))
+
+
+def pooled_chi_square(
+    counts: Counter, probs: dict[Key, float], min_expected: float = 5.0
+) -> tuple[float, int, int]:
+    """Pearson chi-square of observed counts against probabilities, rare cells pooled.
+
+    Cells with expected count below ``min_expected`` are pooled into one cell (and, if that
+    pooled cell is still too small, merged with the smallest regular cell). Observed keys
+    missing from ``probs`` (impossible states) are returned separately as the third value.
+
+    Returns
+    -------
+    statistic, degrees of freedom, number of observations outside the support
+    """
+    n = sum(counts.values())
+    outside = sum(v for k, v in counts.items() if k not in probs)
+    ordered = sorted(probs, key=lambda k: -probs[k])
+    expected = np.array([probs[k] * n for k in ordered])
+    observed = np.array([counts.get(k, 0) for k in ordered], float)
+    big = expected >= min_expected
+    exp_cells = list(expected[big])
+    obs_cells = list(observed[big])
+    if (~big).any():
+        exp_cells.append(expected[~big].sum())
+        obs_cells.append(observed[~big].sum())
+        if exp_cells[-1] < min_expected and len(exp_cells) > 1:
+            exp_cells[-2] += exp_cells.pop()
+            obs_cells[-2] += obs_cells.pop()
+    e = np.array(exp_cells)
+    o = np.array(obs_cells)
+    return float(np.sum((o - e) ** 2 / e)), len(e) - 1, outside

@@ -1,0 +1,108 @@
+"""BPARHMM: labels per input row, compact skill ids, determinism across jobs, errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from demoskill.demo import Demonstration
+from demoskill.exceptions import DemoskillError, NotFittedError
+from demoskill.segment import BPARHMM, Segmentation
+from demoskill.segment.ardata import make_ar_data
+from demoskill.segment.estimator import labels_from_modes
+
+
+def _demos(rng: np.random.Generator, n: int = 3, T: int = 60) -> list[np.ndarray]:
+    out = []
+    for i in range(n):
+        y = np.zeros((T + i, 2))
+        for t in range(1, T + i):
+            a, s = (0.9, 0.1) if (t // 15) % 2 == 0 else (-0.5, 1.0)
+            y[t] = a * y[t - 1] + s * rng.standard_normal(2)
+        out.append(y)
+    return out
+
+
+def test_labels_copy_the_first_ar_step_and_are_compact() -> None:
+    arrays = [np.zeros((6, 1)), np.zeros((5, 1))]
+    data = make_ar_data(arrays, 2)
+    modes = [np.array([7, 7, 3, 3]), np.array([9, 3, 7])]
+    labels = labels_from_modes(modes, data)
+    np.testing.assert_array_equal(labels[0], [0, 0, 0, 0, 1, 1])
+    np.testing.assert_array_equal(labels[1], [2, 2, 2, 1, 0])
+
+
+def test_fit_returns_one_label_per_row(rng: np.random.Generator) -> None:
+    arrays = _demos(rng)
+    demos = [
+        Demonstration(times=np.arange(len(a)) * 0.1, values=a, channels=("a", "b"), name=f"d{i}")
+        for i, a in enumerate(arrays)
+    ]
+    model = BPARHMM(order=2)
+    seg = model.fit(demos, chains=2, iters=15, seed=4)
+    assert isinstance(seg, Segmentation) and seg is model.segmentation_
+    assert [d.name for d in seg.demos] == ["d0", "d1", "d2"]
+    for d, a in zip(seg.demos, arrays, strict=True):
+        assert d.labels.shape == (len(a),)
+        assert d.labels[0] == d.labels[1] == d.labels[2]  # the first r = 2 rows copy row 3
+    first = [int(k) for d in seg.demos for k in d.labels]
+    order = list(dict.fromkeys(first))
+    assert order == list(range(len(order)))  # ids 0..K-1 by first appearance
+    assert len(seg.chains) == 2 and 0 <= seg.best_chain < 2
+    lls = [c.log_likelihood for c in seg.chains]
+    assert seg.best_chain == int(np.argmax(lls))
+    assert all(c.log_likelihood_trace.shape == (15,) for c in seg.chains)
+    other = model.segmentation(chain=1 - seg.best_chain)
+    assert other.best_chain == seg.best_chain
+    assert seg.settings["normalize"] is True and seg.settings["order"] == 2
+
+
+def test_same_seed_same_result_for_any_jobs(rng: np.random.Generator, tmp_path: Path) -> None:
+    arrays = _demos(rng)
+    a = BPARHMM().fit(arrays, chains=3, iters=8, seed=21, jobs=1)
+    calls = []
+    b = BPARHMM().fit(
+        arrays, chains=3, iters=8, seed=21, jobs=2, progress=lambda d, t: calls.append((d, t))
+    )
+    assert [c.seed for c in a.chains] == [c.seed for c in b.chains]
+    for ca, cb in zip(a.chains, b.chains, strict=True):
+        np.testing.assert_array_equal(ca.log_likelihood_trace, cb.log_likelihood_trace)
+    for da, db in zip(a.demos, b.demos, strict=True):
+        np.testing.assert_array_equal(da.labels, db.labels)
+    assert calls and calls[-1] == (24, 24)
+    c = BPARHMM().fit(arrays, chains=3, iters=8, seed=22)
+    assert [x.seed for x in c.chains] != [x.seed for x in a.chains]
+    path = tmp_path / "seg.json"
+    a.save(path)
+    loaded = Segmentation.load(path)
+    np.testing.assert_array_equal(loaded.demos[0].labels, a.demos[0].labels)
+
+
+def test_bad_input_is_a_clear_error(rng: np.random.Generator) -> None:
+    arrays = _demos(rng)
+    with pytest.raises(NotFittedError):
+        BPARHMM().segmentation()
+    with pytest.raises(DemoskillError, match="library"):
+        BPARHMM().fit(arrays, chains=1, iters=1, library=object())
+    with pytest.raises(DemoskillError, match="chains"):
+        BPARHMM().fit(arrays, chains=0)
+    with pytest.raises(DemoskillError, match="demos\\[1\\]"):
+        BPARHMM(normalize=False).fit([arrays[0], arrays[1][:, :1]], chains=1, iters=1)
+    with pytest.raises(DemoskillError, match="kappa"):
+        BPARHMM(kappa=-3.0).fit(arrays, chains=1, iters=1)
+    with pytest.raises(DemoskillError, match="no demonstrations"):
+        BPARHMM().fit([], chains=1, iters=1)
+
+
+@pytest.mark.slow
+def test_mocap6_paper_protocol(mocap6_dir: Path) -> None:
+    """10 chains x 1000 sweeps, best chain: Hamming distance <= 0.30 to the human labels."""
+    from demoskill.segment.metrics import hamming_distance
+
+    names = [n.strip() for n in (mocap6_dir / "labels" / "sequence-order.txt").read_text().split()]
+    demos = [np.loadtxt(mocap6_dir / "demos" / f"{n}.dat") for n in names]
+    truth = [np.loadtxt(mocap6_dir / "labels" / f"{n}.dat").astype(int) for n in names]
+    seg = BPARHMM().fit(demos, chains=10, iters=1000, seed=0, jobs=2)
+    assert hamming_distance(truth, seg.labels) <= 0.30

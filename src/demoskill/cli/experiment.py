@@ -1,0 +1,105 @@
+"""``demoskill experiment``: the paper's experiments, end to end, in the MuJoCo simulation.
+
+    demoskill experiment pick-place --out DIR [--random N] [--seed S] [--chains C] [--iters I]
+                                    [--jobs J] [--segmentation bparhmm|truth] [--quiet]
+
+Each experiment is a sub-command of ``experiment`` with its own options; it writes
+``DIR/results.json``, ``DIR/report.md`` and its figures, and prints one line per stage on
+standard error (nothing with ``--quiet``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer; got {value}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0; got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0; got {value}")
+    return value
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "experiment",
+        help="run one of the paper's experiments in simulation",
+        description="Run one of the paper's experiments end to end in the MuJoCo simulation.",
+    )
+    experiments = parser.add_subparsers(dest="experiment", metavar="EXPERIMENT", required=True)
+    _register_pick_place(experiments)
+    # Experiments 2 and 3 of the paper register here, one function each:
+    #   _register_library(experiments)     -> "library"    (Experiment 2: using a skill library)
+    #   _register_whiteboard(experiments)  -> "whiteboard" (Experiment 3: the whiteboard survey)
+
+
+def _add_common(parser: argparse.ArgumentParser) -> None:
+    """Options every experiment takes."""
+    parser.add_argument("--out", required=True, metavar="DIR", help="folder for the results")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument(
+        "--jobs",
+        type=_positive_int,
+        default=None,
+        help=f"worker processes (default: the CPU count, {os.cpu_count()})",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def _register_pick_place(experiments: argparse._SubParsersAction) -> None:
+    parser = experiments.add_parser(
+        "pick-place",
+        help="Experiment 1: pick and place learned from 5 demonstrations",
+        description="Experiment 1 of Niekum et al. (2012): learn pick and place from 5 "
+        "scripted demonstrations (segmentation, frames, DMPs) and replay it with physics in "
+        "5 fixed and N random novel scenes.",
+    )
+    _add_common(parser)
+    parser.add_argument(
+        "--random", type=_count, default=100, metavar="N", help="random novel scenes (100)"
+    )
+    parser.add_argument("--chains", type=_positive_int, default=10, help="MCMC chains (10)")
+    parser.add_argument("--iters", type=_positive_int, default=1000, help="sweeps per chain (1000)")
+    parser.add_argument(
+        "--segmentation",
+        choices=("bparhmm", "truth"),
+        default="bparhmm",
+        help="'truth': use the demonstrator's true phases (an oracle ablation)",
+    )
+    parser.set_defaults(func=_run_pick_place)
+
+
+def _run_pick_place(args: argparse.Namespace) -> int:
+    from demoskill.experiments.pickplace import run_pick_place
+
+    results = run_pick_place(
+        args.out,
+        n_random=args.random,
+        seed=args.seed,
+        chains=args.chains,
+        iters=args.iters,
+        jobs=args.jobs,
+        segmentation=args.segmentation,
+        progress=not args.quiet,
+    )
+    if not args.quiet:
+        print(
+            f"pick-place: fixed novel scenes {results['success_rate']:.0%}, random "
+            f"{results['random_successes']}/{results['random_trials']}, "
+            f"{results['wall_time_s']:.0f} s; report: {os.path.join(args.out, 'report.md')}"
+        )
+    return 0

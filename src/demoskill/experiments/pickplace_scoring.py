@@ -1,0 +1,275 @@
+"""Scoring Experiment 1 against the scripted demonstrator's true phases (never seen by the learner).
+
+The demonstrator records its phases (reach_red, descend_red, grasp, lift_red, home_1,
+reach_green, descend_green, release, lift_green, home_2) in each demonstration's metadata. Here
+they are grouped into the task's steps (:data:`TASK_STEPS`: pick up the red block, return home,
+place it on the green block, return home), whose boundaries a segmentation should recover
+within :data:`BOUNDARY_TOLERANCE_S`; each phase's majority skill should be the same in every
+demonstration; and each segment's detected frame should be the frame of the phase it completes
+(:data:`PHASE_FRAMES`). A finer grouping (:data:`ORACLE_STEPS`) gives the oracle segmentation
+of the ``truth`` ablation (:func:`truth_segmentation`).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from demoskill.demo import Demonstration
+from demoskill.exceptions import SimulationError
+from demoskill.frames import ROBOT_FRAME, FrameAssignment
+from demoskill.segment.result import Segmentation
+
+#: An estimated boundary this close (seconds) to a true one recovers it (the issue's 1 s).
+BOUNDARY_TOLERANCE_S = 1.0
+
+#: The task as the issue states it, each step a run of the demonstrator's phases: pick up the
+#: red block, return home, place it on the green block, return home. The *true task
+#: boundaries* a segmentation must recover are where these steps change.
+TASK_STEPS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("pick_red", ("reach_red", "descend_red", "grasp", "lift_red")),
+    ("home", ("home_1",)),
+    ("place_green", ("reach_green", "descend_green", "release", "lift_green")),
+    ("home", ("home_2",)),
+)
+
+#: The oracle segmentation of the ``truth`` ablation: the task steps split where the hand
+#: stops above a block, so that every segment ends at a pose fixed in one frame (above the
+#: red block, home, above the green block) and its DMP needs no goal inside the segment.
+#: Steps with the same name (the two returns home) share a skill.
+ORACLE_STEPS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("reach_red", ("reach_red",)),
+    ("pick_red", ("descend_red", "grasp", "lift_red")),
+    ("home", ("home_1",)),
+    ("reach_green", ("reach_green",)),
+    ("place_green", ("descend_green", "release", "lift_green")),
+    ("home", ("home_2",)),
+)
+
+#: The frame each phase of the demonstrator acts in: the frame a segment ending with that
+#: phase should get.
+PHASE_FRAMES: Mapping[str, str] = {
+    "reach_red": "red_block",
+    "descend_red": "red_block",
+    "grasp": "red_block",
+    "lift_red": "red_block",
+    "home_1": ROBOT_FRAME,
+    "reach_green": "green_block",
+    "descend_green": "green_block",
+    "release": "green_block",
+    "lift_green": "green_block",
+    "home_2": ROBOT_FRAME,
+}
+
+
+# -- the true phases (scoring only) -----------------------------------------------------------
+def true_phases(demo: Demonstration) -> list[tuple[str, float, float]]:
+    """The demonstrator's phases ``(name, start s, end s)`` from ``demo.metadata["phases"]``.
+
+    Raises
+    ------
+    SimulationError
+        If the demonstration was not made by the scripted demonstrator (no phases recorded).
+    """
+    phases = demo.metadata.get("phases")
+    if not phases:
+        raise SimulationError(
+            f"demonstration {demo.name!r} has no true phases in its metadata; only the "
+            "scripted demonstrator's recordings can be scored"
+        )
+    return [(str(p["name"]), float(p["start"]), float(p["end"])) for p in phases]
+
+
+def task_boundaries(
+    phases: Sequence[tuple[str, float, float]],
+    steps: Sequence[tuple[str, Sequence[str]]] = TASK_STEPS,
+) -> list[float]:
+    """Times (s) where one step of ``steps`` (default :data:`TASK_STEPS`) ends and the next
+    begins; phases no step names count as steps of their own."""
+    step_of = {phase: step for step, (_, members) in enumerate(steps) for phase in members}
+    boundaries = []
+    for (name, _, end), (next_name, _, _) in itertools.pairwise(phases):
+        if step_of.get(name, name) != step_of.get(next_name, next_name):
+            boundaries.append(end)
+    return boundaries
+
+
+def phase_index_of_rows(
+    times: np.ndarray, phases: Sequence[tuple[str, float, float]]
+) -> np.ndarray:
+    """Index into ``phases`` of the phase each time belongs to (``start <= t < end``).
+
+    Times before the first phase get phase 0, times at or after the last end the last phase.
+    """
+    ends = np.array([end for _, _, end in phases])
+    return np.minimum(np.searchsorted(ends, times, side="right"), len(phases) - 1)
+
+
+def truth_labels(demo: Demonstration) -> np.ndarray:
+    """The oracle labels of ``demo``: one skill per step of :data:`ORACLE_STEPS`.
+
+    Steps with the same name (the two returns home) share a skill; skill ids are the order of
+    first appearance in :data:`ORACLE_STEPS` (reach_red 0, pick_red 1, home 2, reach_green 3,
+    place_green 4).
+    """
+    phases = true_phases(demo)
+    names = list(dict.fromkeys(name for name, _ in ORACLE_STEPS))
+    skill_of_phase = {
+        phase: names.index(step) for step, members in ORACLE_STEPS for phase in members
+    }
+    missing = [name for name, _, _ in phases if name not in skill_of_phase]
+    if missing:
+        raise SimulationError(
+            f"demonstration {demo.name!r} has phases {missing} that the pick-place task steps "
+            f"do not name (known: {sorted(skill_of_phase)})"
+        )
+    rows = phase_index_of_rows(demo.times, phases)
+    return np.array([skill_of_phase[phases[i][0]] for i in rows], dtype=np.int64)
+
+
+def truth_segmentation(demos: Sequence[Demonstration]) -> Segmentation:
+    """The demonstrator's true task steps as a :class:`Segmentation` (the oracle ablation)."""
+    return Segmentation.from_labels(
+        [truth_labels(d) for d in demos],
+        names=[d.name for d in demos],
+        settings={"method": "truth", "steps": [name for name, _ in ORACLE_STEPS]},
+    )
+
+
+# -- scoring the segmentation -----------------------------------------------------------------
+def estimated_boundaries(labels: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Times (s) of the estimated boundaries: midway between the last row of a segment and the
+    first row of the next."""
+    cuts = np.flatnonzero(np.diff(np.asarray(labels))) + 1
+    return 0.5 * (times[cuts - 1] + times[cuts])
+
+
+def score_boundaries(
+    labels: np.ndarray,
+    times: np.ndarray,
+    true: Sequence[float],
+    phase_ends: Sequence[float] | None = None,
+    tolerance: float = BOUNDARY_TOLERANCE_S,
+) -> dict[str, Any]:
+    """Which true boundaries have an estimated boundary within ``tolerance`` seconds.
+
+    Parameters
+    ----------
+    labels : (n_steps,) int
+        Estimated labels of one demonstration.
+    times : (n_steps,) s
+    true : sequence of float
+        The true boundaries to recover (s).
+    phase_ends : sequence of float, optional
+        Every boundary between the demonstrator's phases (s), a superset of ``true``; an
+        estimated boundary within ``tolerance`` of one of these is a real change of motion,
+        any other is *extra*. Default ``true``.
+    tolerance : float
+        Seconds (default :data:`BOUNDARY_TOLERANCE_S`).
+
+    Returns
+    -------
+    dict
+        ``true_s``, ``estimated_s``, ``nearest_error_s`` (signed time from each true boundary
+        to the nearest estimated one, ``None`` if there is none), ``recovered`` (per true
+        boundary), ``all_recovered``, ``extra`` (the number of estimated boundaries away from
+        every phase boundary).
+    """
+    estimated = estimated_boundaries(labels, times)
+    errors: list[float | None] = []
+    for t in true:
+        nearest = None if estimated.size == 0 else estimated[np.argmin(np.abs(estimated - t))]
+        errors.append(None if nearest is None else float(nearest - t))
+    recovered = [e is not None and abs(e) <= tolerance for e in errors]
+    reference = np.asarray(true if phase_ends is None else phase_ends, dtype=float)
+    extra = sum(
+        1 for e in estimated if reference.size == 0 or np.min(np.abs(reference - e)) > tolerance
+    )
+    return {
+        "true_s": [round(float(t), 3) for t in true],
+        "estimated_s": [round(float(e), 3) for e in estimated],
+        "nearest_error_s": [None if e is None else round(e, 3) for e in errors],
+        "recovered": recovered,
+        "all_recovered": bool(all(recovered)),
+        "extra": int(extra),
+    }
+
+
+def phase_skills(
+    segmentation: Segmentation, demos: Sequence[Demonstration]
+) -> dict[str, dict[str, Any]]:
+    """Per demonstrator phase, the skill covering most of its rows in each demonstration.
+
+    Returns ``{phase: {"skills": [skill per demo, None if the demo lacks the phase],
+    "shared": bool}}``; ``shared`` means every demonstration has the same majority skill there.
+    """
+    table: dict[str, list[int | None]] = {}
+    for i, demo in enumerate(demos):
+        phases = true_phases(demo)
+        rows = phase_index_of_rows(demo.times, phases)
+        labels = segmentation.demos[i].labels
+        for p, (name, _, _) in enumerate(phases):
+            values = labels[rows == p]
+            skill = (
+                None
+                if values.size == 0
+                else int(np.bincount(values - values.min()).argmax() + values.min())
+            )
+            table.setdefault(name, [None] * len(demos))[i] = skill
+    return {
+        name: {"skills": skills, "shared": None not in skills and len(set(skills)) == 1}
+        for name, skills in table.items()
+    }
+
+
+def expected_frame(
+    end_time: float, phases: Sequence[tuple[str, float, float]]
+) -> tuple[str, str | None]:
+    """The true phase a segment ending at ``end_time`` completes, and that phase's frame.
+
+    The phase is the one whose end is nearest to ``end_time`` (a segment's goal is where it
+    ends; an estimated boundary a little early or late still names the same phase).
+    """
+    ends = np.array([end for _, _, end in phases])
+    name = phases[int(np.argmin(np.abs(ends - end_time)))][0]
+    return name, PHASE_FRAMES.get(name)
+
+
+def frame_report(
+    segmentation: Segmentation, frames: FrameAssignment, demos: Sequence[Demonstration]
+) -> list[dict[str, Any]]:
+    """One record per segment: its skill, frame, evidence and the frame its true phase needs.
+
+    ``meaningful`` is True when the detected frame is the true phase's frame; ``needs_frame``
+    when the segment's skill occurs in more than one demonstration (the paper's condition under
+    which a frame can be inferred at all).
+    """
+    demos_of_skill: dict[int, set[int]] = {}
+    for i in range(len(demos)):
+        for seg in segmentation.segments(i):
+            demos_of_skill.setdefault(seg.skill, set()).add(i)
+    records = []
+    for i, demo in enumerate(demos):
+        phases = true_phases(demo)
+        for j, seg_frame in enumerate(frames.demos[i].segments):
+            end_time = float(demo.times[seg_frame.end - 1])
+            phase, wanted = expected_frame(end_time, phases)
+            records.append(
+                {
+                    "demo": demo.name,
+                    "segment": j,
+                    "start_s": round(float(demo.times[seg_frame.start]), 3),
+                    "end_s": round(end_time, 3),
+                    "skill": int(seg_frame.skill),
+                    "frame": seg_frame.frame,
+                    "evidence": dict(seg_frame.evidence),
+                    "true_phase": phase,
+                    "expected_frame": wanted,
+                    "meaningful": seg_frame.frame == wanted,
+                    "needs_frame": len(demos_of_skill[seg_frame.skill]) > 1,
+                }
+            )
+    return records

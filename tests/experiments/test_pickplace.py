@@ -1,0 +1,269 @@
+"""Experiment 1 (pick and place): scoring helpers, and reduced runs asserting on results.json."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from demoskill.demo import Demonstration
+from demoskill.exceptions import SimulationError
+from demoskill.experiments.pickplace import run_pick_place, run_trials
+from demoskill.experiments.pickplace_scoring import (
+    ORACLE_STEPS,
+    PHASE_FRAMES,
+    TASK_STEPS,
+    estimated_boundaries,
+    expected_frame,
+    phase_index_of_rows,
+    phase_skills,
+    score_boundaries,
+    task_boundaries,
+    truth_labels,
+    truth_segmentation,
+)
+from demoskill.segment.result import Segmentation
+
+#: The demonstrator's phases at speed 1 (name, start, end), as its metadata records them.
+PHASES = [
+    ("reach_red", 0.0, 2.0),
+    ("descend_red", 2.0, 3.0),
+    ("grasp", 3.0, 3.7),
+    ("lift_red", 3.7, 4.7),
+    ("home_1", 4.7, 6.7),
+    ("reach_green", 6.7, 8.7),
+    ("descend_green", 8.7, 9.7),
+    ("release", 9.7, 10.2),
+    ("lift_green", 10.2, 11.2),
+    ("home_2", 11.2, 13.2),
+]
+
+
+def _demo(name: str = "d", phases=PHASES, rate: float = 10.0) -> Demonstration:
+    end = phases[-1][2]
+    times = np.arange(0.0, end + 1e-9, 1.0 / rate)
+    return Demonstration(
+        times=times,
+        values=np.zeros((times.size, 1)),
+        name=name,
+        metadata={"phases": [{"name": n, "start": s, "end": e} for n, s, e in phases]},
+    )
+
+
+# -- scoring helpers (no simulator) -----------------------------------------------------------
+def test_task_boundaries_are_where_the_task_steps_change():
+    assert [name for name, _ in TASK_STEPS] == ["pick_red", "home", "place_green", "home"]
+    assert task_boundaries(PHASES) == [4.7, 6.7, 11.2]
+    assert task_boundaries(PHASES, ORACLE_STEPS) == [2.0, 4.7, 6.7, 8.7, 11.2]
+    every_phase = task_boundaries(PHASES, ())
+    assert every_phase == [end for _, _, end in PHASES[:-1]]
+
+
+def test_phase_of_rows_follows_half_open_intervals():
+    rows = phase_index_of_rows(np.array([0.0, 1.99, 2.0, 13.2, 20.0]), PHASES)
+    assert rows.tolist() == [0, 0, 1, 9, 9]
+
+
+def test_truth_labels_give_one_skill_per_step_and_share_the_returns():
+    demo = _demo()
+    labels = truth_labels(demo)
+    segments = [(s.start, s.end, s.skill) for s in Segmentation.from_labels([labels]).segments(0)]
+    assert segments == [
+        (0, 20, 0),
+        (20, 47, 1),
+        (47, 67, 2),
+        (67, 87, 3),
+        (87, 112, 4),
+        (112, 133, 2),
+    ]
+
+
+def test_truth_labels_reject_demonstrations_without_phases():
+    demo = Demonstration(times=[0.0, 0.1], values=[[0.0], [1.0]], name="plain")
+    with pytest.raises(SimulationError, match="'plain' has no true phases"):
+        truth_labels(demo)
+    odd = _demo(phases=[("wave", 0.0, 1.0)])
+    with pytest.raises(SimulationError, match="phases \\['wave'\\]"):
+        truth_labels(odd)
+
+
+def test_score_boundaries_uses_the_one_second_tolerance():
+    times = np.arange(100) / 10.0
+    labels = np.r_[[0] * 25, [1] * 40, [2] * 35]  # boundaries at 2.45 s and 6.45 s
+    np.testing.assert_allclose(estimated_boundaries(labels, times), [2.45, 6.45])
+    score = score_boundaries(labels, times, [2.0, 5.0, 6.0])
+    assert score["recovered"] == [True, False, True]
+    assert score["nearest_error_s"] == [0.45, 1.45, 0.45]
+    assert not score["all_recovered"]
+    assert score["extra"] == 0
+    assert score_boundaries(labels, times, [2.0])["extra"] == 1
+    assert score_boundaries(labels, times, [2.0], phase_ends=[2.0, 6.0])["extra"] == 0
+    flat = score_boundaries(np.zeros(100, dtype=int), times, [2.0])
+    assert flat["recovered"] == [False] and flat["nearest_error_s"] == [None]
+
+
+def test_phase_skills_detects_a_phase_labelled_differently():
+    demos = [_demo("a"), _demo("b")]
+    truth = truth_segmentation(demos)
+    assert all(v["shared"] for v in phase_skills(truth, demos).values())
+    labels = [truth.demos[0].labels, truth.demos[1].labels.copy()]
+    labels[1][labels[1] == 0] = 7  # demo b reaches with another skill
+    other = Segmentation.from_labels(labels, names=["a", "b"])
+    table = phase_skills(other, demos)
+    assert table["reach_red"] == {"skills": [0, 7], "shared": False}
+    assert table["home_2"]["shared"]
+
+
+def test_expected_frame_is_the_frame_of_the_nearest_phase_end():
+    assert expected_frame(1.9, PHASES) == ("reach_red", "red_block")
+    assert expected_frame(4.9, PHASES) == ("lift_red", "red_block")
+    assert expected_frame(6.5, PHASES) == ("home_1", "robot")
+    assert expected_frame(11.0, PHASES) == ("lift_green", "green_block")
+    assert set(PHASE_FRAMES) == {name for name, _, _ in PHASES}
+
+
+def test_bad_settings_are_reported_before_any_work(tmp_path):
+    with pytest.raises(SimulationError, match="segmentation must be one of bparhmm, truth"):
+        run_pick_place(tmp_path, segmentation="guess")
+    with pytest.raises(SimulationError, match="n_random must be an integer >= 0"):
+        run_pick_place(tmp_path, n_random=-1)
+    assert not any(tmp_path.iterdir())
+
+
+def test_cli_passes_its_options_through(monkeypatch, tmp_path, capsys):
+    import demoskill.experiments.pickplace as pickplace
+    from demoskill.cli import main
+
+    seen = {}
+
+    def fake(out_dir, **kwargs):
+        seen.update(out_dir=out_dir, **kwargs)
+        return {"success_rate": 1.0, "random_successes": 3, "random_trials": 3, "wall_time_s": 1}
+
+    monkeypatch.setattr(pickplace, "run_pick_place", fake)
+    argv = ["experiment", "pick-place", "--out", str(tmp_path), "--random", "3", "--seed", "5"]
+    assert main([*argv, "--chains", "2", "--iters", "7", "--jobs", "1", "--quiet"]) == 0
+    assert seen == {
+        "out_dir": str(tmp_path),
+        "n_random": 3,
+        "seed": 5,
+        "chains": 2,
+        "iters": 7,
+        "jobs": 1,
+        "segmentation": "bparhmm",
+        "progress": False,
+    }
+    assert capsys.readouterr().out == ""
+    with pytest.raises(SystemExit):
+        main(["experiment", "pick-place", "--out", str(tmp_path), "--random", "-2"])
+
+
+# -- the reduced experiment (simulator) -------------------------------------------------------
+#: The frames of the oracle's six segments: reach and pick (red), home, reach and place (green),
+#: home.
+ORACLE_FRAMES = ("red_block", "red_block", "robot", "green_block", "green_block", "robot")
+REQUIRED_KEYS = {
+    "experiment",
+    "demos",
+    "skills",
+    "segments_per_demo",
+    "frames",
+    "novel",
+    "success_rate",
+    "random_trials",
+    "random_success_rate",
+    "wall_time_s",
+    "boundaries_within_1s",
+}
+
+
+@pytest.fixture(scope="module")
+def truth_run(tmp_path_factory):
+    """The oracle experiment with 2 random scenes, run once for the tests below."""
+    out = tmp_path_factory.mktemp("pick_place_truth")
+    results = run_pick_place(out, n_random=2, seed=3, segmentation="truth", jobs=2, progress=False)
+    return out, results
+
+
+@pytest.mark.sim
+def test_truth_run_writes_results_json_with_the_required_keys(truth_run):
+    out, results = truth_run
+    on_disk = json.loads((out / "results.json").read_text())
+    assert REQUIRED_KEYS <= set(on_disk)
+    assert on_disk["experiment"] == "pick-place"
+    assert on_disk["segmentation_method"].startswith("truth (oracle")
+    assert [d["name"] for d in on_disk["demos"]] == [f"demo{i}" for i in range(1, 6)]
+    assert on_disk["demos"][4]["speed"] > on_disk["demos"][0]["speed"]
+    assert on_disk["segments_per_demo"] == [6, 6, 6, 6, 6]
+    assert on_disk["skills"] == [0, 1, 2, 3, 4]
+    assert on_disk["boundaries_within_1s"] == [True] * 5
+    assert on_disk["random_trials"] == 2
+    assert on_disk["wall_time_s"] > 0
+    assert on_disk["novel"] == results["novel"]
+
+
+@pytest.mark.sim
+def test_truth_run_finds_the_meaningful_frames(truth_run):
+    _, results = truth_run
+    frames = {(r["demo"], r["segment"]): r["frame"] for r in results["frames"]}
+    for demo in (f"demo{i}" for i in range(1, 6)):
+        assert [frames[(demo, j)] for j in range(6)] == list(ORACLE_FRAMES)
+    assert results["frames_meaningful"] and results["frames_assigned"]
+    assert results["frames_wrong"] == 0 and results["frames_missing"] == 0
+
+
+@pytest.mark.sim
+def test_truth_run_solves_the_fixed_novel_scenes(truth_run):
+    _, results = truth_run
+    assert [t["scene"] for t in results["novel"]] == [f"novel{i}" for i in range(1, 6)]
+    assert [t["success"] for t in results["novel"]] == [True] * 5, results["novel"]
+    assert results["success_rate"] == 1.0
+    for trial in results["novel"]:
+        assert trial["reason"] == "ok"
+        assert trial["frames"] == list(ORACLE_FRAMES)
+        assert max(abs(v) for v in trial["offset_m"][:2]) < 0.035  # inside the green footprint
+    rate = results["random_success_rate"]
+    assert rate == np.mean([t["success"] for t in results["random"]])
+
+
+@pytest.mark.sim
+def test_truth_run_writes_the_report_and_figures(truth_run):
+    out, results = truth_run
+    report = (out / "report.md").read_text()
+    assert "oracle ablation" in report
+    for name in ["figure3_segmentation.png", "configurations.png", "figure4_novel1.png"]:
+        assert (out / name).stat().st_size > 10_000
+        assert f"({name})" in report
+    assert "### novel5" in report and "## Timings" in report
+    assert set(results["timings_s"]) >= {"demonstrate", "segment", "replay and execute"}
+
+
+@pytest.mark.sim
+def test_trial_results_do_not_depend_on_the_number_of_jobs(truth_run):
+    from demoskill.frames import FrameAssignment
+    from demoskill.io import load_demonstrations
+    from demoskill.sim.pickplace import novel_configurations
+
+    out, results = truth_run
+    demos = load_demonstrations(out / "demos")
+    assert [d.name for d in demos] == [d["name"] for d in results["demos"]]
+    seg = Segmentation.load(out / "segmentation.json")
+    frames = FrameAssignment.load(out / "frames.json")
+    again = run_trials(demos, seg, frames, novel_configurations()[:1], jobs=1)  # run had jobs=2
+    assert again[0]["success"] == results["novel"][0]["success"]
+    assert again[0]["offset_m"] == results["novel"][0]["offset_m"]
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_reduced_bparhmm_experiment(tmp_path):
+    results = run_pick_place(tmp_path, n_random=5, seed=0, chains=2, iters=300, progress=False)
+    on_disk = json.loads((tmp_path / "results.json").read_text())
+    assert REQUIRED_KEYS <= set(on_disk)
+    assert on_disk["segmentation_method"] == "bparhmm"
+    assert len(on_disk["chains"]) == 2
+    assert len(on_disk["boundaries_within_1s"]) == 5
+    assert sum(on_disk["boundaries_within_1s"]) >= 4, on_disk["boundaries"]
+    assert results["frames_meaningful"], results["frames"]
+    assert results["success_rate"] >= 0.8, results["novel"]

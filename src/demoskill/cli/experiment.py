@@ -42,9 +42,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     experiments = parser.add_subparsers(dest="experiment", metavar="EXPERIMENT", required=True)
     _register_pick_place(experiments)
+    _register_whiteboard(experiments)
     # Experiments 2 and 3 of the paper register here, one function each:
     #   _register_library(experiments)     -> "library"    (Experiment 2: using a skill library)
-    #   _register_whiteboard(experiments)  -> "whiteboard" (Experiment 3: the whiteboard survey)
 
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
@@ -100,6 +100,54 @@ def _run_pick_place(args: argparse.Namespace) -> int:
         print(
             f"pick-place: fixed novel scenes {results['success_rate']:.0%}, random "
             f"{results['random_successes']}/{results['random_trials']}, "
+            f"{results['wall_time_s']:.0f} s; report: {os.path.join(args.out, 'report.md')}"
+        )
+    return 0
+
+
+def _register_whiteboard(experiments: argparse._SubParsersAction) -> None:
+    parser = experiments.add_parser(
+        "whiteboard",
+        help="Experiment 3: the whiteboard survey (draw an X in the 'robot' box)",
+        description="Experiment 3 of Niekum et al. (2012): learn to pick a marker from its "
+        "holder and draw an X in the 'robot' checkbox from 7 scripted demonstrations, replay it "
+        "with physics in 3 fixed and N random novel configurations, and check over repeated "
+        "segmentations that the over-head lift gets a skill of its own.",
+    )
+    _add_common(parser)
+    parser.add_argument(
+        "--random", type=_count, default=30, metavar="N", help="random novel configurations (30)"
+    )
+    parser.add_argument("--chains", type=_positive_int, default=10, help="MCMC chains (10)")
+    parser.add_argument("--iters", type=_positive_int, default=1000, help="sweeps per chain (1000)")
+    parser.add_argument(
+        "--robust-runs",
+        type=_positive_int,
+        default=20,
+        metavar="R",
+        help="independent segmentations of the robustness check (20)",
+    )
+    parser.set_defaults(func=_run_whiteboard)
+
+
+def _run_whiteboard(args: argparse.Namespace) -> int:
+    from demoskill.experiments.whiteboard import run_whiteboard
+
+    results = run_whiteboard(
+        args.out,
+        n_random=args.random,
+        seed=args.seed,
+        chains=args.chains,
+        iters=args.iters,
+        jobs=args.jobs,
+        progress=not args.quiet,
+        robust_runs=args.robust_runs,
+    )
+    if not args.quiet:
+        print(
+            f"whiteboard: fixed novel {results['novel_successes']}/{len(results['novel'])}, "
+            f"random {results['random_successes']}/{results['random_trials']}, over-head "
+            f"unique {results['overhead_unique_runs']}/{args.robust_runs}, "
             f"{results['wall_time_s']:.0f} s; report: {os.path.join(args.out, 'report.md')}"
         )
     return 0

@@ -153,7 +153,8 @@ def test_property_random_goals_converge_without_diverging(spec, seed):
     for plan, start, goal in zip(plans, starts, goals, strict=True):
         assert plan.converged
         assert plan.times[-1] >= dmp.tau_ - 1e-9
-        threshold = 0.01 * np.maximum(span, np.abs(goal - start)) + 1e-9 * (1 + np.abs(goal))
+        extent = max(np.linalg.norm(span), np.linalg.norm(goal - start))
+        threshold = 0.01 * extent + 1e-9 * (1 + np.abs(goal))  # the same in every dimension
         assert np.all(np.abs(plan.positions[-1] - goal) <= threshold)
         assert np.all(np.isfinite(plan.positions)) and np.abs(plan.positions).max() < bound
 

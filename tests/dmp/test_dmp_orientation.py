@@ -102,7 +102,8 @@ def test_property_random_orientation_goals_converge_on_the_unit_sphere(seed, mod
         np.testing.assert_allclose(np.linalg.norm(plan.positions, axis=1), 1.0, atol=1e-12)
         assert angle_between(plan.positions[:1], start[None])[0] < 1e-9
         if mode is QuaternionDMP:
-            threshold = 0.01 * max(dmp.range_[0], angle_between(goal[None], start[None])[0])
+            angle = angle_between(goal[None], start[None])[0]
+            threshold = 0.01 * max(dmp.range_[0], angle, 1.0)  # radians
             assert angle_between(plan.positions[-1:], goal[None])[0] <= threshold + 1e-9
 
 

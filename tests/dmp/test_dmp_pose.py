@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -38,8 +40,11 @@ def test_new_poses_reach_every_part_of_the_goal(orientation, rng):
     goals[:, 7] = rng.uniform(0.0, 0.08, size=5)
     for plan, goal in zip(dmp.plan_batch(goals=goals), goals, strict=True):
         assert plan.converged and plan.duration >= dmp.tau_
-        span = np.maximum(np.ptp(values[:, :3], axis=0), np.abs(goal[:3] - dmp.start_[:3]))
-        assert np.all(np.abs(plan.positions[-1, :3] - goal[:3]) <= 0.01 * span + 1e-8)
+        extent = max(
+            np.linalg.norm(np.ptp(values[:, :3], axis=0)),
+            np.linalg.norm(goal[:3] - dmp.start_[:3]),
+        )
+        assert np.all(np.abs(plan.positions[-1, :3] - goal[:3]) <= 0.01 * extent + 1e-8)
         assert angle_between(plan.positions[-1:, 3:7], goal[None, 3:7])[0] < 0.05
         np.testing.assert_allclose(np.linalg.norm(plan.positions[:, 3:7], axis=1), 1.0)
         lo = min(values[:, 7].min(), goal[7])
@@ -113,3 +118,50 @@ def test_several_pose_segments_fit_jointly():
     plan = dmp.plan()
     err = np.sqrt(np.mean((plan.positions[: len(times), :3] - values[:, :3]) ** 2, axis=0))
     assert np.all(err < 0.01 * np.ptp(values[:, :3], axis=0))
+
+
+def descent_demo(duration: float = 2.0, rate: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
+    """A vertical descent: x, y, orientation and gripper constant, z down 10 cm; (n, 8)."""
+    times = np.linspace(0.0, duration, round(duration * rate) + 1)
+    u = times / duration
+    z = 0.25 - 0.10 * (10 * u**3 - 15 * u**4 + 6 * u**5)
+    n = len(times)
+    hand_down = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    return times, np.c_[np.full(n, 0.5), np.full(n, 0.1), z, hand_down, np.zeros(n)]
+
+
+def test_a_dimension_that_stays_constant_does_not_delay_the_plan():
+    # Replay starts a segment where the previous one stopped, within that one's threshold (a few
+    # mm) of its goal: y must move 3 mm although it never moved in the demonstration. With the
+    # old per-dimension default (1 % of y's own movement, 30 µm) the plan waits for the spring's
+    # exponential tail; the isotropic default (1 % of the segment's 10 cm extent) stops at τ.
+    times, values = descent_demo()
+    dmp = PoseDMP().fit(times, values)
+    start = dmp.start_ + np.r_[0.08, -0.05 + 0.003, 0.0, np.zeros(5)]
+    goal = dmp.goal_ + np.r_[0.08, -0.05, 0.0, np.zeros(5)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no DMPWarning (cap) either
+        plan = dmp.plan(start=start, goal=goal)
+    assert plan.converged
+    assert dmp.tau_ <= plan.duration <= 1.15 * dmp.tau_
+    assert np.all(np.abs(plan.positions[-1, :3] - goal[:3]) <= 0.01 * 0.1 + 1e-8)
+    assert abs(plan.positions[-1, 7] - goal[7]) < 1e-9
+    old_rule = 0.01 * np.abs(goal[:3] - start[:3]) + 1e-9  # per dimension, the former default
+    slow = dmp.plan(start=start, goal=goal, position_threshold=old_rule)
+    assert slow.duration > 1.5 * dmp.tau_
+
+
+def test_default_thresholds_are_isotropic_in_radians_and_gripper_scaled():
+    times, values = descent_demo()
+    values[:, 7] = 0.04  # a gripper held half open: range 0 in this segment
+    dmp = PoseDMP().fit(times, values)
+    start, goal = dmp.start_.copy(), dmp.goal_.copy()
+    goal[7] = 0.0
+    plan = dmp.plan(start=start, goal=goal)
+    assert plan.converged and plan.duration <= 1.3 * dmp.tau_
+    # gripper: 1 % of max(data scale 0.04, |g - x0| = 0.04)
+    assert abs(plan.positions[-1, 7] - goal[7]) <= 0.01 * 0.04 + 1e-8
+    rollouts = dmp.position_dmp_._prepare(start[None, :3], goal[None, :3], *[None] * 5)[0]
+    np.testing.assert_allclose(rollouts.thresholds, 0.01 * 0.1, rtol=1e-6)
+    turn = dmp.orientation_dmp_._prepare(start[None, 3:7], goal[None, 3:7], *[None] * 5)[0]
+    np.testing.assert_allclose(turn.thresholds, 0.01, rtol=1e-9)  # 1 % of 1 rad

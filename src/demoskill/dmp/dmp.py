@@ -37,8 +37,9 @@ from demoskill.dmp.rollout import run_until_converged
 from demoskill.dmp.trajectory import Trajectory
 from demoskill.exceptions import DMPError, NotFittedError
 
-#: Relative goal threshold: a plan has arrived when it is within this fraction of the
-#: demonstration's range (or of the planned movement, if larger) in every dimension.
+#: Relative goal threshold: a plan has arrived when every dimension is within this fraction of
+#: the movement's extent (the norm over dimensions of the demonstration's range, or the
+#: start-to-goal distance if larger) of its goal; see :meth:`DMP._default_thresholds`.
 THRESHOLD_FRACTION = 0.01
 #: How the weights are fitted (see :class:`DMP`).
 FIT_METHODS = ("forcing", "trajectory")
@@ -413,8 +414,14 @@ class DMP:
         return rollout, tau, dt, max_duration
 
     def _default_thresholds(self, x0: np.ndarray, g: np.ndarray) -> np.ndarray:
-        scale = np.maximum(self.range_[None, :], np.abs(g - x0))
-        return THRESHOLD_FRACTION * scale + 1e-9 * (1.0 + np.abs(g))
+        """Isotropic default: ``c · max(‖range_‖, ‖g - x0‖)`` in every dimension, ``(B, d)``.
+
+        ``c`` is :data:`THRESHOLD_FRACTION`; ``‖range_‖`` the norm over the dimensions of the
+        demonstrations' ranges (the segment's extent). A dimension that barely moves shares the
+        others' scale, so the plan does not wait for the spring's exponential tail in it.
+        """
+        extent = movement_extent(self.range_, x0, g)
+        return THRESHOLD_FRACTION * extent[:, None] + 1e-9 * (1.0 + np.abs(g))
 
     def _plan_scale(self, x0: np.ndarray, g: np.ndarray) -> np.ndarray:
         """Per-plan amplitude factor ``(B, d)`` of the forcing term (ones in the paper's form)."""
@@ -434,6 +441,17 @@ class DMP:
         self, x0: np.ndarray, g: np.ndarray, xd0: np.ndarray, tau: float, dt: float
     ) -> LinearRollout:
         return LinearRollout(self, x0, g, xd0, tau, dt, self._plan_scale(x0, g))
+
+
+def movement_extent(range_: np.ndarray, x0: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """Spatial extent ``(B,)`` of a plan: ``max(‖range_‖, ‖g - x0‖)`` (norms over dimensions).
+
+    Parameters
+    ----------
+    range_ : (d,) peak-to-peak range of the demonstrations per dimension.
+    x0, g : (B, d) starts and goals of the plans.
+    """
+    return np.maximum(np.linalg.norm(range_), np.linalg.norm(g - x0, axis=1))
 
 
 def substeps(dt: float, tau: float, n_basis: int) -> int:

@@ -13,8 +13,14 @@ from typing import Any
 import numpy as np
 
 from demoskill.demo import CARTESIAN_CHANNELS, POSITION_CHANNELS, QUATERNION_CHANNELS
-from demoskill.dmp._validate import as_segments, broadcast_rows, channel_columns, positive
-from demoskill.dmp.dmp import DMP, MAX_DURATION_FACTOR
+from demoskill.dmp._validate import (
+    as_segments,
+    broadcast_rows,
+    channel_columns,
+    positive,
+    thresholds,
+)
+from demoskill.dmp.dmp import DMP, MAX_DURATION_FACTOR, THRESHOLD_FRACTION
 from demoskill.dmp.quaternion import (
     ComponentwiseQuaternionDMP,
     QuaternionDMP,
@@ -47,6 +53,8 @@ class PoseDMP:
     Attributes
     ----------
     position_dmp_, orientation_dmp_, gripper_dmp_ (None without a gripper channel).
+    gripper_range_ : (low, high) of the fitted gripper values; gripper_scale_ : float, the
+        scale of the default gripper threshold (see :meth:`plan`).
     channels_ : the output layout, ``CARTESIAN_CHANNELS`` or the same without ``gripper``.
     start_, goal_ : (7,) or (8,) in that layout. tau_, duration_, dt_ : seconds.
     """
@@ -128,6 +136,8 @@ class PoseDMP:
                 min(float(p[:, 7].min()) for p in parts),
                 max(float(p[:, 7].max()) for p in parts),
             )
+            low, high = self.gripper_range_
+            self.gripper_scale_ = max(high - low, abs(low), abs(high))
         self.channels_ = CARTESIAN_CHANNELS if has_gripper else CARTESIAN_CHANNELS[:7]
         self.tau_ = self.position_dmp_.tau_
         self.duration_ = self.position_dmp_.duration_
@@ -185,10 +195,13 @@ class PoseDMP:
         tau, dt, max_duration : seconds, as in :meth:`DMP.plan` (one clock for all parts).
         initial_velocity : (8,) or (7,) time derivatives in the same layout (``q̇`` for the
             quaternion); default at rest.
-        position_threshold : metres, scalar or (3,); default 1 % of the range.
-        orientation_threshold : radians for ``"quaternion"`` (scalar), per component for
-            ``"componentwise"``; default 1 % of the demonstrated rotation.
-        gripper_threshold : scalar; default 1 % of the gripper's range.
+        position_threshold : metres, scalar or (3,); default the same in x y z: 1 % of the
+            segment's extent (norm of its x y z range, or the start-to-goal distance if larger).
+        orientation_threshold : radians for ``"quaternion"`` (scalar; default 1 % of the
+            largest of the demonstrated rotation, the start-to-goal angle and 1 rad), per
+            component for ``"componentwise"`` (1 % of the norm of the components' range).
+        gripper_threshold : scalar; default 1 % of the gripper's range in the data (its
+            magnitude if it does not move there) or of ``|g - x0|`` if larger.
 
         Returns
         -------
@@ -259,14 +272,28 @@ class PoseDMP:
                 goals[:, 7:8],
                 tau,
                 dt,
-                gripper_threshold,
+                None,
                 max_duration,
                 rates[:, 7:8],
             )[0]
+            inner.thresholds = thresholds(
+                gripper_threshold,
+                self._gripper_thresholds(starts[:, 7:8], goals[:, 7:8]),
+                "gripper_threshold",
+            )
             lo = np.minimum(np.minimum(starts[:, 7:8], goals[:, 7:8]), self.gripper_range_[0])
             hi = np.maximum(np.maximum(starts[:, 7:8], goals[:, 7:8]), self.gripper_range_[1])
             rollouts.append(ClippedRollout(inner, lo, hi))
         return run_until_converged(rollouts, tau, dt, max_duration, tuple(self.channels_))
+
+    def _gripper_thresholds(self, starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """``c · max(gripper_scale_, |g - x0|)`` ``(B, 1)``, ``c`` = ``THRESHOLD_FRACTION``.
+
+        ``gripper_scale_`` is the gripper's range in the fitted data or, if the gripper does
+        not move there, its magnitude (a segment with a constant gripper has range 0).
+        """
+        scale = np.maximum(self.gripper_scale_, np.abs(goals - starts))
+        return THRESHOLD_FRACTION * scale + 1e-9 * (1.0 + np.abs(goals))
 
     @staticmethod
     def _poses(value: Any, default: np.ndarray, width: int, what: str) -> np.ndarray:

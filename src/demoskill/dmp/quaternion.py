@@ -46,6 +46,10 @@ from demoskill.rotations import (
 )
 
 
+#: Smallest rotation scale (radians) of the default orientation threshold.
+ORIENTATION_SCALE = 1.0
+
+
 def rotation_to(goal: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Rotation vector ``(..., 3)`` from ``q`` to ``goal`` (world frame), the short way.
 
@@ -103,7 +107,7 @@ class QuaternionDMP(DMP):
     whose positions are unit quaternions ``(m, 4)``, velocities ``q̇`` and accelerations ``q̈``.
     In ``plan``, ``initial_velocity`` is the angular velocity ``ω(0)`` (3,), rad/s, world
     frame, and ``threshold`` the allowed final angle to the goal in radians (default 1 % of
-    the larger of the demonstrated rotation and the start-to-goal angle).
+    the largest of the demonstrated rotation, the start-to-goal angle and 1 rad).
 
     Attributes
     ----------
@@ -213,10 +217,21 @@ class QuaternionDMP(DMP):
         max_duration = positive(max_duration, MAX_DURATION_FACTOR * tau, "max_duration")
         warn_if_short_plan(tau, dt, self.n_samples_)
         rollout = QuaternionRollout(self, q0, g, w0, tau, dt)
-        angle = np.linalg.norm(rotation_to(g, q0), axis=1, keepdims=True)
-        default = THRESHOLD_FRACTION * np.maximum(self.range_[None, :], angle) + 1e-9
+        default = self._default_thresholds(q0, g)
         rollout.thresholds = thresholds(threshold, default, "threshold (radians)")
         return rollout, tau, dt, max_duration
+
+
+    def _default_thresholds(self, q0: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """``c · max(range_, angle(q0, g), 1 rad)`` radians, ``(B, 1)``.
+
+        ``c`` is :data:`~demoskill.dmp.dmp.THRESHOLD_FRACTION`. Angles are absolute, so a
+        segment that hardly turns is held to a fraction of a radian (0.01 rad ≈ 0.6° by
+        default), not to a fraction of its own tiny rotation.
+        """
+        angle = np.linalg.norm(rotation_to(g, q0), axis=1, keepdims=True)
+        scale = np.maximum(np.maximum(self.range_[None, :], angle), ORIENTATION_SCALE)
+        return THRESHOLD_FRACTION * scale
 
 
 def _unit(q: np.ndarray, what: str) -> np.ndarray:

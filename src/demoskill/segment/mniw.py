@@ -123,7 +123,7 @@ class MNIWPrior:
         arrays: Sequence[np.ndarray],
         order: int = 1,
         *,
-        s0_factor: float = 2.0,
+        s0_factor: float = 2.5,
         k_factor: float = 0.1,
         extra_dof: float = 2.0,
     ) -> MNIWPrior:
@@ -141,7 +141,8 @@ class MNIWPrior:
         pseudo-steps, so it mostly sets how coarse skills are where data are few. Fox's
         toolbox uses ``s0_factor = 0.75, k_factor = 0.1``, Hughes' NPBayesHMM ``0.5, 0.5``;
         on mocap6 both grow 18–22 skills for 12 behaviours (Hamming ~0.37 per chain), while
-        ``s0_factor = 2`` settles at ~12, hence the default.
+        ``s0_factor = 2.5`` settles at 10–14 (Hamming 0.18–0.30 for 9 chains of 10), hence the
+        default.
 
         Parameters
         ----------

@@ -263,3 +263,23 @@ def test_an_object_missing_from_one_demonstration(rng: np.random.Generator) -> N
     assert [frames.frame(d, 2) for d in range(4)] == ["B"] * 4
     # demo 4's reach of B has no frame to cluster in but the robot's and A's
     assert frames.frame(4, 2) is None
+
+
+def test_identical_scenes_tie_goes_to_the_robot_frame_not_to_rounding(
+    rng: np.random.Generator,
+) -> None:
+    # Every demonstration has the same scene, so each skill's endpoints make the same clusters
+    # in every frame, with spreads equal up to rounding of p - p_o. The documented rule must
+    # decide (robot frame first, then alphabetical), never the last bits of the spreads.
+    for _ in range(20):
+        scene = Scene({"B": rng.uniform(0.3, 0.7, 3), "A": rng.uniform(0.3, 0.7, 3)})
+        goal = rng.uniform(0.2, 0.8, 3)
+        demos, labels = [], []
+        for d in range(2):
+            demo, lab = waypoint_demo([goal + rng.normal(0, 0.003, 3)], [0], scene, f"d{d}")
+            demos.append(demo)
+            labels.append(lab)
+        frames = detect_frames(Segmentation.from_labels(labels), demos)
+        evidence = frames.demos[0].segments[0].evidence
+        assert evidence == {"robot": 2, "A": 2, "B": 2}
+        assert frames.frame(0, 0) == "robot" and frames.frame(1, 0) == "robot"

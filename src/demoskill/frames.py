@@ -11,8 +11,9 @@ discarded; a segment whose endpoint lies in a cluster in exactly one frame gets 
 clusters in several frames gets the frame of its largest cluster; one in none stays unassigned.
 
 Tie rule (when a segment's largest clusters in several frames have the same size): the frame
-whose cluster is tightest (smallest mean distance between its endpoints) wins; an exact tie of
-that goes to the robot frame, then to the object frames in alphabetical order.
+whose cluster is tightest (smallest mean distance between its endpoints) wins; a tie of that
+(spreads within :data:`SPREAD_TOLERANCE` times the threshold, i.e. equal up to rounding, as in
+identical scenes) goes to the robot frame, then to the object frames in alphabetical order.
 
 The default threshold is scaled from the data: :data:`DEFAULT_THRESHOLD_FRACTION` of the
 workspace extent, the diagonal of the bounding box of every position (x y z) visited in all the
@@ -44,6 +45,10 @@ from demoskill.segment.result import Segmentation
 #: all demonstrated positions). 5 % of a 0.8 m table workspace is 4 cm: wider than the scatter
 #: of a goal reached repeatedly, narrower than the distance objects are moved between demos.
 DEFAULT_THRESHOLD_FRACTION = 0.05
+
+#: Cluster spreads closer than this fraction of the threshold are a tie (floating-point noise:
+#: identical scenes make the same clusters in every frame, up to rounding).
+SPREAD_TOLERANCE = 1e-6
 
 #: Name of the robot base ("torso") frame unless another is given.
 ROBOT_FRAME = "robot"
@@ -247,13 +252,21 @@ def default_threshold(demos: Sequence[Demonstration]) -> float:
     over every position :math:`p_t` (x y z) of all demonstrations, with
     :math:`c` = :data:`DEFAULT_THRESHOLD_FRACTION`.
     """
+    return DEFAULT_THRESHOLD_FRACTION * workspace_extent(demos)
+
+
+def workspace_extent(demos: Sequence[Demonstration]) -> float:
+    """Diagonal (metres) of the bounding box of every position (x y z) the demonstrations visit.
+
+    The length scale the frame threshold and the replayed DMPs' goal thresholds are scaled by.
+    """
     positions = np.concatenate([_positions(d, i) for i, d in enumerate(demos)])
     extent = float(np.linalg.norm(positions.max(axis=0) - positions.min(axis=0)))
     if extent <= 0.0:
         raise InvalidDemonstrationError(
             "cannot scale the frame threshold: the demonstrations never move (zero extent)"
         )
-    return DEFAULT_THRESHOLD_FRACTION * extent
+    return extent
 
 
 def endpoint_in_frame(point: np.ndarray, scene: Scene, frame: str, full_pose: bool) -> np.ndarray:
@@ -313,7 +326,7 @@ def detect_frames(
     for i, demo in enumerate(demos):
         segments = []
         for j, seg in enumerate(segmentation.segments(i)):
-            frame = _choose_frame(evidence[(i, j)], spread[(i, j)], robot_frame)
+            frame = _choose_frame(evidence[(i, j)], spread[(i, j)], robot_frame, threshold)
             ordered = {f: evidence[(i, j)][f] for f in frame_names if f in evidence[(i, j)]}
             segments.append(SegmentFrame(seg.start, seg.end, seg.skill, frame, ordered))
         result.append(DemoFrames(demo.name or segmentation.demos[i].name, tuple(segments)))
@@ -377,13 +390,21 @@ def _single_linkage(points: np.ndarray, threshold: float) -> tuple[np.ndarray, n
 
 
 def _choose_frame(
-    sizes: Mapping[str, int], spread: Mapping[str, float], robot_frame: str
+    sizes: Mapping[str, int], spread: Mapping[str, float], robot_frame: str, threshold: float
 ) -> str | None:
-    """Largest cluster; ties: tightest cluster, then the robot frame, then by name."""
+    """Largest cluster; ties: tightest cluster, then the robot frame, then by name.
+
+    Spreads within :data:`SPREAD_TOLERANCE` ``· threshold`` of the tightest count as equal:
+    the same endpoints expressed in two frames have spreads that differ only by rounding.
+    """
     clustered = [f for f, n in sizes.items() if n >= 2]
     if not clustered:
         return None
-    return min(clustered, key=lambda f: (-sizes[f], spread[f], f != robot_frame, f))
+    largest = max(sizes[f] for f in clustered)
+    tied = [f for f in clustered if sizes[f] == largest]
+    tightest = min(spread[f] for f in tied)
+    tied = [f for f in tied if spread[f] <= tightest + SPREAD_TOLERANCE * threshold]
+    return min(tied, key=lambda f: (f != robot_frame, f))
 
 
 def _positions(demo: Demonstration, index: int) -> np.ndarray:

@@ -21,6 +21,7 @@ segment and skill of every step, which :mod:`demoskill.robot` turns into joint c
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from collections.abc import Callable, Sequence
@@ -33,7 +34,7 @@ import numpy as np
 from demoskill._atomic import atomic_path
 from demoskill.demo import CARTESIAN_CHANNELS, Demonstration, Scene
 from demoskill.exceptions import InvalidDemonstrationError, NotFittedError, ReplayError
-from demoskill.frames import FrameAssignment
+from demoskill.frames import FrameAssignment, workspace_extent
 from demoskill.rotations import (
     make_quaternions_continuous,
     normalize_quaternions,
@@ -392,7 +393,7 @@ class TaskReplayer:
     def _segment_dmps(self, chosen: int, values: np.ndarray) -> list[SegmentDMP]:
         if chosen not in self._dmps:
             demo = self.demos_[chosen]
-            factory = self.dmp_factory or _default_dmp_factory
+            factory = self.dmp_factory or _default_dmp_factory(workspace_extent(self.demos_))
             dmps = []
             for k, seg in enumerate(self.segmentation_.segments(chosen)):
                 if seg.end - seg.start < 2:
@@ -525,7 +526,12 @@ def _as_state(start: Any) -> np.ndarray:
     return state
 
 
-def _default_dmp_factory() -> SegmentDMP:
+def _default_dmp_factory(extent: float) -> Callable[[], SegmentDMP]:
+    """``PoseDMP`` with its position threshold floored at 1 % of the task's workspace extent.
+
+    Without the floor a segment in which the arm barely moves (a grasp) gets a goal threshold
+    of micrometres and its plan waits for the spring's exponential tail.
+    """
     from demoskill.dmp import PoseDMP  # imported late: replay does not need it for planning
 
-    return PoseDMP()
+    return functools.partial(PoseDMP, position_extent=extent)

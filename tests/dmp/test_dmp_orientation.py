@@ -10,7 +10,8 @@ from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
 from demoskill.dmp import ComponentwiseQuaternionDMP, DMPWarning, QuaternionDMP
-from demoskill.dmp.quaternion import _phi_dot, rotation_to
+from demoskill.dmp.quaternion import rotation_to
+from demoskill.dmp.so3_kernel import integrate_so3, integrate_so3_numpy, phi_dot
 from demoskill.exceptions import InvalidDemonstrationError
 from demoskill.rotations import quaternion_exp, quaternion_log, quaternion_multiply
 
@@ -82,7 +83,7 @@ def test_inverse_left_jacobian_maps_angular_velocity_to_rotation_vector_rate(rng
         phi *= rng.uniform(0.01, 3.0) / np.linalg.norm(phi)
         omega = rng.normal(size=3)
         h = 1e-6
-        phi_next = phi + h * _phi_dot(phi, omega)
+        phi_next = phi + h * phi_dot(phi, omega)
         q = quaternion_multiply(quaternion_exp(phi / 2), g)
         q_next = quaternion_multiply(quaternion_exp(phi_next / 2), g)
         # Angular velocity (world frame) of q(t) = exp(φ(t)/2) ⊗ g by finite differences.
@@ -171,3 +172,22 @@ def test_orientation_rests_at_the_goal_after_tau():
     after = long.positions[long.times >= dmp.tau_]
     rotation = angle_between(q, q[:1]).max()
     assert angle_between(after, np.broadcast_to(dmp.goal_, after.shape)).max() < 0.015 * rotation
+
+
+def test_numba_kernel_matches_the_numpy_reference(rng):
+    # A batch of 6 plans with large rotations (some wrap past π) and a forcing term.
+    n_steps, n_sub = 40, 4
+    phi = rng.normal(size=(6, 3)) * 1.2
+    omega = rng.normal(size=(6, 3))
+    e0 = -phi + 0.1 * rng.normal(size=(6, 3))
+    times = np.linspace(0.0, 1.0, 2 * n_steps + 1)
+    phase = np.exp(-3.0 * times)
+    forcing = phase[:, None] * np.c_[np.cos(3 * times), np.sin(2 * times), times]
+    args = (e0, phase, forcing, 100.0, 20.0, 1.5, 0.5 / n_steps, n_sub)
+    ref_phi, ref_omega = integrate_so3_numpy(phi, omega, *args)
+    got_phi, got_omega = integrate_so3(phi, omega, *args)
+    assert got_phi.shape == (n_steps // n_sub, 6, 3) == ref_phi.shape
+    np.testing.assert_allclose(got_phi, ref_phi, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(got_omega, ref_omega, rtol=1e-12, atol=1e-12)
+    assert np.all(np.linalg.norm(got_phi, axis=-1) <= np.pi + 1e-12)
+    assert np.abs(got_phi - phi[None]).max() > 0.1  # the state really moved

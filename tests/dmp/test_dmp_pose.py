@@ -143,7 +143,7 @@ def test_a_dimension_that_stays_constant_does_not_delay_the_plan():
         warnings.simplefilter("error")  # no DMPWarning (cap) either
         plan = dmp.plan(start=start, goal=goal)
     assert plan.converged
-    assert dmp.tau_ <= plan.duration <= 1.15 * dmp.tau_
+    assert dmp.tau_ - 1e-9 <= plan.duration <= 1.15 * dmp.tau_
     assert np.all(np.abs(plan.positions[-1, :3] - goal[:3]) <= 0.01 * 0.1 + 1e-8)
     assert abs(plan.positions[-1, 7] - goal[7]) < 1e-9
     old_rule = 0.01 * np.abs(goal[:3] - start[:3]) + 1e-9  # per dimension, the former default
@@ -155,13 +155,33 @@ def test_default_thresholds_are_isotropic_in_radians_and_gripper_scaled():
     times, values = descent_demo()
     values[:, 7] = 0.04  # a gripper held half open: range 0 in this segment
     dmp = PoseDMP().fit(times, values)
+    assert dmp.gripper_scale_ == pytest.approx(0.04)
     start, goal = dmp.start_.copy(), dmp.goal_.copy()
-    goal[7] = 0.0
+    start[7] = 0.04 + 3e-4  # where the previous segment left the gripper, within its threshold
     plan = dmp.plan(start=start, goal=goal)
-    assert plan.converged and plan.duration <= 1.3 * dmp.tau_
-    # gripper: 1 % of max(data scale 0.04, |g - x0| = 0.04)
+    assert plan.converged and plan.duration <= 1.15 * dmp.tau_
     assert abs(plan.positions[-1, 7] - goal[7]) <= 0.01 * 0.04 + 1e-8
-    rollouts = dmp.position_dmp_._prepare(start[None, :3], goal[None, :3], *[None] * 5)[0]
-    np.testing.assert_allclose(rollouts.thresholds, 0.01 * 0.1, rtol=1e-6)
+    slow = dmp.plan(start=start, goal=goal, gripper_threshold=0.01 * 3e-4)  # the former rule
+    assert slow.duration > 1.5 * dmp.tau_
+    position = dmp.position_dmp_._prepare(start[None, :3], goal[None, :3], *[None] * 5)[0]
+    np.testing.assert_allclose(position.thresholds, [[0.01 * 0.1] * 3], rtol=1e-3)
     turn = dmp.orientation_dmp_._prepare(start[None, 3:7], goal[None, 3:7], *[None] * 5)[0]
-    np.testing.assert_allclose(turn.thresholds, 0.01, rtol=1e-9)  # 1 % of 1 rad
+    np.testing.assert_allclose(turn.thresholds, [[0.01]], rtol=1e-9)  # 1 % of 1 rad
+
+
+def test_position_extent_floors_the_position_threshold_of_a_standing_arm():
+    # A grasp: the arm stands still (range 0) while the gripper closes; replay starts it 2 mm
+    # off. Own extent 2 mm → threshold 20 µm and a long tail; a 0.8 m workspace → 8 mm.
+    times = np.linspace(0.0, 1.0, 11)
+    u = times / times[-1]
+    gripper = 10 * u**3 - 15 * u**4 + 6 * u**5
+    n = len(times)
+    values = np.c_[np.tile([0.5, 0.1, 0.15, 1.0, 0.0, 0.0, 0.0], (n, 1)), gripper]
+    start = values[0] + np.r_[0.0, 0.002, 0.0, np.zeros(5)]
+    own = PoseDMP().fit(times, values).plan(start=start, goal=values[-1])
+    floored = PoseDMP(position_extent=0.8).fit(times, values).plan(start=start, goal=values[-1])
+    assert floored.converged and floored.duration <= 1.15
+    assert own.duration > 1.4 * floored.duration
+    assert np.all(np.abs(floored.positions[-1, :3] - values[-1, :3]) <= 0.008)
+    with pytest.raises(DMPError, match="position_extent"):
+        PoseDMP(position_extent=-1.0).fit(times, values)

@@ -45,6 +45,11 @@ class PoseDMP:
         As in :class:`DMP`, shared by the three parts.
     fit_method : as in :class:`DMP`, for position, gripper and the component-wise orientation
         (the SO(3) orientation DMP is always fitted on its forcing target).
+    position_extent : float, optional
+        Smallest spatial extent (metres) the default position threshold is a fraction of, e.g.
+        the task's workspace extent, so a segment in which the arm hardly moves (a grasp) is
+        not held to a fraction of its own sub-millimetre motion. Default None: the segment's
+        own extent only.
 
     The gripper is its own 1-D :class:`DMP`; its plan is clipped to the range spanned by the
     demonstrations, the start and the goal (an opening can't overshoot), with zero velocity
@@ -70,7 +75,9 @@ class PoseDMP:
         regularization: float = 1e-8,
         smoothing_window: int | None = None,
         fit_method: str = "trajectory",
+        position_extent: float | None = None,
     ) -> None:
+        self.position_extent = position_extent
         self.orientation = orientation
         self.n_basis = n_basis
         self.basis = basis
@@ -110,6 +117,13 @@ class PoseDMP:
         -------
         self
         """
+        if self.position_extent is not None and not (
+            np.isfinite(self.position_extent) and self.position_extent >= 0
+        ):
+            raise DMPError(
+                f"PoseDMP: position_extent must be a finite number of metres >= 0 or None; "
+                f"got {self.position_extent!r}"
+            )
         if self.orientation not in ORIENTATIONS:
             raise DMPError(
                 f"PoseDMP: orientation must be one of {ORIENTATIONS}; got {self.orientation!r}"
@@ -196,7 +210,8 @@ class PoseDMP:
         initial_velocity : (8,) or (7,) time derivatives in the same layout (``q̇`` for the
             quaternion); default at rest.
         position_threshold : metres, scalar or (3,); default the same in x y z: 1 % of the
-            segment's extent (norm of its x y z range, or the start-to-goal distance if larger).
+            segment's extent (norm of its x y z range, or the start-to-goal distance if larger,
+            or ``position_extent`` if larger still).
         orientation_threshold : radians for ``"quaternion"`` (scalar; default 1 % of the
             largest of the demonstrated rotation, the start-to-goal angle and 1 rad), per
             component for ``"componentwise"`` (1 % of the norm of the components' range).
@@ -252,10 +267,15 @@ class PoseDMP:
         if self.orientation == "quaternion":
             q0 = starts[:, 3:7] / np.linalg.norm(starts[:, 3:7], axis=1, keepdims=True)
             q_rate = 2.0 * quaternion_multiply(q_rate, quaternion_conjugate(q0))[:, :3]
+        position = self.position_dmp_._prepare(
+            starts[:, :3], goals[:, :3], tau, dt, position_threshold, max_duration, rates[:, :3]
+        )[0]
+        if position_threshold is None and self.position_extent is not None:
+            position.thresholds = np.maximum(
+                position.thresholds, THRESHOLD_FRACTION * float(self.position_extent)
+            )
         rollouts = [
-            self.position_dmp_._prepare(
-                starts[:, :3], goals[:, :3], tau, dt, position_threshold, max_duration, rates[:, :3]
-            )[0],
+            position,
             self.orientation_dmp_._prepare(
                 starts[:, 3:7],
                 goals[:, 3:7],

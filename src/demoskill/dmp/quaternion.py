@@ -35,6 +35,7 @@ from demoskill.dmp._validate import (
 from demoskill.dmp.degenerate import warn_if_short_plan
 from demoskill.dmp.derivatives import Derivatives
 from demoskill.dmp.dmp import DMP, MAX_DURATION_FACTOR, THRESHOLD_FRACTION, LinearRollout
+from demoskill.dmp.so3_kernel import integrate_so3
 from demoskill.exceptions import DMPError, InvalidDemonstrationError
 from demoskill.rotations import (
     make_quaternions_continuous,
@@ -44,7 +45,6 @@ from demoskill.rotations import (
     quaternion_log,
     quaternion_multiply,
 )
-
 
 #: Smallest rotation scale (radians) of the default orientation threshold.
 ORIENTATION_SCALE = 1.0
@@ -221,7 +221,6 @@ class QuaternionDMP(DMP):
         rollout.thresholds = thresholds(threshold, default, "threshold (radians)")
         return rollout, tau, dt, max_duration
 
-
     def _default_thresholds(self, q0: np.ndarray, g: np.ndarray) -> np.ndarray:
         """``c · max(range_, angle(q0, g), 1 rad)`` radians, ``(B, 1)``.
 
@@ -253,8 +252,8 @@ class QuaternionRollout:
         \\dot\\varphi = J_l^{-1}(\\varphi)\\, \\omega
 
     with the inverse left Jacobian of SO(3). It is integrated with sub-stepped classical
-    Runge–Kutta; the quaternions are formed once per output sample, so they are unit by
-    construction.
+    Runge–Kutta (the numba kernel :func:`~demoskill.dmp.so3_kernel.integrate_so3`); the
+    quaternions are formed once per output sample, so they are unit by construction.
     """
 
     def __init__(
@@ -302,33 +301,21 @@ class QuaternionRollout:
         times = self.k * self.dt + 0.5 * h * np.arange(2 * n_steps + 1)
         phase = np.exp(-self.dmp.alpha_ * times / self.tau)
         forcing = self.dmp.forcing(times, self.tau)
-        phi, omega = self.phi, self.omega
-        phis, omegas, rows = [], [], []
-        for j in range(n_steps):
-            i = 2 * j
-            dw1 = self._omega_dot(phi, omega, phase[i], forcing[i])
-            dp1 = _phi_dot(phi, omega)
-            w2 = omega + 0.5 * h * dw1
-            p2 = phi + 0.5 * h * dp1
-            dw2 = self._omega_dot(p2, w2, phase[i + 1], forcing[i + 1])
-            dp2 = _phi_dot(p2, w2)
-            w3 = omega + 0.5 * h * dw2
-            p3 = phi + 0.5 * h * dp2
-            dw3 = self._omega_dot(p3, w3, phase[i + 1], forcing[i + 1])
-            dp3 = _phi_dot(p3, w3)
-            w4 = omega + h * dw3
-            p4 = phi + h * dp3
-            dw4 = self._omega_dot(p4, w4, phase[i + 2], forcing[i + 2])
-            dp4 = _phi_dot(p4, w4)
-            phi = _wrap(phi + h / 6.0 * (dp1 + 2 * dp2 + 2 * dp3 + dp4))
-            omega = omega + h / 6.0 * (dw1 + 2 * dw2 + 2 * dw3 + dw4)
-            if (j + 1) % self.n_sub == 0:
-                phis.append(phi)
-                omegas.append(omega)
-                rows.append(2 * (j + 1))
-        self.phi, self.omega, self.k = phi, omega, self.k + n_out
-        phi_out, omega_out = np.stack(phis), np.stack(omegas)
-        rows = np.array(rows)
+        dmp = self.dmp
+        phi_out, omega_out = integrate_so3(
+            self.phi,
+            self.omega,
+            self.e0,
+            phase,
+            forcing,
+            float(dmp.stiffness),
+            float(dmp.damping_),
+            float(self.tau),
+            float(h),
+            int(self.n_sub),
+        )
+        self.phi, self.omega, self.k = phi_out[-1], omega_out[-1], self.k + n_out
+        rows = 2 * self.n_sub * np.arange(1, n_out + 1)
         omega_dot = self._omega_dot(
             phi_out, omega_out, phase[rows][:, None, None], forcing[rows][:, None, :]
         )
@@ -337,41 +324,6 @@ class QuaternionRollout:
     def distances(self, positions: np.ndarray) -> np.ndarray:
         """Angle (rad) between each planned quaternion and the goal, ``(n, B, 1)``."""
         return np.linalg.norm(rotation_to(self.goal[None], positions), axis=-1, keepdims=True)
-
-
-def _phi_dot(phi: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """``J_l^{-1}(φ) ω = ω - ½ φ × ω + c(θ) φ × (φ × ω)``.
-
-    ``c(θ) = 1/θ² - (1 + cos θ) / (2 θ sin θ)`` (its series ``1/12 + θ²/720`` near 0).
-    """
-    theta = np.sqrt(np.sum(phi * phi, axis=-1, keepdims=True))
-    small = theta < 1e-4
-    safe = np.where(small, 1.0, theta)
-    c = np.where(
-        small,
-        1.0 / 12.0 + theta**2 / 720.0,
-        1.0 / safe**2 - (1.0 + np.cos(safe)) / (2.0 * safe * np.sin(safe)),
-    )
-    cross = _cross(phi, omega)
-    return omega - 0.5 * cross + c * _cross(phi, cross)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product over the last axis (``np.cross`` costs ~10x more for tiny arrays)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
-
-
-def _wrap(phi: np.ndarray) -> np.ndarray:
-    """The same rotation with ``|φ| ≤ π`` (the short way to the goal, as Ude's ``log`` takes)."""
-    theta = np.linalg.norm(phi, axis=-1, keepdims=True)
-    over = theta > math.pi
-    if not np.any(over):
-        return phi
-    return np.where(over, phi * (1.0 - 2.0 * math.pi / np.where(over, theta, 1.0)), phi)
 
 
 class ComponentwiseQuaternionDMP(DMP):

@@ -283,3 +283,25 @@ def test_identical_scenes_tie_goes_to_the_robot_frame_not_to_rounding(
         evidence = frames.demos[0].segments[0].evidence
         assert evidence == {"robot": 2, "A": 2, "B": 2}
         assert frames.frame(0, 0) == "robot" and frames.frame(1, 0) == "robot"
+
+
+def test_absorb_unassigned_joins_each_frameless_segment_to_the_next():
+    from demoskill.frames import DemoFrames, FrameAssignment, SegmentFrame, absorb_unassigned
+
+    segs = (
+        SegmentFrame(0, 5, 0, None),
+        SegmentFrame(5, 9, 1, "red"),
+        SegmentFrame(9, 10, 2, None),
+        SegmentFrame(10, 20, 3, "robot"),
+        SegmentFrame(20, 22, 4, None),
+    )
+    lonely = (SegmentFrame(0, 4, 0, None),)
+    frames = FrameAssignment(
+        (DemoFrames("a", segs), DemoFrames("b", lonely)), ("robot", "red"), 0.05
+    )
+    out = absorb_unassigned(frames)
+    got = [(s.start, s.end, s.skill, s.frame) for s in out.demos[0].segments]
+    assert got == [(0, 9, 1, "red"), (9, 22, 3, "robot")]
+    assert out.is_complete(0)
+    # nothing to join a demonstration's segments to: left unassigned
+    assert out.demos[1].segments[0].frame is None and not out.is_complete(1)

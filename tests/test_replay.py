@@ -465,3 +465,31 @@ def test_cli_writes_plan_and_figure(seed: int, tmp_path, capsys) -> None:
     assert plan.frames == TASK_FRAMES and plan.scene == scene
     assert segment_end_errors(plan, scene).max() < 0.01
     assert (tmp_path / "plan.png").stat().st_size > 1000
+
+
+def test_spurious_boundaries_are_absorbed_and_replay_still_reaches_the_objects(seed) -> None:
+    from demoskill.frames import absorb_unassigned
+
+    demos, seg = pick_place_task(seed)
+    # Cut every demonstration's first reach in two at a different point: the first pieces end
+    # mid-air, cluster in no frame, and leave no demonstration complete.
+    labels = []
+    for d, lab in enumerate(seg.labels):
+        lab = lab.copy() + 1
+        first_end = seg.segments(d)[0].end
+        lab[: first_end // 2 - d] = 0
+        labels.append(lab)
+    cut = Segmentation.from_labels(labels, names=[d.name for d in demos])
+    frames = detect_frames(cut, demos)
+    assert not any(frames.is_complete(i) for i in range(len(demos)))
+    with pytest.raises(ReplayError, match="no demonstration has a frame for every segment"):
+        TaskReplayer().fit(demos, cut, frames).plan(random_scene(np.random.default_rng(seed)))
+    absorbed = absorb_unassigned(frames)
+    assert all(absorbed.is_complete(i) for i in range(len(demos)))
+    replayer = TaskReplayer().fit(demos, cut, absorbed)
+    rng = np.random.default_rng(seed + 3)
+    for _ in range(10):
+        scene = random_scene(rng)
+        plan = replayer.plan(scene)
+        assert plan.n_segments == 4
+        assert segment_end_errors(plan, scene).max() < 0.01

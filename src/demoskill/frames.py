@@ -255,6 +255,52 @@ def default_threshold(demos: Sequence[Demonstration]) -> float:
     return DEFAULT_THRESHOLD_FRACTION * workspace_extent(demos)
 
 
+def absorb_unassigned(frames: FrameAssignment) -> FrameAssignment:
+    """Join every segment without a frame to the next segment that has one.
+
+    An extension of the paper's replay rule (which only replays demonstrations with a frame
+    for every segment): a segment whose endpoint clusters nowhere is usually a piece of a
+    movement cut by a spurious boundary, so it is replayed as the first part of the following
+    segment, with that segment's frame, skill and goal. Trailing unassigned segments join the
+    last assigned one. A demonstration without any assigned segment is left as it is.
+
+    Parameters
+    ----------
+    frames : FrameAssignment
+        The result of :func:`detect_frames`.
+
+    Returns
+    -------
+    FrameAssignment
+        The same assignment with coarser segments; every demonstration that had at least one
+        assigned segment is now complete. Its segments are unions of consecutive segments of
+        the original.
+    """
+    demos = []
+    for demo in frames.demos:
+        assigned = [s for s in demo.segments if s.frame is not None]
+        if not assigned or len(assigned) == len(demo.segments):
+            demos.append(demo)
+            continue
+        merged: list[SegmentFrame] = []
+        pending_start: int | None = None
+        for seg in demo.segments:
+            if seg.frame is None:
+                pending_start = seg.start if pending_start is None else pending_start
+                continue
+            start = seg.start if pending_start is None else pending_start
+            merged.append(SegmentFrame(start, seg.end, seg.skill, seg.frame, seg.evidence))
+            pending_start = None
+        if pending_start is not None:  # unassigned tail: extend the last assigned segment
+            last = merged[-1]
+            end = demo.segments[-1].end
+            merged[-1] = SegmentFrame(last.start, end, last.skill, last.frame, last.evidence)
+        demos.append(DemoFrames(demo.name, tuple(merged)))
+    return FrameAssignment(
+        tuple(demos), frames.frame_names, frames.threshold, frames.full_pose, frames.robot_frame
+    )
+
+
 def workspace_extent(demos: Sequence[Demonstration]) -> float:
     """Diagonal (metres) of the bounding box of every position (x y z) the demonstrations visit.
 

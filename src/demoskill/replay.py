@@ -22,6 +22,7 @@ segment and skill of every step, which :mod:`demoskill.robot` turns into joint c
 from __future__ import annotations
 
 import functools
+import itertools
 import json
 import os
 from collections.abc import Callable, Sequence
@@ -307,6 +308,10 @@ def shift_goal(
 
 
 # -- replay ----------------------------------------------------------------------------------
+#: Default goal precision of replayed segments, as a fraction of the workspace diagonal.
+GOAL_PRECISION = 0.005
+
+
 class TaskReplayer:
     """Replay one learned task in many scenes: fit once, plan many times.
 
@@ -342,9 +347,18 @@ class TaskReplayer:
                 f"{len(demos)} were given"
             )
         for i, demo in enumerate(demos):
-            ours = [(s.start, s.end) for s in segmentation.segments(i)]
+            # The frame assignment's segments are the segmentation's, or unions of consecutive
+            # ones (see demoskill.frames.absorb_unassigned); replay follows the assignment.
+            ours = {s.start for s in segmentation.segments(i)}
             theirs = [(s.start, s.end) for s in frames.demos[i].segments]
-            if ours != theirs:
+            tiles = all(a[1] == b[0] for a, b in itertools.pairwise(theirs))
+            if (
+                not theirs
+                or theirs[0][0] != 0
+                or theirs[-1][1] != demo.n_steps
+                or not tiles
+                or not {a for a, _ in theirs} <= ours
+            ):
                 raise ReplayError(
                     f"demos[{i}] ({demo.name!r}): the frame assignment was made for other "
                     "segments than the segmentation's; run detect_frames again"
@@ -395,7 +409,7 @@ class TaskReplayer:
             demo = self.demos_[chosen]
             factory = self.dmp_factory or _default_dmp_factory(workspace_extent(self.demos_))
             dmps = []
-            for k, seg in enumerate(self.segmentation_.segments(chosen)):
+            for k, seg in enumerate(self.frames_.demos[chosen].segments):
                 if seg.end - seg.start < 2:
                     raise ReplayError(
                         f"demos[{chosen}] ({demo.name!r}) segment {k} has "
@@ -527,11 +541,14 @@ def _as_state(start: Any) -> np.ndarray:
 
 
 def _default_dmp_factory(extent: float) -> Callable[[], SegmentDMP]:
-    """``PoseDMP`` with its position threshold floored at 1 % of the task's workspace extent.
+    """``PoseDMP`` with its position threshold floored at 0.5 % of the task's workspace extent.
 
     Without the floor a segment in which the arm barely moves (a grasp) gets a goal threshold
-    of micrometres and its plan waits for the spring's exponential tail.
+    of micrometres and its plan waits for the spring's exponential tail; with it every plan
+    ends within :data:`GOAL_PRECISION` of the workspace diagonal of its goal (4 mm on a
+    0.8 m table).
     """
     from demoskill.dmp import PoseDMP  # imported late: replay does not need it for planning
+    from demoskill.dmp.dmp import THRESHOLD_FRACTION
 
-    return functools.partial(PoseDMP, position_extent=extent)
+    return functools.partial(PoseDMP, position_extent=extent * GOAL_PRECISION / THRESHOLD_FRACTION)

@@ -143,6 +143,10 @@ def _summary(report: MarkdownReport, results: Mapping[str, Any]) -> None:
                 f"{sum(r['needs_frame'] and r['frame'] is not None for r in results['frames'])}",
             ],
             ["demonstrations usable for replay (a frame for every segment)", _usable(results)],
+            [
+                "segments without a frame joined to the next for replay (none usable otherwise)",
+                results.get("replay_absorbed_segments", 0),
+            ],
             ["skills found", len(results["skills"])],
             ["segments per demo", ", ".join(map(str, results["segments_per_demo"]))],
             ["wall time (s)", results["wall_time_s"]],

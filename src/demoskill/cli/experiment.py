@@ -2,6 +2,9 @@
 
     demoskill experiment pick-place --out DIR [--random N] [--seed S] [--chains C] [--iters I]
                                     [--jobs J] [--segmentation bparhmm|truth] [--quiet]
+    demoskill experiment library --out DIR [--seeds 10] [--seed S] [--chains C] [--iters I]
+                                 [--jobs J] [--grouping motion|oracle]
+                                 [--variants given learned] [--exp1 DIR] [--quiet]
 
 Each experiment is a sub-command of ``experiment`` with its own options; it writes
 ``DIR/results.json``, ``DIR/report.md`` and its figures, and prints one line per stage on
@@ -43,8 +46,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     experiments = parser.add_subparsers(dest="experiment", metavar="EXPERIMENT", required=True)
     _register_pick_place(experiments)
     _register_whiteboard(experiments)
-    # Experiments 2 and 3 of the paper register here, one function each:
-    #   _register_library(experiments)     -> "library"    (Experiment 2: using a skill library)
+    _register_library(experiments)
 
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
@@ -150,4 +152,61 @@ def _run_whiteboard(args: argparse.Namespace) -> int:
             f"unique {results['overhead_unique_runs']}/{args.robust_runs}, "
             f"{results['wall_time_s']:.0f} s; report: {os.path.join(args.out, 'report.md')}"
         )
+    return 0
+
+
+def _register_library(experiments: argparse._SubParsersAction) -> None:
+    parser = experiments.add_parser(
+        "library",
+        help="Experiment 2: segment one new demonstration with a skill library",
+        description="Experiment 2 of Niekum et al. (2012): a library of skills is given (one "
+        "pre-segmented demonstration, and the library Experiment 1 learns); one new "
+        "demonstration in a random configuration is segmented with it, and every segment is "
+        "checked against the demonstrator's true steps. Repeated over --seeds seeds.",
+    )
+    _add_common(parser)
+    parser.add_argument("--seeds", type=_positive_int, default=10, help="repetitions (10)")
+    parser.add_argument("--chains", type=_positive_int, default=4, help="MCMC chains (4)")
+    parser.add_argument("--iters", type=_positive_int, default=300, help="sweeps per chain (300)")
+    parser.add_argument(
+        "--grouping",
+        choices=("motion", "oracle"),
+        default="motion",
+        help="skills of the given library: by kind of motion (3) or the oracle steps (5)",
+    )
+    parser.add_argument(
+        "--variants", nargs="+", choices=("given", "learned"), default=["given", "learned"]
+    )
+    parser.add_argument(
+        "--exp1", default=None, metavar="DIR", help="Experiment 1 output to take the library from"
+    )
+    parser.add_argument("--exp1-chains", type=_positive_int, default=4, help="(4)")
+    parser.add_argument("--exp1-iters", type=_positive_int, default=300, help="(300)")
+    parser.set_defaults(func=_run_library)
+
+
+def _run_library(args: argparse.Namespace) -> int:
+    from demoskill.experiments.library import run_library_experiment
+
+    results = run_library_experiment(
+        args.out,
+        seeds=args.seeds,
+        seed=args.seed,
+        chains=args.chains,
+        iters=args.iters,
+        jobs=args.jobs,
+        grouping=args.grouping,
+        variants=args.variants,
+        exp1_dir=args.exp1,
+        exp1_chains=args.exp1_chains,
+        exp1_iters=args.exp1_iters,
+        progress=not args.quiet,
+    )
+    if not args.quiet:
+        for name, v in results["variants"].items():
+            print(
+                f"library {name}: every segment recognised in {v['seeds_all_recognised']}/"
+                f"{args.seeds} seeds ({v['recognition_rate']:.0%} of segments)"
+            )
+        print(f"{results['wall_time_s']:.0f} s; report: {os.path.join(args.out, 'report.md')}")
     return 0

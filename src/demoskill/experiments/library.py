@@ -1,0 +1,425 @@
+"""Experiment 2 of Niekum et al. (2012): segmenting one new demonstration with a skill library.
+
+The paper (section V-B) simulates a library "by providing the robot with a pre-segmented
+demonstration of the previous experiment", gives it a single new demonstration of the task and
+checks that every skill of the new demonstration is recognised as a library skill. Here, in
+the MuJoCo pick-and-place scene of :mod:`demoskill.sim.pickplace`:
+
+1. *Library* (``given``): the scripted demonstration in the first demonstration configuration
+   of Experiment 1, its labels fixed from the demonstrator's true phases grouped by
+   :data:`LIBRARY_STEPS` into three skills by kind of motion: ``reach`` (from home to above a
+   block), ``manipulate`` (descend, close or open the gripper, lift) and ``home`` (return).
+   This is the grouping of the paper's Figure 4, where picking and placing are one skill ("in
+   both skills, the arm moves down toward an object, changes the gripper pose, and moves back
+   upward"); reaching for the red and for the green block are the same motion in different
+   frames, which one demonstration cannot tell apart by dynamics. The finer 5-skill
+   grouping of Experiment 1's oracle (:data:`~demoskill.experiments.pickplace_scoring.
+   ORACLE_STEPS`) is an option (``grouping="oracle"``).
+2. *Library* (``learned``): the library Experiment 1 learns: its 5 demonstrations segmented by
+   the BP-AR-HMM (a reduced run, or Experiment 1's ``segmentation.json``), added as a task;
+   its steps are :data:`FINE_STEPS` (each oracle step on its own).
+3. *New demonstration*, per seed: the scripted demonstrator in a random configuration
+   (:func:`demoskill.sim.pickplace.random_configurations`), segmented with
+   ``BPARHMM.fit([demo], library=library)`` (:mod:`demoskill.segment.known`).
+4. *Score* (majority overlap with the demonstrator's true phases): the new demonstration's
+   segments are its true steps (runs of one step of the grouping, 6 of them); a segment is
+   *recognised* when the label covering most of its rows is an *expected* library skill of
+   its step: a skill the library itself gave that step (:func:`expected_skills`; ``given``:
+   the step's one skill; ``learned``: for each of Experiment 1's demonstrations, the library
+   label covering most of the step's rows there). A seed passes when every segment is recognised
+   (:func:`score_steps`). The stricter view per *estimated* segment, where a fragment of one
+   or two rows at a boundary counts as a segment of its own, is reported too
+   (:func:`score_segments`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from demoskill import __version__
+from demoskill._atomic import write_text_atomic
+from demoskill._random import spawn_seeds
+from demoskill.demo import Demonstration
+from demoskill.exceptions import SimulationError
+from demoskill.experiments.pickplace_scoring import (
+    ORACLE_STEPS,
+    phase_index_of_rows,
+    true_phases,
+)
+from demoskill.experiments.report import StageTimer, load_average
+from demoskill.library import SkillLibrary
+from demoskill.preprocess import DifferenceNormalizer
+from demoskill.segment.result import Segmentation
+
+EXPERIMENT = "library"
+
+#: The library's skills: the demonstrator's phases grouped by kind of motion (see the module
+#: docstring). Steps with the same name are one skill.
+LIBRARY_STEPS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("reach", ("reach_red",)),
+    ("manipulate", ("descend_red", "grasp", "lift_red")),
+    ("home", ("home_1",)),
+    ("reach", ("reach_green",)),
+    ("manipulate", ("descend_green", "release", "lift_green")),
+    ("home", ("home_2",)),
+)
+
+#: Every step of Experiment 1's oracle on its own (the two returns home apart): the steps whose
+#: expected skill the ``learned`` library is asked for (each by its majority library label).
+FINE_STEPS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("reach_red", ("reach_red",)),
+    ("pick_red", ("descend_red", "grasp", "lift_red")),
+    ("home_1", ("home_1",)),
+    ("reach_green", ("reach_green",)),
+    ("place_green", ("descend_green", "release", "lift_green")),
+    ("home_2", ("home_2",)),
+)
+
+GROUPINGS = {"motion": LIBRARY_STEPS, "oracle": ORACLE_STEPS}
+VARIANTS = ("given", "learned")
+
+
+# -- the true steps -----------------------------------------------------------------------------
+def step_labels(
+    demo: Demonstration, steps: Sequence[tuple[str, Sequence[str]]] = LIBRARY_STEPS
+) -> np.ndarray:
+    """Per row, the index of its step's skill (skills numbered by first appearance in
+    ``steps``; steps with the same name share one)."""
+    names = list(dict.fromkeys(name for name, _ in steps))
+    skill_of = {phase: names.index(step) for step, members in steps for phase in members}
+    phases = true_phases(demo)
+    missing = [p for p, _, _ in phases if p not in skill_of]
+    if missing:
+        raise SimulationError(f"demonstration {demo.name!r} has phases {missing} no step names")
+    rows = phase_index_of_rows(demo.times, phases)
+    return np.array([skill_of[phases[i][0]] for i in rows], dtype=np.int64)
+
+
+def given_library(
+    demo: Demonstration, steps: Sequence[tuple[str, Sequence[str]]] = LIBRARY_STEPS
+) -> SkillLibrary:
+    """A library from one pre-segmented demonstration (labels from its true phases).
+
+    Skill ``k`` of the library is the ``k``-th distinct step name, named after it.
+    """
+    names = list(dict.fromkeys(name for name, _ in steps))
+    library = SkillLibrary(demo.channels, 1, DifferenceNormalizer().fit([demo]))
+    seg = Segmentation.from_labels([step_labels(demo, steps)], names=[demo.name])
+    library.add_task("given", [demo], seg, skill_names=dict(enumerate(names)))
+    return library
+
+
+def learned_library(demos: Sequence[Demonstration], seg: Segmentation) -> SkillLibrary:
+    """A library from Experiment 1's demonstrations and their BP-AR-HMM segmentation."""
+    library = SkillLibrary(demos[0].channels, 1, DifferenceNormalizer().fit(list(demos)))
+    library.add_task("pick-place", demos, seg)
+    return library
+
+
+def expected_skills(
+    library: SkillLibrary, steps: Sequence[tuple[str, Sequence[str]]]
+) -> dict[int, list[int]]:
+    """Step skill index -> the library skills that step was given in the library: for each
+    library demonstration, the library label covering most of the step's rows there (sorted,
+    distinct). One pre-segmented demonstration gives one skill per step."""
+    found: dict[int, set[int]] = {}
+    for task in library.tasks:
+        for demo, seg in zip(task.demos, task.segmentation.demos, strict=True):
+            truth = step_labels(demo, steps)
+            for step in np.unique(truth):
+                values, counts = np.unique(seg.labels[truth == step], return_counts=True)
+                found.setdefault(int(step), set()).add(int(values[np.argmax(counts)]))
+    return {step: sorted(ids) for step, ids in sorted(found.items())}
+
+
+# -- scoring ------------------------------------------------------------------------------------
+def _known(seg: Segmentation) -> dict[int, int]:
+    return {int(k): int(v) for k, v in seg.settings.get("known_skills", {}).items()}
+
+
+def score_steps(
+    demo: Demonstration,
+    seg: Segmentation,
+    expected: dict[int, list[int]],
+    steps: Sequence[tuple[str, Sequence[str]]],
+) -> list[dict[str, Any]]:
+    """Per true segment (a run of one step of ``steps``): its majority label, that label's
+    library skill (``None`` = a new skill), the expected library skill, recognised.
+
+    ``overlap`` is the share of the true segment's rows that carry the majority label.
+    """
+    known = _known(seg)
+    truth = step_labels(demo, steps)
+    labels = seg.demos[0].labels
+    cuts = np.flatnonzero(np.diff(truth)) + 1
+    out = []
+    for a, b in zip([0, *cuts], [*cuts, truth.size], strict=True):
+        values, counts = np.unique(labels[a:b], return_counts=True)
+        label = int(values[np.argmax(counts)])
+        step = int(truth[a])
+        out.append(
+            {
+                "step": _names(steps)[step],
+                "start": int(a),
+                "end": int(b),
+                "label": label,
+                "overlap": round(float(counts.max() / (b - a)), 3),
+                "library_skill": known.get(label),
+                "expected_skills": list(expected[step]),
+                "recognised": known.get(label) in expected[step],
+            }
+        )
+    return out
+
+
+def score_segments(
+    demo: Demonstration,
+    seg: Segmentation,
+    expected: dict[int, list[int]],
+    steps: Sequence[tuple[str, Sequence[str]]],
+) -> list[dict[str, Any]]:
+    """The stricter view, per *estimated* segment: rows, label, library skill (``None`` =
+    new), the true step covering most of its rows, its expected library skill, recognised.
+    A fragment of a few rows at a boundary counts as a segment here."""
+    known = _known(seg)
+    truth = step_labels(demo, steps)
+    out = []
+    for s in seg.segments(0):
+        values, counts = np.unique(truth[s.start : s.end], return_counts=True)
+        step = int(values[np.argmax(counts)])
+        assigned = known.get(int(s.skill))
+        out.append(
+            {
+                "start": int(s.start),
+                "end": int(s.end),
+                "label": int(s.skill),
+                "library_skill": assigned,
+                "true_step": _names(steps)[step],
+                "expected_skills": list(expected[step]),
+                "recognised": assigned in expected[step],
+            }
+        )
+    return out
+
+
+def _names(steps: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
+    return list(dict.fromkeys(name for name, _ in steps))
+
+
+# -- the experiment -----------------------------------------------------------------------------
+def run_library_experiment(
+    out_dir: str | os.PathLike[str],
+    seeds: int = 10,
+    seed: int = 0,
+    chains: int = 4,
+    iters: int = 300,
+    jobs: int | None = None,
+    grouping: str = "motion",
+    variants: Sequence[str] = VARIANTS,
+    exp1_dir: str | os.PathLike[str] | None = None,
+    exp1_chains: int = 4,
+    exp1_iters: int = 300,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run Experiment 2 and write ``results.json``, ``report.md`` and figures to ``out_dir``.
+
+    Parameters
+    ----------
+    seeds : int
+        Repetitions: each segments a new demonstration (its own random configuration) with its
+        own sampler seed.
+    seed : int
+        Seeds the configurations and the samplers (independent streams).
+    chains, iters : int
+        BP-AR-HMM chains and sweeps for the new demonstration (best chain kept).
+    jobs : int, optional
+        Worker processes for the chains (default the CPU count); results do not depend on it.
+    grouping : {"motion", "oracle"}
+        Steps of the ``given`` library (:data:`LIBRARY_STEPS` or Experiment 1's oracle steps).
+    variants : sequence of {"given", "learned"}
+    exp1_dir : path, optional
+        An Experiment 1 output folder (``demos/*.npz`` and ``segmentation.json``) for the
+        ``learned`` library; default: run a reduced Experiment 1 segmentation of
+        ``exp1_chains`` x ``exp1_iters`` sweeps.
+
+    Returns
+    -------
+    dict
+        The content of ``results.json`` (the new demonstrations' segmentations are written to
+        ``segmentations/<variant>_seed<i>.json``): per variant ``runs`` (per seed ``segments``,
+        ``recognised``, ``recognition_rate``, ``wall_time_s``), ``seeds_all_recognised``.
+    """
+    _check(seeds, chains, iters, grouping, variants)
+    jobs = jobs or os.cpu_count() or 1
+    from demoskill.sim.pickplace import demonstration_configurations, random_configurations
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    timer = StageTimer(verbose=progress)
+    load_start = load_average()
+    steps = GROUPINGS[grouping]
+    scene_seed, sampler_seed, exp1_seed = spawn_seeds(seed, 3)
+    configs = random_configurations(seeds, seed=scene_seed)
+    with timer.stage("demonstrate", f"({seeds} new demonstrations)"):
+        new_demos = _demonstrate(configs, jobs)
+    libraries = {}
+    if "given" in variants:
+        with timer.stage("library given", "(one pre-segmented demonstration)"):
+            first = _demonstrate(demonstration_configurations()[:1], 1)[0]
+            libraries["given"] = (given_library(first, steps), steps)
+    if "learned" in variants:
+        with timer.stage("library learned", "(Experiment 1's segmentation)"):
+            libraries["learned"] = (
+                _experiment1_library(exp1_dir, exp1_chains, exp1_iters, exp1_seed, jobs),
+                FINE_STEPS,
+            )
+    sampler_seeds = spawn_seeds(sampler_seed, seeds)
+    results: dict[str, Any] = {
+        "experiment": EXPERIMENT,
+        "settings": {
+            "seeds": seeds,
+            "seed": seed,
+            "chains": chains,
+            "iters": iters,
+            "jobs": jobs,
+            "grouping": grouping,
+            "variants": list(variants),
+            "exp1_dir": None if exp1_dir is None else str(exp1_dir),
+            "exp1_chains": exp1_chains,
+            "exp1_iters": exp1_iters,
+        },
+        "variants": {},
+    }
+    for name, (library, lib_steps) in libraries.items():
+        expected = expected_skills(library, lib_steps)
+        with timer.stage(f"segment ({name})", f"({seeds} x {chains} chains x {iters} sweeps)"):
+            runs, segs = _runs(
+                library, new_demos, configs, sampler_seeds, expected, lib_steps, chains, iters,
+                jobs,
+            )  # fmt: skip
+        (out / "segmentations").mkdir(exist_ok=True)
+        for index, seg in enumerate(segs):
+            seg.save(out / "segmentations" / f"{name}_seed{index}.json")
+        results["variants"][name] = _variant_summary(library, expected, lib_steps, runs)
+    from demoskill.experiments.library_report import write_figures, write_report
+
+    with timer.stage("figures"):
+        figures = write_figures(out, new_demos, results)
+    results["figures"] = {k: v.name for k, v in figures.items()}
+    results.update(_run_info(timer, load_start))
+    write_text_atomic(out / "results.json", json.dumps(results, indent=1) + "\n")
+    write_report(out, results, figures, timer)
+    for name, v in results["variants"].items():
+        timer.say(
+            f"{name}: every segment recognised in {v['seeds_all_recognised']}/{seeds} seeds, "
+            f"segment recognition {v['recognition_rate']:.0%}"
+        )
+    return results
+
+
+def _check(seeds, chains, iters, grouping, variants) -> None:
+    for name, value in (("seeds", seeds), ("chains", chains), ("iters", iters)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+            raise SimulationError(f"{name} must be a positive integer; got {value!r}")
+    if grouping not in GROUPINGS:
+        raise SimulationError(f"grouping must be one of {sorted(GROUPINGS)}; got {grouping!r}")
+    bad = [v for v in variants if v not in VARIANTS]
+    if bad or not variants:
+        raise SimulationError(f"variants must be a non-empty subset of {VARIANTS}; got {variants}")
+
+
+def _demonstrate(configs: Sequence[Any], jobs: int) -> list[Demonstration]:
+    from demoskill.experiments.pickplace import demonstrate
+
+    return demonstrate(configs, jobs)
+
+
+def _experiment1_library(exp1_dir, chains, iters, seed, jobs) -> SkillLibrary:
+    if exp1_dir is not None:
+        from demoskill.io import load_demonstrations
+
+        root = Path(exp1_dir)
+        seg = Segmentation.load(root / "segmentation.json")
+        by_name = {d.name: d for d in load_demonstrations(root / "demos")}
+        try:
+            demos = [by_name[d.name] for d in seg.demos]
+        except KeyError as exc:
+            raise SimulationError(
+                f"{root / 'demos'}: no demonstration {exc} of {root / 'segmentation.json'}"
+            ) from None
+        return learned_library(demos, seg)
+    from demoskill.segment.estimator import BPARHMM
+    from demoskill.sim.pickplace import demonstration_configurations
+
+    demos = _demonstrate(demonstration_configurations(), jobs)
+    seg = BPARHMM().fit(demos, chains=chains, iters=iters, seed=seed, jobs=jobs)
+    return learned_library(demos, seg)
+
+
+def _runs(library, demos, configs, seeds, expected, steps, chains, iters, jobs):
+    from demoskill.segment.estimator import BPARHMM
+
+    runs, segs = [], []
+    for index, (demo, config, s) in enumerate(zip(demos, configs, seeds, strict=True)):
+        began = time.perf_counter()
+        seg = BPARHMM().fit([demo], chains=chains, iters=iters, seed=s, jobs=jobs, library=library)
+        wall = time.perf_counter() - began
+        segments = score_steps(demo, seg, expected, steps)
+        recognised = [s["recognised"] for s in segments]
+        estimated = score_segments(demo, seg, expected, steps)
+        runs.append(
+            {
+                "seed_index": index,
+                "configuration": {"red": list(config.red), "green": list(config.green)},
+                "segments": segments,
+                "recognised": recognised,
+                "all_recognised": bool(all(recognised)),
+                "recognition_rate": round(float(np.mean(recognised)), 4),
+                "estimated_segments": estimated,
+                "estimated_all_recognised": bool(all(s["recognised"] for s in estimated)),
+                "wall_time_s": round(wall, 3),
+            }
+        )
+        segs.append(seg)
+    return runs, segs
+
+
+def _variant_summary(library, expected, steps, runs) -> dict[str, Any]:
+    names = list(dict.fromkeys(name for name, _ in steps))
+    recognised = [r for run in runs for r in run["recognised"]]
+    return {
+        "library": {
+            "skills": [
+                {"id": s.id, "name": s.name, "steps": s.stats.n, "segments": s.n_segments}
+                for s in library.skills
+            ],
+            "expected": {names[k]: v for k, v in sorted(expected.items())},
+        },
+        "runs": runs,
+        "seeds_all_recognised": int(sum(run["all_recognised"] for run in runs)),
+        "seeds_all_estimated_recognised": int(sum(run["estimated_all_recognised"] for run in runs)),
+        "recognition_rate": round(float(np.mean(recognised)), 4),
+        "wall_time_s": round(float(sum(run["wall_time_s"] for run in runs)), 3),
+    }
+
+
+def _run_info(timer: StageTimer, load_start: Any) -> dict[str, Any]:
+    return {
+        "timings_s": timer.to_dict(),
+        "wall_time_s": round(timer.total, 2),
+        "machine": {
+            "cpus": os.cpu_count(),
+            "load_average_start": load_start,
+            "load_average_end": load_average(),
+            "python": platform.python_version(),
+            "demoskill": __version__,
+        },
+    }

@@ -1,0 +1,131 @@
+"""Figures and ``report.md`` of Experiment 2 (:mod:`demoskill.experiments.library`)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from demoskill.demo import Demonstration
+from demoskill.experiments.report import MarkdownReport, StageTimer
+
+NEW_SKILL_COLOUR = (0.75, 0.75, 0.75)
+
+
+def write_figures(
+    out: Path,
+    demos: Sequence[Demonstration],
+    results: Mapping[str, Any],
+) -> dict[str, Path]:
+    """One figure per library variant: per seed, the expected library skill of every true
+    segment (upper bar) and the estimated segmentation coloured by library skill (lower bar;
+    grey: a new skill; red edge: an estimated segment not recognised)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figures = {}
+    for name, variant in results["variants"].items():
+        runs = variant["runs"]
+        ids = [s["id"] for s in variant["library"]["skills"]]
+        colours = {k: plt.get_cmap("tab10")(i % 10) for i, k in enumerate(ids)}
+        fig, ax = plt.subplots(figsize=(9, 0.55 * len(runs) + 1.2))
+        for row, (demo, run) in enumerate(zip(demos, runs, strict=True)):
+            y = len(runs) - 1 - row
+            t = demo.times
+            for s in run["segments"]:
+                t0, t1 = t[s["start"]], t[min(s["end"], t.size - 1)]
+                ax.barh(y + 0.2, t1 - t0, left=t0, height=0.35,
+                        color=colours[s["expected_skills"][0]])  # fmt: skip
+            for s in run["estimated_segments"]:
+                t0, t1 = t[s["start"]], t[min(s["end"], t.size - 1)]
+                got = s["library_skill"]
+                ax.barh(y - 0.2, t1 - t0, left=t0, height=0.35,
+                        color=NEW_SKILL_COLOUR if got is None else colours[got],
+                        edgecolor="red" if not s["recognised"] else "none")  # fmt: skip
+        ax.set_yticks(range(len(runs)))
+        ax.set_yticklabels([f"seed {i}" for i in reversed(range(len(runs)))])
+        ax.set_xlabel("time (s)")
+        handles = [
+            plt.Rectangle((0, 0), 1, 1, color=colours[s["id"]], label=f"{s['id']}: {s['name']}")
+            for s in variant["library"]["skills"]
+        ]
+        handles.append(plt.Rectangle((0, 0), 1, 1, color=NEW_SKILL_COLOUR, label="new skill"))
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=4,
+                  fontsize=8)  # fmt: skip
+        ax.set_title(f"library '{name}': expected (upper) and estimated (lower) library skill")
+        fig.tight_layout()
+        path = out / f"segmentation_{name}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        figures[name] = path
+    return figures
+
+
+def write_report(
+    out: Path, results: Mapping[str, Any], figures: Mapping[str, Path], timer: StageTimer
+) -> Path:
+    """``report.md``: protocol, per variant the per-seed recognition table and the figure."""
+    settings = results["settings"]
+    report = MarkdownReport("Experiment 2: segmenting a new demonstration with a skill library",
+                            out)  # fmt: skip
+    report.paragraph(
+        "Niekum et al. (2012), section V-B. A library of skills is given; one new scripted "
+        "pick-and-place demonstration in a random configuration is segmented with it "
+        "(`BPARHMM.fit([demo], library=library)`). Its segments are the demonstrator's true "
+        "steps; a segment is *recognised* when the label covering most of its rows (majority "
+        "overlap) is the step's library skill. Repeated over "
+        f"{settings['seeds']} seeds (configuration and sampler seed), {settings['chains']} "
+        f"chains x {settings['iters']} sweeps each."
+    )
+    report.bullets(
+        [
+            "`given`: the library is one pre-segmented demonstration (Experiment 1's first "
+            f"configuration), labels from the true phases, grouping `{settings['grouping']}` "
+            "(see `demoskill.experiments.library.LIBRARY_STEPS`).",
+            "`learned`: the library Experiment 1 learned (its 5 demonstrations and their "
+            "BP-AR-HMM segmentation"
+            + (f", from `{settings['exp1_dir']}`)." if settings["exp1_dir"] else
+               f", a reduced run of {settings['exp1_chains']} chains x "
+               f"{settings['exp1_iters']} sweeps).")
+            + " Expected skills of a step: those the library gave it, the label covering "
+            "most of its rows in each of the library's demonstrations. When Experiment 1's "
+            "segmentation splits a step differently in different demonstrations this set is "
+            "broad, and recognising the step is correspondingly easier (see the table).",
+        ]
+    )  # fmt: skip
+    for name, variant in results["variants"].items():
+        report.heading(f"Library `{name}`")
+        skills = ", ".join(f"{s['id']} {s['name']} ({s['steps']} steps)"
+                           for s in variant["library"]["skills"])  # fmt: skip
+        report.paragraph(
+            f"Library skills: {skills}. Expected skill per step: "
+            + ", ".join(
+                f"{k} -> {'/'.join(map(str, v))}" for k, v in variant["library"]["expected"].items()
+            )
+            + f". **Every segment recognised in {variant['seeds_all_recognised']} of "
+            f"{len(variant['runs'])} seeds; {variant['recognition_rate']:.0%} of all segments.**"
+        )
+        rows = []
+        for run in variant["runs"]:
+            got = " ".join("new" if s["library_skill"] is None else str(s["library_skill"])
+                           for s in run["segments"])  # fmt: skip
+            want = " ".join("/".join(map(str, s["expected_skills"])) for s in run["segments"])
+            rows.append([run["seed_index"], len(run["segments"]), want, got,
+                         f"{run['recognition_rate']:.0%}", "yes" if run["all_recognised"]
+                         else "no", len(run["estimated_segments"]),
+                         "yes" if run["estimated_all_recognised"] else "no",
+                         run["wall_time_s"]])  # fmt: skip
+        report.table(["seed", "segments", "expected", "recognised as", "rate", "all",
+                      "estimated segments", "all estimated", "wall s"], rows)  # fmt: skip
+        report.paragraph(
+            "*Estimated segments* is the stricter view: every segment of the estimated "
+            "segmentation, fragments of one or two rows at a boundary included, checked "
+            "against the true step covering most of its rows; every one recognised in "
+            f"{variant['seeds_all_estimated_recognised']} of {len(variant['runs'])} seeds."
+        )
+        if name in figures:
+            report.figure(figures[name], f"Library '{name}': the new demonstrations by seed")
+    report.timings(timer)
+    return report.write()

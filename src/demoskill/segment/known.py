@@ -1,0 +1,369 @@
+"""Known skills from a skill library as the first ``n_known`` features of the BP-AR-HMM.
+
+Niekum et al. (2012), section V-B: a new demonstration is segmented *with* the skills of a
+library, so that known motion is recognised as a known skill and only genuinely new motion gets
+new skills. Library skill ``k`` enters every chain as feature ``k < n_known``:
+
+- *Dynamics.* Its :math:`\\theta_k = (A_k, \\Sigma_k)` is drawn each sweep from the MNIW posterior
+  given the library's stored sufficient statistics plus those of the new steps assigned to it,
+
+  .. math::
+
+      \\theta_k \\sim p(\\theta \\mid S^{\\text{lib}}_k + S^{\\text{new}}_k),
+
+  so one sweep costs in the number of library skills, never in the raw data that built them.
+- *Ownership prior.* The library's demonstrations are the first :math:`N_\\text{lib}` customers
+  of the Indian buffet process; library skill ``k`` was taken by :math:`m_k` of them (the
+  number of library demonstrations with a segment of it). A new demonstration ``i`` owns it
+  with the IBP predictive probability
+
+  .. math::
+
+      p(f_{ik} = 1 \\mid F_{-i}) = \\frac{m_k + m^{\\text{new}}_{-i,k}}
+      {N_\\text{lib} + N + c - 1},
+
+  with :math:`m^{\\text{new}}_{-i,k}` the other new demonstrations owning it. Since
+  :math:`m_k \\le N_\\text{lib}` this is in (0, 1): a known skill can always be switched on and
+  off. The flips are Metropolis-Hastings with the mode sequence marginalised, exactly like the
+  shared-feature flips of :mod:`demoskill.segment.features`.
+- *Fixed otherwise.* Births, deaths and split-merge never create, remove, split or merge a known
+  skill; the hyperparameters ``gamma`` and ``c`` are updated from the new skills only (the IBP
+  over the non-library columns), and new skills are born with the usual rate
+  :math:`\\gamma c / (c + N - 1)` of the new demonstrations. This is a documented approximation
+  of a joint IBP over library and new demonstrations.
+
+Initialisation: the known skills' :math:`\\theta` from their library posterior; a
+demonstration starts owning the known skills that explain at least :data:`MIN_INIT_STEPS` of
+its steps better than the others and than one broad new skill (the posterior of the whole
+demonstration), which it keeps only when no known skill qualifies; its modes are drawn by FFBS
+from that state. New motion then gets new skills through births and splits. Starting from a
+broad new skill instead lets it keep segments a known skill explains better (the FFBS and
+flips compare likelihoods at a fitted :math:`\\theta`, without the new skill's Occam factor).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from demoskill.exceptions import SegmentationError
+from demoskill.segment import kernels
+from demoskill.segment.modes import sample_modes
+from demoskill.segment.params import draw_theta, sample_eta
+from demoskill.segment.state import ChainState, compute_stats, prior_eta
+
+if TYPE_CHECKING:
+    from demoskill.segment.ardata import ARData
+    from demoskill.segment.sampler import SamplerSettings
+
+#: A known skill is switched on at the start when it is the best-fitting skill of at least this
+#: many steps of the demonstration (or 1% of them, whichever is more).
+MIN_INIT_STEPS = 3
+
+
+@dataclass(frozen=True, eq=False)
+class KnownSkills:
+    """The library skills a chain uses as fixed leading features.
+
+    Attributes
+    ----------
+    ids : ndarray of int, shape (K,)
+        Library skill ids, in feature order.
+    Sxx, Syx, Syy : ndarray, shapes (K, D r, D r), (K, D, D r), (K, D, D)
+        Stored data sums of every skill (no prior terms), in the library's normalised
+        coordinates.
+    n : ndarray, shape (K,)
+        Steps summed per skill.
+    demo_counts : ndarray of int, shape (K,)
+        ``m_k``: library demonstrations that used skill ``k`` (at least 1).
+    n_library_demos : int
+        ``N_lib``: demonstrations in the library (at least ``max(m_k)``).
+    """
+
+    ids: np.ndarray
+    Sxx: np.ndarray
+    Syx: np.ndarray
+    Syy: np.ndarray
+    n: np.ndarray
+    demo_counts: np.ndarray
+    n_library_demos: int
+
+    def __post_init__(self) -> None:
+        K = len(self.ids)
+        shapes = {a.shape[0] for a in (self.Sxx, self.Syx, self.Syy, self.n, self.demo_counts)}
+        if shapes != {K}:
+            raise SegmentationError(f"known skills: arrays disagree on the number of skills {K}")
+        if K and (np.min(self.demo_counts) < 1 or self.n_library_demos < np.max(self.demo_counts)):
+            raise SegmentationError(
+                "known skills: every demo count m_k must be in 1..n_library_demos"
+            )
+
+    @property
+    def n_skills(self) -> int:
+        return len(self.ids)
+
+    @property
+    def n_dims(self) -> int:
+        return int(self.Syx.shape[1])
+
+    @property
+    def n_regressors(self) -> int:
+        return int(self.Syx.shape[2])
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready summary (ids and counts; the statistics stay in the library)."""
+        return {
+            "ids": [int(k) for k in self.ids],
+            "steps": [int(v) for v in self.n],
+            "demo_counts": [int(v) for v in self.demo_counts],
+            "n_library_demos": int(self.n_library_demos),
+        }
+
+
+def known_skills_from_library(library: Any) -> KnownSkills:
+    """:class:`KnownSkills` of every skill of a :class:`~demoskill.library.SkillLibrary`.
+
+    ``m_k`` counts the distinct ``(task, demo)`` pairs of the skill's segments; ``N_lib`` the
+    library's demonstrations.
+    """
+    stats = library.known_feature_stats()
+    skills = library.skills
+    counts = np.array([max(1, len(s.demonstrations)) for s in skills], dtype=np.int64)
+    n_demos = sum(len(t.demos) for t in library.tasks)
+    n_demos = max(n_demos, int(counts.max()) if counts.size else 0)
+    return KnownSkills(
+        ids=np.asarray(stats.ids, dtype=np.int64),
+        Sxx=np.asarray(stats.Sxx, dtype=float),
+        Syx=np.asarray(stats.Syx, dtype=float),
+        Syy=np.asarray(stats.Syy, dtype=float),
+        n=np.asarray(stats.n, dtype=float),
+        demo_counts=counts,
+        n_library_demos=int(n_demos),
+    )
+
+
+# -- the moves ----------------------------------------------------------------------------------
+def sample_known_theta(
+    state: ChainState, settings: SamplerSettings, rng: np.random.Generator
+) -> None:
+    """Draw every known skill's ``(A, Sigma)`` given library plus new statistics."""
+    known = settings.known
+    pa = settings.prior.arrays
+    Sxx, Syx, Syy, n = state.stats
+    for k in range(state.n_known):
+        total = (
+            known.Sxx[k] + Sxx[k],
+            known.Syx[k] + Syx[k],
+            known.Syy[k] + Syy[k],
+            float(known.n[k] + n[k]),
+        )
+        A, Sigma, L = draw_theta(pa, total, rng)
+        state.A[k], state.Sigma[k], state.L_sigma[k] = A, Sigma, L
+    state.theta_version += 1
+
+
+def sample_known_features(
+    state: ChainState,
+    data: ARData,
+    settings: SamplerSettings,
+    rng: np.random.Generator,
+    log_lik: np.ndarray,
+) -> None:
+    """One MH flip of every (new demo, known skill) with the IBP prior of the module docstring.
+
+    The acceptance ratio of switching ``f_ik`` from 0 to 1 is
+    :math:`\\frac{p}{1-p}\\,\\frac{p(y^{(i)} | F')}{p(y^{(i)} | F)}` (z marginalised); a demo never
+    loses its last skill.
+    """
+    known = settings.known
+    F = state.features
+    N = state.n_demos
+    denom = known.n_library_demos + N + state.c - 1.0
+    lik, shift = kernels.scaled_likelihoods(log_lik)
+    for i in rng.permutation(N):
+        sl = data.demo_slice(i)
+        rows, lik_i, shift_i = log_lik[sl], lik[sl], shift[sl]
+        eta = state.eta[i]
+        ll = kernels.forward_log_likelihood_scaled(
+            lik_i, shift_i, rows, eta, state.active(i).astype(np.int64)
+        )
+        for k in rng.permutation(state.n_known):
+            owned = bool(F[i, k])
+            if owned and F[i].sum() == 1:
+                continue
+            m = float(known.demo_counts[k] + F[:, k].sum() - F[i, k])
+            log_odds = float(np.log(m) - np.log(denom - m))
+            F[i, k] = not owned
+            ll_new = kernels.forward_log_likelihood_scaled(
+                lik_i, shift_i, rows, eta, np.flatnonzero(F[i])
+            )
+            log_a = (-log_odds if owned else log_odds) + ll_new - ll
+            if log_a >= 0 or rng.random() < np.exp(log_a):
+                ll = ll_new
+            else:
+                F[i, k] = owned
+
+
+# -- chain selection ----------------------------------------------------------------------------
+def log_posterior(state: ChainState, data: ARData, settings: SamplerSettings) -> float:
+    r"""The collapsed log posterior of a chain's ``(F, z)`` with known skills (up to a constant).
+
+    .. math::
+
+        \log p(F_\text{new} \mid \gamma, c)
+        + \sum_{i, k < n_\text{known}} \log p(f_{ik} \mid \cdot)
+        + \sum_i \log p(z^{(i)} \mid F_i, \alpha, \kappa)
+        + \sum_{k < n_\text{known}} \log\frac{p(Y^\text{lib}_k, Y_k)}{p(Y^\text{lib}_k)}
+        + \sum_{k \ge n_\text{known}} \log p(Y_k),
+
+    with :math:`\theta` and :math:`\eta` integrated out (the target of the split-merge moves,
+    :mod:`demoskill.segment.splitmerge`, plus the known skills' ownership prior and their
+    *predictive* likelihood given the library's data). A new skill pays its Occam factor
+    here, while the plain :math:`\log p(y \mid F, \theta, \eta)` rewards a new skill fitted to
+    the very steps it explains; with a library the best chain is chosen by this.
+    """
+    from demoskill.segment.densities import log_ibp, log_modes_collapsed
+    from demoskill.segment.splitmerge import prior_constants
+
+    known = settings.known
+    consts = prior_constants(settings.prior)
+    nk = state.n_known
+    F = state.features
+    lp = log_ibp(F[:, nk:], state.gamma, state.c) if F.shape[1] > nk else 0.0
+    N = state.n_demos
+    denom = known.n_library_demos + N + state.c - 1.0
+    for i in range(N):
+        for k in range(nk):
+            m = float(known.demo_counts[k] + F[:, k].sum() - F[i, k])
+            lp += np.log(m / denom) if F[i, k] else np.log1p(-m / denom)
+        lp += log_modes_collapsed(state.modes[i], state.active(i), state.n_skills, state.alpha,
+                                  state.kappa)  # fmt: skip
+    Sxx, Syx, Syy, n = compute_stats(state, data.Y, data.X)
+    for k in range(state.n_skills):
+        if k < nk:
+            lib = (known.Sxx[k], known.Syx[k], known.Syy[k], float(known.n[k]))
+            both = (lib[0] + Sxx[k], lib[1] + Syx[k], lib[2] + Syy[k], lib[3] + float(n[k]))
+            lp += kernels.log_marginal(*both, *consts) - kernels.log_marginal(*lib, *consts)
+        elif n[k] > 0:
+            lp += kernels.log_marginal(Sxx[k], Syx[k], Syy[k], float(n[k]), *consts)
+    return float(lp)
+
+
+# -- the initial state --------------------------------------------------------------------------
+def init_known_state(
+    data: ARData, settings: SamplerSettings, rng: np.random.Generator
+) -> ChainState:
+    """The starting state of a chain with known skills (see the module docstring)."""
+    known = settings.known
+    Kn, N = known.n_skills, data.n_demos
+    D, Dr = settings.prior.n_dims, settings.prior.n_regressors
+    if (known.n_dims, known.n_regressors) != (D, Dr):
+        raise SegmentationError(
+            f"the library's skills have D = {known.n_dims}, D r = {known.n_regressors}; the "
+            f"data have D = {D}, D r = {Dr}"
+        )
+    pa = settings.prior.arrays
+    K = Kn + N
+    A, Sigma = np.zeros((K, D, Dr)), np.tile(np.eye(D), (K, 1, 1))
+    for k in range(Kn):
+        A[k], Sigma[k], _ = draw_theta(
+            pa, (known.Sxx[k], known.Syx[k], known.Syy[k], float(known.n[k])), rng
+        )
+    for i in range(N):
+        z = np.zeros(int(data.lengths[i]), dtype=np.int64)
+        whole = kernels.accumulate_stats(data.Ys[i], data.Xs[i], z, 1)
+        A[Kn + i], Sigma[Kn + i], _ = draw_theta(pa, tuple(s[0] for s in whole), rng)
+    features = np.zeros((N, K), dtype=bool)
+    features[np.arange(N), Kn + np.arange(N)] = True
+    state = ChainState(
+        features=features,
+        modes=[np.full(int(T), Kn + i, dtype=np.int64) for i, T in enumerate(data.lengths)],
+        A=A,
+        Sigma=Sigma,
+        eta=[prior_eta(K, settings.alpha, settings.kappa, rng) for _ in range(N)],
+        gamma=float(settings.gamma),
+        alpha=float(settings.alpha),
+        kappa=float(settings.kappa),
+        c=float(settings.c),
+        n_known=Kn,
+    )
+    log_lik = kernels.ar_log_likelihoods(data.Y, data.X, state.A, state.L_sigma)
+    for i in range(N):
+        candidates = _initial_known(log_lik[data.demo_slice(i)], Kn)
+        state.features[i, :Kn] = candidates
+        state.features[i, Kn + i] = not candidates.any()  # broad skill only if none fits
+    keep = state.features.any(axis=0)
+    keep[:Kn] = True
+    state.keep_skills(keep)
+    sample_modes(state, data, rng, log_lik[:, keep])
+    state.stats = compute_stats(state, data.Y, data.X)
+    sample_eta(state, rng)
+    return state
+
+
+def _initial_known(rows: np.ndarray, n_known: int) -> np.ndarray:
+    """Known skills that are the best-fitting skill of enough steps of one demo."""
+    best = np.argmax(rows, axis=1)
+    counts = np.bincount(best, minlength=rows.shape[1])[:n_known]
+    return counts >= max(MIN_INIT_STEPS, int(0.01 * rows.shape[0]))
+
+
+# -- labels -------------------------------------------------------------------------------------
+def labels_and_known(
+    modes: Sequence[np.ndarray], n_rows: Sequence[int], ids: np.ndarray
+) -> tuple[list[np.ndarray], dict[int, int]]:
+    """Compact labels (by first appearance, as :func:`estimator.labels_from_modes`) and the
+    map ``label -> library id`` of the labels that are known skills."""
+    mapping: dict[int, int] = {}
+    out = []
+    for z, rows in zip(modes, n_rows, strict=True):
+        for k in z:
+            mapping.setdefault(int(k), len(mapping))
+        compact = np.array([mapping[int(k)] for k in z], dtype=np.int64)
+        out.append(np.concatenate([np.full(rows - compact.size, compact[0]), compact]))
+    known = {label: int(ids[k]) for k, label in mapping.items() if k < len(ids)}
+    return out, known
+
+
+# -- inputs -------------------------------------------------------------------------------------
+def library_arrays(
+    library: Any, demos: Sequence[Any], order: int
+) -> tuple[list[np.ndarray], Any, KnownSkills]:
+    """The new demonstrations in the library's coordinates, its normaliser and its skills.
+
+    Raises
+    ------
+    LibraryError
+        ``library`` is not a skill library.
+    SegmentationError
+        A demonstration is not a :class:`Demonstration`, its channels are not the library's
+        (names and order), or the AR order differs from the library's.
+    """
+    from demoskill.demo import Demonstration
+    from demoskill.exceptions import LibraryError
+
+    if not (hasattr(library, "known_feature_stats") and hasattr(library, "channels")):
+        raise LibraryError(f"library must be a SkillLibrary; got {type(library).__name__}")
+    if int(order) != library.order:
+        raise SegmentationError(
+            f"the library's skills are VAR({library.order}); the segmenter has AR order {order}"
+        )
+    arrays = []
+    for i, demo in enumerate(demos):
+        if not isinstance(demo, Demonstration):
+            raise SegmentationError(
+                f"demos[{i}]: segmenting with a library needs Demonstration objects (with "
+                f"channel names); got {type(demo).__name__}"
+            )
+        if tuple(demo.channels) != tuple(library.channels):
+            raise SegmentationError(
+                f"demos[{i}] ({demo.name or 'unnamed'}) has channels ({' '.join(demo.channels)}); "
+                f"the library has ({' '.join(library.channels)}) in that order"
+            )
+        arrays.append(library.normalize(demo))
+    if len(library) == 0:
+        raise LibraryError("the library has no skills to segment with")
+    return arrays, library.normalizer, known_skills_from_library(library)

@@ -37,7 +37,7 @@ def _labels(*blocks: int) -> np.ndarray:
 
 
 def test_merge_short_segments_gives_one_row_segments_to_their_neighbour():
-    from demoskill.experiments.whiteboard import merge_short_segments
+    from demoskill.segment.result import merge_short_segments
 
     seg = Segmentation.from_labels(
         [np.array([4, 1, 1, 1, 2, 1, 1, 3]), np.array([0, 0, 0, 5, 5])], names=["a", "b"]

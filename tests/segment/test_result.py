@@ -65,3 +65,14 @@ def test_check_matches_names_the_demo():
     demo = Demonstration(np.arange(4.0), np.zeros((4, 2)), name="d")
     with pytest.raises(SegmentationError, match=r"demos\[0\].*4 rows.*3 labels"):
         seg.check_matches([demo])
+
+
+def test_merge_short_segments_gives_one_row_runs_to_a_neighbour():
+    from demoskill.segment.result import merge_short_segments
+
+    seg = Segmentation.from_labels([[4, 0, 0, 1, 0, 0, 2], [3, 3, 5, 3]], names=["a", "b"])
+    out = merge_short_segments(seg)
+    np.testing.assert_array_equal(out.labels[0], [0, 0, 0, 0, 0, 0, 0])
+    np.testing.assert_array_equal(out.labels[1], [3, 3, 3, 3])
+    assert out.settings["merged_short_segments"] == 4
+    assert all(s.end - s.start >= 2 for d in range(2) for s in out.segments(d))

@@ -57,7 +57,7 @@ from demoskill.experiments.pickplace_scoring import (
 from demoskill.experiments.pickplace_trials import CONTROL_RATE, run_trial, run_trials, worker_pool
 from demoskill.experiments.report import StageTimer, load_average
 from demoskill.frames import FrameAssignment, absorb_unassigned, detect_frames
-from demoskill.segment.result import Segmentation
+from demoskill.segment.result import Segmentation, merge_short_segments
 
 __all__ = [
     "BOUNDARY_TOLERANCE_S",
@@ -92,7 +92,9 @@ def _segment(
         return truth_segmentation(demos)
     from demoskill.segment.estimator import BPARHMM
 
-    return BPARHMM().fit(demos, chains=chains, iters=iters, seed=seed, jobs=jobs, progress=progress)
+    seg = BPARHMM().fit(demos, chains=chains, iters=iters, seed=seed, jobs=jobs, progress=progress)
+    # one-row segments are boundary artefacts and cannot carry a DMP (counted in the settings)
+    return merge_short_segments(seg)
 
 
 def _check_settings(n_random: int, chains: int, iters: int, jobs: int, segmentation: str) -> None:

@@ -26,7 +26,6 @@ The protocol (paper section V-C, in the scene of :mod:`demoskill.sim.whiteboard`
 from __future__ import annotations
 
 import concurrent.futures
-import itertools
 import json
 import os
 import platform
@@ -47,7 +46,7 @@ from demoskill.demo import Demonstration, Scene
 from demoskill.exceptions import DemoskillError, SimulationError
 from demoskill.experiments.report import MarkdownReport, StageTimer, load_average
 from demoskill.frames import FrameAssignment, detect_frames
-from demoskill.segment.result import DemoSegmentation, Segmentation
+from demoskill.segment.result import Segmentation, merge_short_segments
 
 EXPERIMENT = "whiteboard"
 #: Rate of the joint commands sent to the simulator, Hz.
@@ -90,40 +89,6 @@ def demonstrate(configs: Sequence[Any], jobs: int = 1) -> list[Demonstration]:
 
 
 # -- segmentation -----------------------------------------------------------------------------
-def merge_short_segments(segmentation: Segmentation, min_rows: int = 2) -> Segmentation:
-    """Segments shorter than ``min_rows`` take the skill of the segment before them (the first
-    one: of the one after), so that every segment can carry a DMP. Returns a new Segmentation
-    with the same chains and settings (``settings["merged_short_segments"]`` counts them)."""
-    demos, merged = [], 0
-    for demo in segmentation.demos:
-        labels = np.array(demo.labels, copy=True)
-        changed = True
-        while changed:
-            changed = False
-            segs = _runs(labels)
-            if len(segs) < 2:
-                break
-            for k, (start, end) in enumerate(segs):
-                if end - start < min_rows:
-                    labels[start:end] = labels[start - 1] if k > 0 else labels[end]
-                    merged += 1
-                    changed = True
-                    break
-        demos.append(DemoSegmentation(demo.name, labels))
-    settings = {**dict(segmentation.settings), "merged_short_segments": merged}
-    return Segmentation(
-        demos=tuple(demos),
-        chains=segmentation.chains,
-        best_chain=segmentation.best_chain,
-        settings=settings,
-    )
-
-
-def _runs(labels: np.ndarray) -> list[tuple[int, int]]:
-    edges = [0, *(np.flatnonzero(np.diff(labels) != 0) + 1).tolist(), len(labels)]
-    return list(itertools.pairwise(edges))
-
-
 def _step_rows(demo: Demonstration, step: str) -> np.ndarray:
     """Row indices of ``demo`` inside its true task step ``step`` (from the metadata)."""
     for entry in demo.metadata.get("task_steps", []):

@@ -236,3 +236,28 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return value.tolist()
     return value
+
+
+def merge_short_segments(segmentation: Segmentation, min_rows: int = 2) -> Segmentation:
+    """Give every segment shorter than ``min_rows`` the skill of the segment before it.
+
+    (The first segment of a demonstration takes the skill of the one after it.) A DMP needs at
+    least two samples, and a one-row segment between two long ones is a boundary artefact of
+    the sampler rather than a skill. Returns a new Segmentation with the same chains; its
+    ``settings["merged_short_segments"]`` counts the segments that were merged.
+    """
+    demos, merged = [], 0
+    for demo in segmentation.demos:
+        labels = np.array(demo.labels, copy=True)
+        while True:
+            segs = segments_from_labels(labels)
+            short = [k for k, s in enumerate(segs) if s.end - s.start < min_rows]
+            if len(segs) < 2 or not short:
+                break
+            k = short[0]
+            seg = segs[k]
+            labels[seg.start : seg.end] = labels[seg.start - 1] if k > 0 else labels[seg.end]
+            merged += 1
+        demos.append(DemoSegmentation(demo.name, labels))
+    settings = {**dict(segmentation.settings), "merged_short_segments": merged}
+    return Segmentation(tuple(demos), segmentation.chains, segmentation.best_chain, settings)

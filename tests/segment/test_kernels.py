@@ -84,6 +84,31 @@ def test_scaled_forward_survives_underflow(rng: np.random.Generator) -> None:
     assert scaled == pytest.approx(ref, abs=1e-10)
 
 
+def test_shared_flips_match_numpy(rng: np.random.Generator) -> None:
+    # log_lik of scale 1 so that some flips are accepted and some rejected
+    accepted = rejected = 0
+    for _ in range(20):
+        K = 7
+        log_lik = rng.standard_normal((40, K))
+        eta = rng.gamma(1.0, size=(K, K))
+        owned = rng.random(K) < 0.5
+        owned[0] = True
+        m_other = rng.integers(0, 3, size=K).astype(float)
+        log_u = np.log(rng.random(K))
+        lik, shift = kernels.scaled_likelihoods(log_lik)
+        fast_owned, ref_owned = owned.copy(), owned.copy()
+        fast = kernels.shared_flips(lik, shift, log_lik, eta, fast_owned, m_other, 4.0, log_u, 1)
+        ref = kernels.shared_flips_numpy(log_lik, eta, ref_owned, m_other, 4.0, log_u, 1)
+        np.testing.assert_array_equal(fast_owned, ref_owned)
+        assert fast == pytest.approx(ref, abs=1e-10)
+        assert fast_owned.any() and fast_owned[0] == owned[0]  # skill 0 below `first`
+        assert np.all(fast_owned[m_other == 0] == owned[m_other == 0])
+        changed = fast_owned != owned
+        accepted += int(changed.sum())
+        rejected += int(((m_other > 0) & ~changed)[1:].sum())
+    assert accepted > 0 and rejected > 0
+
+
 def test_backward_sample_matches_numpy(rng: np.random.Generator) -> None:
     log_lik, _, trans = _random_hmm(rng, 60, 4)
     alpha, _ = kernels.forward_filter(log_lik, trans)

@@ -2,9 +2,14 @@
 
 Each chain gets its own integer seed (from :func:`demoskill._random.spawn_seeds` of the user's
 seed, see :func:`chain_seeds`) and runs :func:`sampler.run_chain`; the result of chain ``c``
-depends only on its seed, never on ``jobs`` or on scheduling. Workers are started with the
-``spawn`` method (safe with numba and threads) and limit BLAS to one thread, since the
-matrices are tiny and the cores are taken by the chains. Workers report their sweeps through a
+depends only on its seed, never on ``jobs`` or on scheduling. Workers are forked where the
+platform can (POSIX): a forked worker starts in milliseconds with the parent's imports and
+loaded numba kernels, where a spawned one re-imports everything and reloads the numba cache
+(about 8 s on the shared 2-core machine, the bulk of a short run) and also requires the
+caller's script to guard its entry point. The pool's workers are reused across chains, and the
+parent starts its progress thread only after forking. Elsewhere the ``spawn`` method is used.
+Workers limit BLAS to one thread, since the matrices are tiny and the cores are taken by the
+chains. Workers report their sweeps through a
 queue; the parent draws a tqdm bar of chains x sweeps or calls ``progress(done, total)``.
 """
 
@@ -115,8 +120,12 @@ def _run_in_worker(data, settings, seed, iters, index) -> ChainResult:
     return _run_one(data, settings, seed, iters, index, _WORKER_QUEUE)
 
 
+def _start_method() -> str:
+    return "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+
+
 def _run_pool(data, settings, seeds, iters, jobs, tracker) -> list[ChainResult]:
-    context = multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context(_start_method())
     queue = context.Queue()
 
     def drain() -> None:
@@ -127,10 +136,9 @@ def _run_pool(data, settings, seeds, iters, jobs, tracker) -> list[ChainResult]:
             tracker.update(*item)
 
     reader = threading.Thread(target=drain, daemon=True)
-    reader.start()
     try:
         with ProcessPoolExecutor(
-            max_workers=int(jobs),
+            max_workers=min(int(jobs), len(seeds)),
             mp_context=context,
             initializer=_set_worker_queue,
             initargs=(queue,),
@@ -139,10 +147,12 @@ def _run_pool(data, settings, seeds, iters, jobs, tracker) -> list[ChainResult]:
                 pool.submit(_run_in_worker, data, settings, s, iters, c)
                 for c, s in enumerate(seeds)
             ]
+            reader.start()  # after the workers exist: never fork with this thread running
             results = [f.result() for f in futures]
     finally:
         queue.put(None)
-        reader.join(timeout=10)
+        if reader.is_alive():
+            reader.join(timeout=10)
         queue.close()
         queue.join_thread()
     return results

@@ -9,6 +9,7 @@ is normalised so its first differences have unit variance (pooled), ``chains`` c
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -34,7 +35,8 @@ class BPARHMM:
         AR order ``r``.
     prior : MNIWPrior, optional
         Prior of every skill's AR parameters; default :meth:`MNIWPrior.from_data` of the
-        (normalised) demonstrations.
+        (normalised) demonstrations (why those factors, measured on real, synthetic and
+        simulated data: ``docs/segmentation.md``).
     gamma, alpha, kappa, c : float
         Initial IBP mass (5), transition concentration (1), sticky bias (25), IBP
         concentration (1) (Hughes et al. 2012 start values).
@@ -128,24 +130,28 @@ class BPARHMM:
             Worker processes.
         progress : bool or callable(done, total)
             A tqdm bar of chains x sweeps, or a callback.
-        library : optional
-            Reserved for known skills from a skill library (not supported yet).
+        library : SkillLibrary, optional
+            Segment with the library's skills as known features (:mod:`demoskill.segment.known`):
+            the demonstrations must be :class:`Demonstration` objects with the library's
+            channels, they are normalised with ``library.normalizer`` and the AR order must be
+            the library's. ``segmentation_.settings["known_skills"]`` maps each label that is a
+            library skill to its library id (JSON keys: the label as a string).
 
         Returns
         -------
         Segmentation
             Also stored as ``segmentation_``.
         """
-        if library is not None:
-            raise DemoskillError(
-                "BPARHMM.fit(library=...) is not supported yet: segmenting against known "
-                "library skills comes with the skill library stage"
-            )
         for name, value in (("chains", chains), ("iters", iters), ("jobs", jobs)):
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
                 raise DemoskillError(f"{name} must be a positive integer; got {value!r}")
         names, arrays = _as_arrays(demos)
-        if self.normalize:
+        known = None
+        if library is not None:
+            from demoskill.segment.known import library_arrays
+
+            arrays, self.normalizer_, known = library_arrays(library, demos, self.order)
+        elif self.normalize:
             self.normalizer_ = DifferenceNormalizer().fit(arrays)
             arrays = [self.normalizer_.transform(a) for a in arrays]
         else:
@@ -155,6 +161,8 @@ class BPARHMM:
             self.prior if self.prior is not None else MNIWPrior.from_data(arrays, self.order)
         )
         self.settings_ = self._settings(self.prior_)
+        if known is not None:
+            self.settings_ = dataclasses.replace(self.settings_, known=known)
         self.settings_.validate()
         seeds = chain_seeds(seed, int(chains))
         self.chains_ = run_chains(
@@ -165,6 +173,11 @@ class BPARHMM:
         finals = np.array([log_likelihood(r.state, self.data_) for r in self.chains_])
         self.final_log_likelihoods_ = finals
         self.best_chain_ = int(np.argmax(finals))
+        if known is not None:  # with a library: the collapsed posterior picks the chain
+            from demoskill.segment.known import log_posterior
+
+            scores = [log_posterior(r.state, self.data_, self.settings_) for r in self.chains_]
+            self.best_chain_ = int(np.argmax(scores))
         self.segmentation_ = self.segmentation()
         return self.segmentation_
 
@@ -196,13 +209,22 @@ class BPARHMM:
         index = self.best_chain_ if chain is None else int(chain)
         if not 0 <= index < len(self.chains_):
             raise DemoskillError(f"chain must be in 0..{len(self.chains_) - 1}; got {chain!r}")
-        labels = labels_from_modes(self.chains_[index].state.modes, self.data_)
+        known = self.settings_.known
+        if known is None:
+            labels = labels_from_modes(self.chains_[index].state.modes, self.data_)
+        else:
+            from demoskill.segment.known import labels_and_known
+
+            modes = self.chains_[index].state.modes
+            labels, known_labels = labels_and_known(modes, self.data_.n_rows, known.ids)
         summaries = tuple(
             _summary(r, s, ll)
             for r, s, ll in zip(self.chains_, self._seeds, self.final_log_likelihoods_, strict=True)
         )
         settings = self.settings_.to_dict()
         settings.update(normalize=self.normalize, chain=index)
+        if known is not None:
+            settings["known_skills"] = {str(k): v for k, v in sorted(known_labels.items())}
         return Segmentation(
             demos=tuple(
                 DemoSegmentation(n, lab) for n, lab in zip(self._names, labels, strict=True)

@@ -71,28 +71,14 @@ def sample_shared_features(
     for i in rng.permutation(N):
         sl = data.demo_slice(i)
         rows, lik_i, shift_i = log_lik[sl], lik[sl], shift[sl]
-        eta = state.eta[i]
-        ll = kernels.forward_log_likelihood_scaled(
-            lik_i, shift_i, rows, eta, state.active(i).astype(np.int64)
+        m_other = (F.sum(axis=0) - F[i]).astype(float)
+        log_u = np.log1p(-rng.random(F.shape[1]))  # log of uniforms on (0, 1]
+        owned = np.ascontiguousarray(F[i])
+        # every flip in one kernel call; it never removes the demo's last skill
+        ll = kernels.shared_flips(
+            lik_i, shift_i, rows, state.eta[i], owned, m_other, denom, log_u, state.n_known
         )
-        m_other = F.sum(axis=0) - F[i]
-        for k in np.flatnonzero(m_other > 0):
-            if k < state.n_known:
-                continue
-            m = float(m_other[k])
-            owned = F[i, k]
-            if owned and F[i].sum() == 1:
-                continue  # never remove a demo's last skill
-            F[i, k] = not owned
-            ll_new = kernels.forward_log_likelihood_scaled(
-                lik_i, shift_i, rows, eta, np.flatnonzero(F[i])
-            )
-            log_prior = math.log((denom - m) / m)
-            log_a = (log_prior if owned else -log_prior) + ll_new - ll
-            if log_a >= 0 or rng.random() < math.exp(log_a):
-                ll = ll_new
-            else:
-                F[i, k] = owned
+        F[i] = owned
         demo_ll[i] = ll
     return demo_ll
 

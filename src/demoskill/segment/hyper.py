@@ -35,7 +35,8 @@ def sample_gamma(state: ChainState, settings: SamplerSettings, rng: np.random.Ge
     """
     shape, rate = settings.gamma_prior
     N = state.n_demos
-    state.gamma = float(rng.gamma(shape + state.n_skills, 1.0 / (rate + harmonic_c(N, state.c))))
+    K_new = state.n_skills - state.n_known  # library skills are not part of the IBP here
+    state.gamma = float(rng.gamma(shape + K_new, 1.0 / (rate + harmonic_c(N, state.c))))
 
 
 def _direction_summaries(state: ChainState) -> np.ndarray:
@@ -99,7 +100,8 @@ def sample_alpha_kappa(
 
 def sample_c(state: ChainState, settings: SamplerSettings, rng: np.random.Generator) -> None:
     def log_target(c: float) -> float:
-        return log_gamma_density(c, *settings.c_prior) + log_ibp(state.features, state.gamma, c)
+        new_features = state.features[:, state.n_known :]
+        return log_gamma_density(c, *settings.c_prior) + log_ibp(new_features, state.gamma, c)
 
     for _ in range(settings.hyper_mh_steps):
         state.c = _log_walk(state.c, log_target, settings.hyper_step, rng)

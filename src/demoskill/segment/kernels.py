@@ -96,7 +96,8 @@ def ar_log_likelihoods(
     if A.shape[0] == 0:
         return np.zeros((Y.shape[0], 0))
     B, logdet = _whitening_maps(np.ascontiguousarray(A), np.ascontiguousarray(L_sigma))
-    W = Y @ B[:D] + X @ B[D:]
+    # one product with the stacked [Y X] is ~6x faster than two with the halves of B
+    W = np.hstack([Y, X]) @ B
     return _block_log_densities(W, logdet, D)
 
 
@@ -263,15 +264,20 @@ def forward_log_likelihood_scaled(
     cur = np.empty(Ka)
     total_log = 0.0
     for t in range(T):
+        # prediction row by row of P: the inner loop is contiguous and vectorises
+        if t == 0:
+            for b in range(Ka):
+                cur[b] = 1.0 / Ka
+        else:
+            for b in range(Ka):
+                cur[b] = 0.0
+            for a in range(Ka):
+                pa = prev[a]
+                for b in range(Ka):
+                    cur[b] += pa * P[a, b]
         total = 0.0
         for b in range(Ka):
-            if t == 0:
-                pred = 1.0 / Ka
-            else:
-                pred = 0.0
-                for a in range(Ka):
-                    pred += prev[a] * P[a, b]
-            cur[b] = pred * lik[t, active[b]]
+            cur[b] *= lik[t, active[b]]
             total += cur[b]
         m = shift[t]
         if not total > 1e-280:
@@ -293,6 +299,96 @@ def forward_log_likelihood_scaled(
             prev[b] = cur[b] / total
         total_log += math.log(total) + m
     return total_log
+
+
+@_jit
+def shared_flips(
+    lik: np.ndarray,
+    shift: np.ndarray,
+    log_lik: np.ndarray,
+    eta: np.ndarray,
+    owned: np.ndarray,
+    m_other: np.ndarray,
+    denom: float,
+    log_u: np.ndarray,
+    first: int,
+) -> float:
+    r"""All shared-feature MH flips of one demo, in skill order; edits ``owned`` in place.
+
+    For each skill ``k >= first`` owned by ``m = m_other[k] > 0`` other demos (never the
+    demo's last skill), propose :math:`f_k \to 1 - f_k` and accept when
+    :math:`\log u_k < \pm\log\frac{\text{denom} - m}{m} + \Delta \log p(y | F, \theta,
+    \eta)` (``+`` for 1 -> 0), the likelihood by :func:`forward_log_likelihood_scaled`.
+
+    Parameters
+    ----------
+    lik, shift, log_lik : the demo's rows of :func:`scaled_likelihoods` and of the log
+        likelihoods, (T, K), (T,), (T, K).
+    eta : (K, K) the demo's transition weights. owned : (K,) bool, the demo's features.
+    m_other : (K,) owners among the other demos. denom : ``N + c - 1``.
+    log_u : (K,) logs of uniforms. first : skills below it are never flipped (known skills).
+
+    Returns
+    -------
+    float
+        The demo's log likelihood under the final ``owned``.
+    """
+    K = owned.shape[0]
+    active = np.empty(K, dtype=np.int64)
+    n = 0
+    for j in range(K):
+        if owned[j]:
+            active[n] = j
+            n += 1
+    ll = forward_log_likelihood_scaled(lik, shift, log_lik, eta, active[:n])
+    for k in range(first, K):
+        m = m_other[k]
+        if m <= 0:
+            continue
+        was = owned[k]
+        if was and n == 1:
+            continue
+        owned[k] = not was
+        n_new = 0
+        for j in range(K):
+            if owned[j]:
+                active[n_new] = j
+                n_new += 1
+        ll_new = forward_log_likelihood_scaled(lik, shift, log_lik, eta, active[:n_new])
+        log_prior = math.log((denom - m) / m)
+        log_a = (log_prior if was else -log_prior) + ll_new - ll
+        if log_u[k] < log_a:
+            ll = ll_new
+            n = n_new
+        else:
+            owned[k] = was
+    return ll
+
+
+def shared_flips_numpy(
+    log_lik: np.ndarray,
+    eta: np.ndarray,
+    owned: np.ndarray,
+    m_other: np.ndarray,
+    denom: float,
+    log_u: np.ndarray,
+    first: int,
+) -> float:
+    """NumPy reference of :func:`shared_flips` (from the log likelihoods directly)."""
+    ll = forward_log_likelihood_numpy(log_lik, eta, np.flatnonzero(owned))
+    for k in range(first, owned.shape[0]):
+        m = m_other[k]
+        if m <= 0 or (owned[k] and owned.sum() == 1):
+            continue
+        was = bool(owned[k])
+        owned[k] = not was
+        ll_new = forward_log_likelihood_numpy(log_lik, eta, np.flatnonzero(owned))
+        log_prior = np.log((denom - m) / m)
+        if log_u[k] < (log_prior if was else -log_prior) + ll_new - ll:
+            ll = ll_new
+        else:
+            owned[k] = was
+    return float(ll)
 
 
 def forward_log_likelihood_numpy(log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray) -> float:

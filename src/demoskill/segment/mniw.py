@@ -138,11 +138,24 @@ class MNIWPrior:
         with :math:`\\operatorname{cov}(\\Delta y)` the covariance of the first differences of
         all sequences pooled (never across two sequences). The prior mean of :math:`\\Sigma` is
         then ``s0_factor`` times that covariance; with :math:`\\nu_0 = D + 2` it weighs as two
-        pseudo-steps, so it mostly sets how coarse skills are where data are few. Fox's
-        toolbox uses ``s0_factor = 0.75, k_factor = 0.1``, Hughes' NPBayesHMM ``0.5, 0.5``;
-        on mocap6 both grow 18–22 skills for 12 behaviours (Hamming ~0.37 per chain), while
-        ``s0_factor = 2.5`` settles at 10–14 (Hamming 0.18–0.30 for 9 chains of 10), hence the
-        default.
+        pseudo-steps, so it mostly sets how coarse skills are where data are few: a skill
+        with ``n`` steps has a posterior noise scale of about ``(S0 + n R) / n`` for a
+        within-skill residual covariance ``R``, so short skills are made noisier (and hence
+        merged) more than long ones. Because the demonstrations are normalised so that
+        :math:`\\operatorname{cov}(\\Delta y) = I`, the same factor means the same thing on any
+        data set: the prior noise of a skill is that many times the noise of a random walk.
+
+        How the factor was chosen (``docs/segmentation.md`` has the table): Fox's toolbox
+        uses ``0.75``, Hughes' NPBayesHMM ``0.5`` (``k_factor = 0.5``); on mocap6 both grow
+        18–22 skills for 12 behaviours. Over 2.5, 5 and 10, on mocap6, the synthetic draws of
+        :func:`~demoskill.segment.synthetic.sample_bparhmm` and the simulated pick-and-place
+        demonstrations, 2.5 did best on the first two (mocap6 chains 0.25–0.37, best chain
+        0.30; synthetic Hamming <= 0.031; 5 gives 0.31–0.41 and <= 0.035). On
+        pick-and-place no value tried gives both few segments and skills shared with the fast
+        demonstration (see the doc). The pooled
+        AR-residual covariance was tried as the scale instead of :math:`\\operatorname{cov}
+        (\\Delta y)`; on these data sets it is 0.93–0.95 times the latter, so it only
+        rescales the factor.
 
         Parameters
         ----------

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
@@ -28,6 +29,11 @@ from demoskill.segment import kernels
 from demoskill.segment.ardata import ARData
 from demoskill.segment.features import sample_shared_features, sample_unique_features
 from demoskill.segment.hyper import sample_hyper
+from demoskill.segment.known import (
+    init_known_state,
+    sample_known_features,
+    sample_known_theta,
+)
 from demoskill.segment.mniw import MNIWPrior
 from demoskill.segment.modes import sample_modes
 from demoskill.segment.params import sample_eta, sample_theta_all
@@ -74,6 +80,9 @@ class SamplerSettings:
         Standard deviation of the log-scale random walk of ``alpha``, ``kappa``, ``c``.
     hyper_mh_steps : int
         Metropolis steps per hyperparameter per sweep.
+    known : KnownSkills or None
+        Library skills used as the first ``n_known`` fixed features
+        (:mod:`demoskill.segment.known`); ``None`` for none.
     """
 
     prior: MNIWPrior
@@ -95,6 +104,7 @@ class SamplerSettings:
     init_blocks: int = 5
     hyper_step: float = 0.3
     hyper_mh_steps: int = 3
+    known: Any = None
 
     def validate(self) -> None:
         """Raise :class:`DemoskillError` naming the first bad setting."""
@@ -136,7 +146,10 @@ class SamplerSettings:
 
     def to_dict(self) -> dict:
         """JSON-ready settings (the prior as lists)."""
-        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "prior"}
+        skip = ("prior", "known")
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in skip}
+        if self.known is not None:
+            out["known"] = self.known.to_dict()
         out["prior"] = {
             "M": self.prior.M.tolist(),
             "K": self.prior.K.tolist(),
@@ -191,6 +204,8 @@ def log_likelihood(state: ChainState, data: ARData) -> float:
 def init_state(data: ARData, settings: SamplerSettings, rng: np.random.Generator) -> ChainState:
     """The starting state: features and modes by ``settings.init``, then η and θ drawn."""
     settings.validate()
+    if settings.known is not None:
+        return init_known_state(data, settings, rng)
     N = data.n_demos
     lengths = data.lengths
     if settings.init == "one_shared":
@@ -244,6 +259,8 @@ def sweep(
         log_lik = skill_log_likelihoods(state, data)
         demo_ll = None
         if "shared_features" in moves:
+            if state.n_known:
+                sample_known_features(state, data, settings, rng, log_lik)
             demo_ll = sample_shared_features(state, data, settings, rng, log_lik)
         if "unique_features" in moves:
             log_lik = sample_unique_features(state, data, settings, rng, log_lik, demo_ll)
@@ -256,6 +273,8 @@ def sweep(
         sample_eta(state, rng)
     if "theta" in moves:
         sample_theta_all(state, settings.prior, rng)
+        if state.n_known:
+            sample_known_theta(state, settings, rng)
     if "hyper" in moves:
         sample_hyper(state, settings, rng)
     owned = state.features.any(axis=0)

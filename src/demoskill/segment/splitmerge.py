@@ -160,9 +160,10 @@ def _split(state, data, rng, consts, k, r1, r2, z_all) -> bool:
         pos = np.flatnonzero(z == k)
         z[pos[lab == 1]] = K
         new_modes[d] = z
+    nk = state.n_known  # known columns are unchanged by the move; their IBP terms cancel
     log_pi = (
-        log_ibp(new_F, state.gamma, state.c)
-        - log_ibp(F, state.gamma, state.c)
+        log_ibp(new_F[:, nk:], state.gamma, state.c)
+        - log_ibp(F[:, nk:], state.gamma, state.c)
         + _log_modes(state, order, new_F, new_modes)
         - _log_modes(state, order, F, state.modes)
         + log_marg[0]
@@ -215,9 +216,10 @@ def _merge(state, data, rng, consts, ka, kb, r1, r2, z_all) -> bool:
     merged_modes = [new_index[z] for z in state.modes]
     Sxx, Syx, Syy, n = state.stats
     m_stats = (Sxx[ka] + Sxx[kb], Syx[ka] + Syx[kb], Syy[ka] + Syy[kb], n[ka] + n[kb])
+    nk = state.n_known  # known columns are unchanged by the move; their IBP terms cancel
     log_pi = (
-        log_ibp(merged_F, state.gamma, state.c)
-        - log_ibp(F, state.gamma, state.c)
+        log_ibp(merged_F[:, nk:], state.gamma, state.c)
+        - log_ibp(F[:, nk:], state.gamma, state.c)
         + _log_modes(state, order, merged_F, merged_modes)
         - _log_modes(state, order, F, state.modes)
         + _stats_log_marginal(*m_stats, consts[0])

@@ -301,6 +301,18 @@ def absorb_unassigned(frames: FrameAssignment) -> FrameAssignment:
     )
 
 
+def frames_for_replay(frames: FrameAssignment) -> FrameAssignment:
+    """The paper's rule when it applies; otherwise frameless segments are absorbed.
+
+    The paper replays only demonstrations with a frame for every segment. When no
+    demonstration qualifies, every segment without a frame is joined to the next one
+    (:func:`absorb_unassigned`) so that the task can still be replayed.
+    """
+    if any(frames.is_complete(i) for i in range(len(frames.demos))):
+        return frames
+    return absorb_unassigned(frames)
+
+
 def workspace_extent(demos: Sequence[Demonstration]) -> float:
     """Diagonal (metres) of the bounding box of every position (x y z) the demonstrations visit.
 

@@ -54,7 +54,9 @@ def run(args: argparse.Namespace) -> int:
     scene = read_scene(args.scene)
     library = SkillLibrary.load(args.library)
     task = _choose_task(library, args.task, args.library)
-    frames = _task_frames(task)
+    from demoskill.frames import frames_for_replay
+
+    frames = frames_for_replay(_task_frames(task))
     plan = replay(list(task.demos), task.segmentation, frames, scene, dt=args.dt)
     if args.out:
         plan.save(args.out)

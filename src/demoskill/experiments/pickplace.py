@@ -56,7 +56,7 @@ from demoskill.experiments.pickplace_scoring import (
 )
 from demoskill.experiments.pickplace_trials import CONTROL_RATE, run_trial, run_trials, worker_pool
 from demoskill.experiments.report import StageTimer, load_average
-from demoskill.frames import FrameAssignment, absorb_unassigned, detect_frames
+from demoskill.frames import detect_frames, frames_for_replay
 from demoskill.segment.result import Segmentation, merge_short_segments
 
 __all__ = [
@@ -184,7 +184,7 @@ def run_pick_place(
     with timer.stage("score and frames"):
         frames = detect_frames(seg, demos)
         scores = _score(demos, seg, frames)
-        replay_frames = _frames_for_replay(frames)
+        replay_frames = frames_for_replay(frames)
         scores["replay_absorbed_segments"] = sum(
             len(a.segments) - len(b.segments)
             for a, b in zip(frames.demos, replay_frames.demos, strict=True)
@@ -224,19 +224,6 @@ def run_pick_place(
         f"{results['wall_time_s']:.0f} s; see {out / 'report.md'}"
     )
     return results
-
-
-def _frames_for_replay(frames: FrameAssignment) -> FrameAssignment:
-    """The paper's rule when it applies; otherwise segments without a frame are absorbed.
-
-    The paper replays only demonstrations with a frame for every segment. When the
-    segmentation leaves none such (a spurious boundary in every demonstration), each segment
-    without a frame is joined to the next one (:func:`demoskill.frames.absorb_unassigned`),
-    and the report counts how many were.
-    """
-    if any(frames.is_complete(i) for i in range(len(frames.demos))):
-        return frames
-    return absorb_unassigned(frames)
 
 
 def demonstrate(configs: Sequence[Any], jobs: int = 1) -> list[Demonstration]:

@@ -31,7 +31,7 @@ from demoskill.demo import CARTESIAN_CHANNELS, Demonstration, check_same_channel
 from demoskill.dmp import DMP, DMPWarning, PoseDMP
 from demoskill.exceptions import DemoskillError, LibraryError
 from demoskill.library.model import SkillLibrary
-from demoskill.segment.result import Segmentation
+from demoskill.segment.result import Segmentation, merge_short_segments
 
 POSE_CHANNELS = CARTESIAN_CHANNELS[:7]
 
@@ -112,6 +112,8 @@ def learn_task(
         if library is None:
             library = SkillLibrary(channels, model.order, model.normalizer_)
         recognised = {}
+    # one-row segments are boundary artefacts and cannot carry a DMP
+    seg = merge_short_segments(seg)
     name = task if task is not None else f"task{len(library.tasks)}"
     frames = _frames(seg, demos)
     skill_map = library.add_task(name, demos, seg, frames, skill_map=recognised)

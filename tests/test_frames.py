@@ -305,3 +305,15 @@ def test_absorb_unassigned_joins_each_frameless_segment_to_the_next():
     assert out.is_complete(0)
     # nothing to join a demonstration's segments to: left unassigned
     assert out.demos[1].segments[0].frame is None and not out.is_complete(1)
+
+
+def test_frames_for_replay_keeps_the_paper_rule_when_a_demo_is_complete():
+    from demoskill.frames import DemoFrames, FrameAssignment, SegmentFrame, frames_for_replay
+
+    partial = DemoFrames("a", (SegmentFrame(0, 3, 0, None), SegmentFrame(3, 6, 1, "red")))
+    complete = DemoFrames("b", (SegmentFrame(0, 6, 1, "red"),))
+    both = FrameAssignment((partial, complete), ("robot", "red"), 0.05)
+    assert frames_for_replay(both) is both
+    only_partial = FrameAssignment((partial,), ("robot", "red"), 0.05)
+    absorbed = frames_for_replay(only_partial)
+    assert [(s.start, s.end, s.frame) for s in absorbed.demos[0].segments] == [(0, 6, "red")]

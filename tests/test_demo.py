@@ -113,3 +113,30 @@ def test_check_same_channels():
         InvalidDemonstrationError, match=r"demos\[1\] \('c'\) has 8 channels; expected 2"
     ):
         check_same_channels([a, other])
+
+
+def test_demonstrations_and_scenes_pickle_exactly_and_stay_frozen():
+    import pickle
+
+    import numpy as np
+
+    from demoskill.demo import Demonstration, Scene
+
+    scene = Scene({"a": {"position": [0.1, 0.2, 0.3], "orientation": [0, 0, 0, 1]}, "b": [1, 2, 3]})
+    demo = Demonstration(
+        np.arange(3.0),
+        np.ones((3, 2)),
+        ("u", "v"),
+        np.zeros((3, 1)),
+        ("j",),
+        scene,
+        "d",
+        {"k": [1, 2]},
+    )
+    back = pickle.loads(pickle.dumps(demo))
+    assert back.name == "d" and back.channels == ("u", "v") and back.joint_names == ("j",)
+    np.testing.assert_array_equal(back.values, demo.values)
+    np.testing.assert_array_equal(back.joints, demo.joints)
+    assert back.scene == scene and dict(back.metadata) == {"k": [1, 2]}
+    assert not back.values.flags.writeable
+    assert pickle.loads(pickle.dumps(scene)) == scene

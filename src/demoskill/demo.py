@@ -92,6 +92,9 @@ class ObjectPose:
             q.flags.writeable = False
             object.__setattr__(self, "orientation", q)
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (ObjectPose, (self.position, self.orientation))
+
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"position": self.position.tolist()}
         if self.orientation is not None:
@@ -130,6 +133,9 @@ class Scene:
             except InvalidDemonstrationError as exc:
                 raise InvalidDemonstrationError(f"scene object {name!r}: {exc}") from None
         object.__setattr__(self, "objects", MappingProxyType(parsed))
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (Scene, (dict(self.objects),))
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -274,6 +280,11 @@ class Demonstration:
         if not isinstance(self.scene, Scene):
             object.__setattr__(self, "scene", Scene.from_dict(self.scene))
         object.__setattr__(self, "metadata", MappingProxyType(dict(self.metadata)))
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # picklable (for worker processes) although the metadata is a read-only mapping proxy
+        fields = (self.times, self.values, self.channels, self.joints, self.joint_names)
+        return (Demonstration, (*fields, self.scene, self.name, dict(self.metadata)))
 
     # -- shape ---------------------------------------------------------------------------
     @property

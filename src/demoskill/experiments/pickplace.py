@@ -39,7 +39,7 @@ import numpy as np
 from demoskill import __version__
 from demoskill._atomic import write_text_atomic
 from demoskill._random import spawn_seeds
-from demoskill.demo import Demonstration, Scene
+from demoskill.demo import Demonstration
 from demoskill.exceptions import SimulationError
 from demoskill.experiments.pickplace_report import write_figures, write_report
 from demoskill.experiments.pickplace_scoring import (
@@ -237,28 +237,7 @@ def demonstrate(configs: Sequence[Any], jobs: int = 1) -> list[Demonstration]:
     if jobs <= 1 or len(configs) <= 1:
         return [scripted_demonstration(c) for c in configs]
     with worker_pool(min(jobs, len(configs))) as pool:
-        return [_demo_from_fields(f) for f in pool.map(_demonstration_fields, configs)]
-
-
-def _demonstration_fields(config: Any) -> dict[str, Any]:
-    """A scripted demonstration as plain, picklable fields (worker side)."""
-    from demoskill.sim.pickplace import scripted_demonstration
-
-    demo = scripted_demonstration(config)
-    return {
-        "times": demo.times,
-        "values": demo.values,
-        "channels": demo.channels,
-        "joints": demo.joints,
-        "joint_names": demo.joint_names,
-        "scene": demo.scene.to_dict(),
-        "name": demo.name,
-        "metadata": json.loads(json.dumps(dict(demo.metadata))),
-    }
-
-
-def _demo_from_fields(fields: dict[str, Any]) -> Demonstration:
-    return Demonstration(**{**fields, "scene": Scene.from_dict(fields["scene"])})
+        return list(pool.map(scripted_demonstration, configs))
 
 
 def _score(demos: Sequence[Demonstration], seg: Segmentation, frames: Any) -> dict[str, Any]:

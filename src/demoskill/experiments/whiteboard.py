@@ -42,7 +42,7 @@ import numpy as np
 from demoskill import __version__
 from demoskill._atomic import write_text_atomic
 from demoskill._random import spawn_seeds
-from demoskill.demo import Demonstration, Scene
+from demoskill.demo import Demonstration
 from demoskill.exceptions import DemoskillError, SimulationError
 from demoskill.experiments.report import MarkdownReport, StageTimer, load_average
 from demoskill.frames import FrameAssignment, detect_frames
@@ -56,36 +56,14 @@ ROBUST_RUNS = 20
 
 
 # -- demonstrations ---------------------------------------------------------------------------
-def _demonstration_fields(config: Any) -> dict[str, Any]:
-    from demoskill.sim.whiteboard import scripted_demonstration
-
-    demo = scripted_demonstration(config)
-    return _demo_fields(demo)
-
-
-def _demo_fields(demo: Demonstration) -> dict[str, Any]:
-    return {
-        "times": demo.times,
-        "values": demo.values,
-        "channels": demo.channels,
-        "joints": demo.joints,
-        "joint_names": demo.joint_names,
-        "scene": demo.scene.to_dict(),
-        "name": demo.name,
-        "metadata": json.loads(json.dumps(dict(demo.metadata))),
-    }
-
-
-def _demo_from_fields(fields: Mapping[str, Any]) -> Demonstration:
-    return Demonstration(**{**fields, "scene": Scene.from_dict(fields["scene"])})
-
-
 def demonstrate(configs: Sequence[Any], jobs: int = 1) -> list[Demonstration]:
     """The scripted demonstrations in ``configs``, in ``jobs`` processes (same result for any)."""
+    from demoskill.sim.whiteboard import scripted_demonstration
+
     if jobs <= 1 or len(configs) <= 1:
-        return [_demo_from_fields(_demonstration_fields(c)) for c in configs]
+        return [scripted_demonstration(c) for c in configs]
     with concurrent.futures.ProcessPoolExecutor(max_workers=min(jobs, len(configs))) as pool:
-        return [_demo_from_fields(f) for f in pool.map(_demonstration_fields, configs)]
+        return list(pool.map(scripted_demonstration, configs))
 
 
 # -- segmentation -----------------------------------------------------------------------------
@@ -188,7 +166,7 @@ _WORKER_TASK: dict[str, Any] = {}
 
 def _payload(demos, segmentation, frames) -> dict[str, Any]:
     return {
-        "demos": [_demo_fields(d) for d in demos],
+        "demos": list(demos),
         "segmentation": segmentation.to_dict(),
         "frames": frames.to_dict(),
     }
@@ -196,7 +174,7 @@ def _payload(demos, segmentation, frames) -> dict[str, Any]:
 
 def _init_worker(payload: Mapping[str, Any]) -> None:
     _WORKER_TASK["task"] = (
-        [_demo_from_fields(d) for d in payload["demos"]],
+        list(payload["demos"]),
         Segmentation.from_dict(payload["segmentation"]),
         FrameAssignment.from_dict(payload["frames"]),
     )

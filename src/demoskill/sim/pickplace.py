@@ -35,12 +35,12 @@ from demoskill.sim.scene import (
     RED_BLOCK,
     RED_SIZE,
     TABLE_REGION,
-    TIMESTEP,
     block_centre,
     build_model,
-    finger_command,
+    held_commands,
     model_index,
     reset_data,
+    run_commands,
 )
 
 BLOCKS = (RED_BLOCK, GREEN_BLOCK)
@@ -532,34 +532,24 @@ def execute(
     model, index = build_model(), model_index()
     data = mujoco.MjData(model)
     reset_data(model, data, np.array(config.red), np.array(config.green))
-    dt = float(np.median(np.diff(trajectory.times)))
-    n_hold = max(1, round(hold / dt))
-    command_times = np.r_[trajectory.times, trajectory.times[-1] + dt * np.arange(1, n_hold + 1)]
+    command_times, arm_ctrl, fingers, gripper = held_commands(
+        trajectory, hold, index.arm_feedforward
+    )
     n = len(command_times)
-    targets = np.vstack([trajectory.positions, np.tile(trajectory.positions[-1], (n_hold, 1))])
-    velocities = np.vstack([trajectory.velocities, np.zeros((n_hold, trajectory.n_joints))])
-    gripper = np.r_[trajectory.gripper, np.full(n_hold, trajectory.gripper[-1])]
-    arm_ctrl = targets + velocities * index.arm_feedforward
-    fingers = finger_command(gripper)
     joints = np.empty((n, len(HOME_Q)))
     width = np.empty(n)
     positions = {name: np.empty((n, 3)) for name in BLOCKS}
     quaternions = {name: np.empty((n, 4)) for name in BLOCKS}
-    for k in range(n):
+
+    def record(k: int) -> None:
         joints[k] = data.qpos[index.arm_qpos]
         width[k] = data.qpos[index.finger_qpos].sum()
         for name in BLOCKS:
             adr = index.block_qpos[name]
             positions[name][k] = data.qpos[adr : adr + 3]
             quaternions[name][k] = data.qpos[adr + 3 : adr + 7]
-        if k == n - 1:
-            break
-        data.ctrl[index.arm_ctrl] = arm_ctrl[k]
-        data.ctrl[index.finger_ctrl] = fingers[k]
-        substeps = max(1, round((command_times[k + 1] - command_times[k]) / TIMESTEP))
-        mujoco.mj_step(model, data, nstep=substeps)
-        if not np.all(np.isfinite(data.qpos)):
-            raise SimulationError(f"the simulation diverged at t={command_times[k + 1]:.3f} s")
+
+    run_commands(model, data, index, command_times, arm_ctrl, fingers, record)
     times = command_times - command_times[0]
     quaternions = {name: quaternion_xyzw_from_wxyz(q) for name, q in quaternions.items()}
     commands_end = float(times[len(trajectory.times) - 1])

@@ -11,11 +11,13 @@ view of the table, as the paper's PR2 holds its arms at its sides.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from demoskill.exceptions import SimulationError
 from demoskill.sim.assets import panda_fragment, panda_mesh_assets, require_mujoco
 
 if TYPE_CHECKING:  # mujoco is an optional dependency (the sim extra)
@@ -101,15 +103,23 @@ def build_model() -> mujoco.MjModel:
         Every Panda body has gravity compensation. Block poses are set per run through
         :func:`reset_data`.
     """
+    return compile_panda_scene(_scene_xml())
+
+
+def compile_panda_scene(xml: str):  # -> mujoco.MjModel
+    """Compile an MJCF scene holding the Panda, with the arm set up as every scene needs it.
+
+    The arm's bodies get gravity compensation, and its joint damping is lowered to
+    :data:`ARM_DAMPING`: the model's own (100 and 10 N·m·s/rad) saturates the servos' torque
+    limits (87 and 12 N·m) above 0.9 rad/s; these values keep the servos well damped and let
+    the arm reach 2 rad/s.
+    """
     mujoco = require_mujoco()
-    spec = mujoco.MjSpec.from_string(_scene_xml(), assets=panda_mesh_assets())
+    spec = mujoco.MjSpec.from_string(xml, assets=panda_mesh_assets())
     for body in spec.bodies:
         if body.name.startswith("panda0_"):
             body.gravcomp = 1.0
     model = spec.compile()
-    # The model's joint damping (100 and 10 N·m·s/rad) saturates the servos' torque limits
-    # (87 and 12 N·m) above 0.9 rad/s; these values keep the servos well damped and let the
-    # arm reach 2 rad/s.
     for name, damping in zip(ARM_JOINTS, ARM_DAMPING, strict=True):
         model.dof_damping[model.joint(name).dofadr[0]] = damping
     return model
@@ -191,3 +201,46 @@ def reset_data(
     data.ctrl[index.arm_ctrl] = q
     data.ctrl[index.finger_ctrl] = FINGER_OPEN
     mujoco.mj_forward(model, data)
+
+
+def held_commands(
+    trajectory: Any, hold: float, feedforward: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The servo commands of a joint trajectory, its last command held ``hold`` more seconds.
+
+    Returns ``(command_times (n,), arm_ctrl (n, 7), finger_ctrl (n, 2), gripper (n,))``. The
+    arm set-point carries the velocity feed-forward ``q* + (d / k_p) q̇*`` that cancels the
+    joint damping's lag.
+    """
+    dt = float(np.median(np.diff(trajectory.times)))
+    n_hold = max(1, round(hold / dt))
+    command_times = np.r_[trajectory.times, trajectory.times[-1] + dt * np.arange(1, n_hold + 1)]
+    targets = np.vstack([trajectory.positions, np.tile(trajectory.positions[-1], (n_hold, 1))])
+    velocities = np.vstack([trajectory.velocities, np.zeros((n_hold, trajectory.n_joints))])
+    gripper = np.r_[trajectory.gripper, np.full(n_hold, trajectory.gripper[-1])]
+    return command_times, targets + velocities * feedforward, finger_command(gripper), gripper
+
+
+def run_commands(
+    model: Any,
+    data: Any,
+    index: Any,
+    command_times: np.ndarray,
+    arm_ctrl: np.ndarray,
+    finger_ctrl: np.ndarray,
+    record: Callable[[int], None],
+) -> None:
+    """Step the physics through the commands (zero-order hold), calling ``record(k)`` before
+    each command ``k`` is applied (and once after the last interval)."""
+    mujoco = require_mujoco()
+    for k in range(len(command_times)):
+        record(k)
+        if k == len(command_times) - 1:
+            break
+        data.ctrl[index.arm_ctrl] = arm_ctrl[k]
+        data.ctrl[index.finger_ctrl] = finger_ctrl[k]
+        substeps = max(1, round((command_times[k + 1] - command_times[k]) / TIMESTEP))
+        mujoco.mj_step(model, data, nstep=substeps)
+        if not np.all(np.isfinite(data.qpos)):
+            t = command_times[k + 1] - command_times[0]
+            raise SimulationError(f"the simulation diverged at t={t:.3f} s")

@@ -44,9 +44,8 @@ from demoskill.demo import Demonstration, ObjectPose, Scene
 from demoskill.exceptions import SimulationError
 from demoskill.robot.trajectory import JointTrajectory, plan_to_joint_trajectory
 from demoskill.rotations import quaternion_from_rotation_matrix, quaternion_xyzw_from_wxyz
-from demoskill.sim.assets import panda_fragment, panda_mesh_assets, require_mujoco
+from demoskill.sim.assets import panda_fragment, require_mujoco
 from demoskill.sim.scene import (
-    ARM_DAMPING,
     ARM_JOINTS,
     EE_SITE,
     FINGER_ACTUATORS,
@@ -54,7 +53,9 @@ from demoskill.sim.scene import (
     FINGER_OPEN,
     HOME_Q,
     TIMESTEP,
-    finger_command,
+    compile_panda_scene,
+    held_commands,
+    run_commands,
 )
 
 # -- geometry ---------------------------------------------------------------------------------
@@ -444,15 +445,7 @@ def build_model():  # -> mujoco.MjModel
     :func:`reset_data`; the marker is a free body. The arm is set up as in the pick-and-place
     scene (gravity compensation, the same joint damping).
     """
-    mujoco = require_mujoco()
-    spec = mujoco.MjSpec.from_string(_scene_xml(), assets=panda_mesh_assets())
-    for body in spec.bodies:
-        if body.name.startswith("panda0_"):
-            body.gravcomp = 1.0
-    model = spec.compile()
-    for name, damping in zip(ARM_JOINTS, ARM_DAMPING, strict=True):
-        model.dof_damping[model.joint(name).dofadr[0]] = damping
-    return model
+    return compile_panda_scene(_scene_xml())
 
 
 @dataclass(frozen=True)
@@ -833,21 +826,17 @@ def execute(
     model, index = build_model(), model_index()
     data = mujoco.MjData(model)
     reset_data(model, data, config)
-    dt = float(np.median(np.diff(trajectory.times)))
-    n_hold = max(1, round(hold / dt))
-    command_times = np.r_[trajectory.times, trajectory.times[-1] + dt * np.arange(1, n_hold + 1)]
+    command_times, arm_ctrl, fingers, gripper = held_commands(
+        trajectory, hold, index.arm_feedforward
+    )
     n = len(command_times)
-    targets = np.vstack([trajectory.positions, np.tile(trajectory.positions[-1], (n_hold, 1))])
-    velocities = np.vstack([trajectory.velocities, np.zeros((n_hold, trajectory.n_joints))])
-    gripper = np.r_[trajectory.gripper, np.full(n_hold, trajectory.gripper[-1])]
-    arm_ctrl = targets + velocities * index.arm_feedforward
-    fingers = finger_command(gripper)
     joints, width = np.empty((n, len(HOME_Q))), np.empty(n)
     marker, compression = np.empty((n, 7)), np.empty(n)
     ink: list[tuple[float, float, float]] = []
     times = command_times - command_times[0]
     adr = index.marker_qpos
-    for k in range(n):
+
+    def record(k: int) -> None:
         joints[k] = data.qpos[index.arm_qpos]
         width[k] = data.qpos[index.finger_qpos].sum()
         marker[k] = data.qpos[adr : adr + 7]
@@ -855,14 +844,8 @@ def execute(
         point = _ink_point(data, index, config)
         if point is not None:
             ink.append((times[k], point[0], point[1]))
-        if k == n - 1:
-            break
-        data.ctrl[index.arm_ctrl] = arm_ctrl[k]
-        data.ctrl[index.finger_ctrl] = fingers[k]
-        substeps = max(1, round((command_times[k + 1] - command_times[k]) / TIMESTEP))
-        mujoco.mj_step(model, data, nstep=substeps)
-        if not np.all(np.isfinite(data.qpos)):
-            raise SimulationError(f"the simulation diverged at t={times[k + 1]:.3f} s")
+
+    run_commands(model, data, index, command_times, arm_ctrl, fingers, record)
     ink_array = np.array(ink, dtype=float).reshape(-1, 3)
     return ExecutionResult(
         times=times,

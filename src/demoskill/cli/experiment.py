@@ -16,15 +16,7 @@ from __future__ import annotations
 import argparse
 import os
 
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {value}")
-    return value
+from demoskill.cli._common import positive_int as _positive_int
 
 
 def _count(text: str) -> int:

@@ -20,6 +20,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from demoskill.cli._common import positive_int as _positive_int
 from demoskill.cli._common import show_progress
 from demoskill.demo import Demonstration
 from demoskill.exceptions import DemoskillError
@@ -47,16 +48,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--plot", default=None, help="write the segmentation figure here")
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     parser.set_defaults(func=run)
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {value}")
-    return value
 
 
 def run(args: argparse.Namespace) -> int:

@@ -97,6 +97,46 @@ def test_normalizer_accepts_demonstrations_and_round_trips_dict(rng):
     np.testing.assert_array_equal(norm.scale_, DifferenceNormalizer().fit(walks).scale_)
 
 
+def _pose_demo(rng: np.random.Generator, n: int = 60, wobble: float = 1e-3) -> Demonstration:
+    """A reach in x y z with a small rotation about z and an open/close gripper."""
+    s = np.linspace(0.0, 1.0, n)
+    position = np.column_stack([0.3 + 0.3 * s, -0.2 + 0.4 * s**2, 0.4 - 0.2 * s])
+    angle = wobble * np.sin(6 * s) + rng.normal(scale=1e-4, size=n)
+    gripper = (s > 0.5).astype(float)
+    values = np.column_stack([position, _z_quaternion(angle), gripper])
+    return Demonstration(s * 6.0, values, CARTESIAN_CHANNELS)
+
+
+def test_normalizer_lever_rule_scales_quaternions_by_the_movement_they_cause(rng):
+    demos = [_pose_demo(rng), _pose_demo(rng, 45)]
+    lever = DifferenceNormalizer().fit(demos)
+    paper = DifferenceNormalizer(orientation="paper").fit(demos)
+    positions = np.concatenate([d.values[:, :3] for d in demos])
+    L = np.linalg.norm(positions.max(axis=0) - positions.min(axis=0))
+    assert lever.lever_arm_ == pytest.approx(L)
+    s_p = np.sqrt(np.mean(paper.scale_[:3] ** 2))
+    np.testing.assert_allclose(lever.scale_[3:7], s_p / (2 * L))
+    # positions and gripper are scaled as in the paper
+    np.testing.assert_array_equal(lever.scale_[[0, 1, 2, 7]], paper.scale_[[0, 1, 2, 7]])
+    # a sub-degree wobble weighs far less than a position channel; under the paper's rule
+    # it weighs exactly as much
+    wobble = np.concatenate([np.diff(lever.transform(d).values[:, 5]) for d in demos])
+    assert wobble.std() < 0.05
+    wobble = np.concatenate([np.diff(paper.transform(d).values[:, 5]) for d in demos])
+    assert wobble.std() == pytest.approx(1.0)
+    # a given lever arm is used; plain arrays (no channel names) are scaled per channel
+    assert DifferenceNormalizer(lever_arm=0.1).fit(demos).lever_arm_ == 0.1
+    arrays = [d.values for d in demos]
+    np.testing.assert_array_equal(DifferenceNormalizer().fit(arrays).scale_, paper.scale_)
+
+
+def test_normalizer_lever_rule_keeps_a_large_rotation_large(rng):
+    """A quarter turn of the wrist while the hand moves 0.5 m outweighs a position channel."""
+    demos = [_pose_demo(rng, wobble=np.pi / 2), _pose_demo(rng, 45, wobble=np.pi / 2)]
+    out = DifferenceNormalizer().fit(demos).transform(demos[0]).values
+    assert np.diff(out[:, 5]).std() > 1.0
+
+
 def test_normalizer_errors():
     with pytest.raises(NotFittedError):
         DifferenceNormalizer().transform(np.zeros((3, 2)))
@@ -106,6 +146,10 @@ def test_normalizer_errors():
         DifferenceNormalizer().fit([np.zeros((4, 2)), np.zeros((4, 3))])
     with pytest.raises(InvalidDemonstrationError, match="at least two rows"):
         DifferenceNormalizer().fit([np.zeros((1, 2))])
+    with pytest.raises(DemoskillError, match="orientation must be"):
+        DifferenceNormalizer(orientation="degrees")
+    with pytest.raises(DemoskillError, match="lever_arm must be"):
+        DifferenceNormalizer(lever_arm=0.0)
     norm = DifferenceNormalizer().fit([np.arange(8.0).reshape(4, 2)])
     with pytest.raises(InvalidDemonstrationError, match="fitted on 2"):
         norm.transform(np.zeros((3, 5)))

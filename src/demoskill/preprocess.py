@@ -67,6 +67,33 @@ class DifferenceNormalizer:
     is the preprocessing of Fox et al. (2009) used by Niekum et al. (2012) for the BP-AR-HMM.
     A dimension whose differences do not vary (a constant channel) keeps ``s_d = 1``.
 
+    With ``orientation="lever"`` and sequences that are :class:`Demonstration` objects with
+    the channels ``x y z`` and ``qx qy qz qw``, the quaternion channels are instead scaled by
+    what a rotation does to a point at the workspace's scale: a quaternion step of
+    :math:`\\delta` is a rotation of about :math:`2\\delta` rad, which moves a point at lever
+    arm :math:`L` by :math:`2 L \\delta`, so
+
+    .. math::
+
+        s_q = \\frac{\\bar s_p}{2 L}, \\qquad
+        \\bar s_p = \\sqrt{\\tfrac13 \\textstyle\\sum_{d \\in xyz} s_d^2},
+
+    with :math:`L` the diagonal of the positions' bounding box (pooled), or ``lever_arm``.
+    Orientation then weighs as much as the movement it causes instead of always as much as a
+    whole position channel: the paper's per-channel scaling blows an end effector's
+    sub-degree tracking wobble up to the size of a reach, and that wobble differs with the
+    speed of the demonstration (``docs/segmentation.md``). Rotations that matter (a pour, a
+    turn of the wrist) keep their weight.
+
+    Parameters
+    ----------
+    orientation : {"lever", "paper"}, default "lever"
+        How quaternion channels are scaled when the pose channels are named (above);
+        ``"paper"`` scales them like every other channel. Arrays without channel names are
+        always scaled per channel.
+    lever_arm : float, optional
+        :math:`L` in the units of the positions; default the workspace diagonal.
+
     Attributes
     ----------
     scale_ : ndarray, shape (D,)
@@ -75,7 +102,17 @@ class DifferenceNormalizer:
         ``m_d``, the pooled mean of the scaled data (subtracted after scaling).
     n_dims_ : int
         ``D``.
+    lever_arm_ : float
+        :math:`L` as used (only when the lever rule applied).
     """
+
+    def __init__(self, orientation: str = "lever", lever_arm: float | None = None) -> None:
+        if orientation not in ("lever", "paper"):
+            raise DemoskillError(f"orientation must be 'lever' or 'paper'; got {orientation!r}")
+        if lever_arm is not None and not (np.isfinite(lever_arm) and lever_arm > 0):
+            raise DemoskillError(f"lever_arm must be a positive number; got {lever_arm!r}")
+        self.orientation = orientation
+        self.lever_arm = lever_arm
 
     def fit(self, arrays: Sequence[np.ndarray | Demonstration]) -> DifferenceNormalizer:
         """Learn ``scale_`` and ``mean_`` from sequences of shape ``(T_i, D)``.
@@ -106,11 +143,35 @@ class DifferenceNormalizer:
         level = np.max(np.abs(np.concatenate(data, axis=0)), axis=0)
         constant = spread <= _ZERO_SPREAD * np.maximum(level, 1.0)
         scale = np.where(constant, 1.0, spread)
+        pose = _pose_columns(arrays) if self.orientation == "lever" else None
+        if pose is not None:
+            scale = self._lever_scales(scale, constant, data, *pose)
         pooled = np.concatenate(data, axis=0) / scale
         self.scale_ = scale
         self.mean_ = pooled.mean(axis=0)
         self.n_dims_ = int(n_dims)
         return self
+
+    def _lever_scales(
+        self,
+        scale: np.ndarray,
+        constant: np.ndarray,
+        data: list[np.ndarray],
+        pcols: list[int],
+        qcols: list[int],
+    ) -> np.ndarray:
+        """``scale`` with the quaternion channels scaled by the lever-arm rule."""
+        if np.all(constant[pcols]):
+            return scale
+        positions = np.concatenate([a[:, pcols] for a in data], axis=0)
+        lever = self.lever_arm
+        if lever is None:
+            lever = float(np.linalg.norm(np.ptp(positions, axis=0)))
+        position_scale = float(np.sqrt(np.mean(scale[pcols] ** 2)))
+        out = scale.copy()
+        out[qcols] = position_scale / (2.0 * lever)
+        self.lever_arm_ = lever
+        return out
 
     def _check(self, array: np.ndarray) -> None:
         if not hasattr(self, "scale_"):
@@ -179,6 +240,19 @@ class DifferenceNormalizer:
         out.mean_ = mean
         out.n_dims_ = int(scale.shape[0])
         return out
+
+
+def _pose_columns(arrays: Sequence[Any]) -> tuple[list[int], list[int]] | None:
+    """Position and quaternion columns shared by all ``arrays`` if they are demonstrations."""
+    if not arrays or not all(isinstance(a, Demonstration) for a in arrays):
+        return None
+    channels = arrays[0].channels
+    if any(a.channels != channels for a in arrays):
+        return None
+    names = (*POSITION_CHANNELS, *QUATERNION_CHANNELS)
+    if not all(n in channels for n in names):
+        return None
+    return arrays[0].channel_index(POSITION_CHANNELS), arrays[0].channel_index(QUATERNION_CHANNELS)
 
 
 # -- quaternion channels ---------------------------------------------------------------------

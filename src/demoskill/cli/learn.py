@@ -41,6 +41,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="none",
         help="'paper': resample to 10 Hz, smooth, quaternion continuity first (default none)",
     )
+    parser.add_argument(
+        "--equalize-speed",
+        action="store_true",
+        help="resample every demo to the median path speed before segmenting (for one task "
+        "shown at different speeds)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     parser.set_defaults(func=run)
 
@@ -68,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
         iters=args.iters,
         seed=args.seed,
         jobs=args.jobs,
+        equalize_speed=args.equalize_speed,
         progress=show_progress(args),
     )
     learned.library.save(root)

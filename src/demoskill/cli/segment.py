@@ -46,6 +46,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--out", default=None, help="write the segmentation JSON here")
     parser.add_argument("--plot", default=None, help="write the segmentation figure here")
+    parser.add_argument(
+        "--equalize-speed",
+        action="store_true",
+        help="resample every demo to the median path speed before segmenting (for one task "
+        "shown at different speeds)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     parser.set_defaults(func=run)
 
@@ -62,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         from demoskill.preprocess import preprocess_paper
 
         modelled = preprocess_paper(demos)
-    model = BPARHMM()
+    model = BPARHMM(equalize_speed=args.equalize_speed)
     fitted = model.fit(
         modelled,
         chains=args.chains,

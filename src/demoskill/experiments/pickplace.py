@@ -92,7 +92,9 @@ def _segment(
         return truth_segmentation(demos)
     from demoskill.segment.estimator import BPARHMM
 
-    seg = BPARHMM().fit(demos, chains=chains, iters=iters, seed=seed, jobs=jobs, progress=progress)
+    # the 5th demonstration repeats the 1st 1.5 times faster: compare them at one speed
+    model = BPARHMM(equalize_speed=True)
+    seg = model.fit(demos, chains=chains, iters=iters, seed=seed, jobs=jobs, progress=progress)
     # one-row segments are boundary artefacts and cannot carry a DMP (counted in the settings)
     return merge_short_segments(seg)
 

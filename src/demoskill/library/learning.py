@@ -74,6 +74,7 @@ def learn_task(
     seed: SeedLike = None,
     jobs: int = 1,
     progress: bool | Callable[[int, int], None] = False,
+    equalize_speed: bool = False,
 ) -> LearnedTask:
     """Segment ``demos`` (with ``library``'s skills if it has any) and add them as a task.
 
@@ -87,6 +88,8 @@ def learn_task(
         Task name, default ``task<n>`` with ``n`` the number of tasks already there.
     chains, iters, seed, jobs, progress
         As :meth:`demoskill.segment.estimator.BPARHMM.fit`.
+    equalize_speed : bool
+        As :class:`~demoskill.segment.estimator.BPARHMM`.
 
     Returns
     -------
@@ -98,7 +101,7 @@ def learn_task(
     if not demos:
         raise DemoskillError("no demonstrations to learn from")
     channels = check_same_channels(demos)
-    model = BPARHMM()
+    model = BPARHMM(equalize_speed=equalize_speed)
     if library is not None and len(library):
         if tuple(channels) != library.channels:
             raise LibraryError(

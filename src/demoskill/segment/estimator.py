@@ -22,8 +22,13 @@ from demoskill.preprocess import DifferenceNormalizer
 from demoskill.segment.ardata import ARData, make_ar_data
 from demoskill.segment.chains import chain_seeds, run_chains
 from demoskill.segment.mniw import MNIWPrior
+from demoskill.segment.posterior import log_posterior
 from demoskill.segment.result import ChainSummary, DemoSegmentation, Segmentation
 from demoskill.segment.sampler import MOVES, ChainResult, SamplerSettings, log_likelihood
+from demoskill.segment.speed import equalize_speed, labels_to_rows
+
+#: Ways to pick the best chain (``BPARHMM(select=...)``).
+SELECTIONS = ("posterior", "likelihood")
 
 
 class BPARHMM:
@@ -48,24 +53,44 @@ class BPARHMM:
         Moves per sweep (default all: ``sampler.MOVES``).
     split_merge_trials : int, default 5
     birth_proposal : {"data", "prior"}, default "data"
-    normalize : bool, default True
-        Apply :class:`~demoskill.preprocess.DifferenceNormalizer` first.
+    normalize : {True, "lever", "paper", False}, default True
+        Apply :class:`~demoskill.preprocess.DifferenceNormalizer` first: every channel's
+        first differences to unit variance (the paper), except that for demonstrations with
+        named pose channels the quaternion channels weigh as the movement their rotation
+        causes (``True`` or ``"lever"``; ``"paper"`` scales them like the rest).
     max_skills : int, optional
         Cap on the number of skills (births and splits beyond it are rejected).
     init : {"unique_blocks", "one_shared"}, default "unique_blocks"
         Start from 5 unique contiguous blocks per demo (Fox's toolbox; the split-merge moves
         then merge them: on mocap6 every chain ends at Hamming 0.21-0.31) or from one shared
         skill (Hughes; chains end at 0.27-0.44, less often near the best).
+    equalize_speed : bool, default False
+        Resample every (normalised) demonstration to the median path speed before sampling
+        (:func:`~demoskill.segment.speed.equalize_speed`), so a task shown faster or slower
+        gets the same skills; labels are carried back to the given rows. Use it when the
+        demonstrations repeat one task at different speeds.
+    select : {"posterior", "likelihood"}, default "posterior"
+        What picks the best chain: the collapsed log posterior of its final features and
+        modes (:func:`~demoskill.segment.posterior.log_posterior`; every skill pays its
+        Occam factor), or the paper's :math:`\\log p(y \\mid F, \\theta, \\eta)` at the
+        final draw. Both are kept in every chain's summary.
 
     Attributes
     ----------
     segmentation_ : Segmentation
         The best chain's segmentation, with every chain's summary.
+    best_chain_ : int
+        Index of the chain kept (by ``select``).
+    final_log_likelihoods_, final_log_posteriors_ : ndarray, shape (chains,)
+        Both scores of every chain's final state.
     chains_ : list of ChainResult
     normalizer_ : DifferenceNormalizer or None
     prior_ : MNIWPrior
     settings_ : SamplerSettings
     data_ : ARData
+        The data the sampler saw (resampled if ``equalize_speed``).
+    speed_warp_ : SpeedWarp or None
+        The resampling, if ``equalize_speed``.
     """
 
     def __init__(
@@ -84,9 +109,11 @@ class BPARHMM:
         moves: tuple[str, ...] | None = None,
         split_merge_trials: int = 5,
         birth_proposal: str = "data",
-        normalize: bool = True,
+        normalize: bool | str = True,
         max_skills: int | None = None,
         init: str = "unique_blocks",
+        equalize_speed: bool = False,
+        select: str = "posterior",
     ) -> None:
         self.order = order
         self.prior = prior
@@ -105,6 +132,8 @@ class BPARHMM:
         self.normalize = normalize
         self.max_skills = max_skills
         self.init = init
+        self.equalize_speed = equalize_speed
+        self.select = select
 
     # -- fitting ---------------------------------------------------------------------------
     def fit(
@@ -142,6 +171,10 @@ class BPARHMM:
         Segmentation
             Also stored as ``segmentation_``.
         """
+        if self.select not in SELECTIONS:
+            raise DemoskillError(
+                f"select must be one of {', '.join(SELECTIONS)}; got {self.select!r}"
+            )
         for name, value in (("chains", chains), ("iters", iters), ("jobs", jobs)):
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
                 raise DemoskillError(f"{name} must be a positive integer; got {value!r}")
@@ -152,10 +185,17 @@ class BPARHMM:
 
             arrays, self.normalizer_, known = library_arrays(library, demos, self.order)
         elif self.normalize:
-            self.normalizer_ = DifferenceNormalizer().fit(arrays)
+            orientation = "lever" if self.normalize is True else str(self.normalize)
+            named = all(isinstance(d, Demonstration) for d in demos)
+            self.normalizer_ = DifferenceNormalizer(orientation).fit(
+                list(demos) if named else arrays
+            )
             arrays = [self.normalizer_.transform(a) for a in arrays]
         else:
             self.normalizer_ = None
+        self.speed_warp_ = None
+        if self.equalize_speed:
+            arrays, self.speed_warp_ = equalize_speed(arrays, min_rows=self.order + 2)
         self.data_ = make_ar_data(arrays, self.order)
         self.prior_ = (
             self.prior if self.prior is not None else MNIWPrior.from_data(arrays, self.order)
@@ -171,13 +211,14 @@ class BPARHMM:
         self._names = names
         self._seeds = seeds
         finals = np.array([log_likelihood(r.state, self.data_) for r in self.chains_])
+        posteriors = np.array(
+            [log_posterior(r.state, self.data_, self.settings_) for r in self.chains_]
+        )
         self.final_log_likelihoods_ = finals
-        self.best_chain_ = int(np.argmax(finals))
-        if known is not None:  # with a library: the collapsed posterior picks the chain
-            from demoskill.segment.known import log_posterior
-
-            scores = [log_posterior(r.state, self.data_, self.settings_) for r in self.chains_]
-            self.best_chain_ = int(np.argmax(scores))
+        self.final_log_posteriors_ = posteriors
+        # with a library the plain likelihood cannot compare chains fairly: always the posterior
+        by_likelihood = self.select == "likelihood" and known is None
+        self.best_chain_ = int(np.argmax(finals if by_likelihood else posteriors))
         self.segmentation_ = self.segmentation()
         return self.segmentation_
 
@@ -217,12 +258,27 @@ class BPARHMM:
 
             modes = self.chains_[index].state.modes
             labels, known_labels = labels_and_known(modes, self.data_.n_rows, known.ids)
+        if self.speed_warp_ is not None:
+            labels = labels_to_rows(labels, self.speed_warp_)
         summaries = tuple(
-            _summary(r, s, ll)
-            for r, s, ll in zip(self.chains_, self._seeds, self.final_log_likelihoods_, strict=True)
+            _summary(r, s, ll, lp)
+            for r, s, ll, lp in zip(
+                self.chains_,
+                self._seeds,
+                self.final_log_likelihoods_,
+                self.final_log_posteriors_,
+                strict=True,
+            )
         )
         settings = self.settings_.to_dict()
-        settings.update(normalize=self.normalize, chain=index)
+        settings.update(
+            normalize=self.normalize,
+            chain=index,
+            equalize_speed=self.equalize_speed,
+            select=self.select,
+        )
+        if self.speed_warp_ is not None:
+            settings["speed_warp"] = self.speed_warp_.to_dict()
         if known is not None:
             settings["known_skills"] = {str(k): v for k, v in sorted(known_labels.items())}
         return Segmentation(
@@ -235,10 +291,11 @@ class BPARHMM:
         )
 
 
-def _summary(result: ChainResult, seed: int, final_ll: float) -> ChainSummary:
+def _summary(result: ChainResult, seed: int, final_ll: float, final_lp: float) -> ChainSummary:
     return ChainSummary(
         seed=int(seed),
         log_likelihood=float(final_ll),
+        log_posterior=float(final_lp),
         n_skills=int(result.state.n_skills),
         log_likelihood_trace=result.log_likelihood_trace,
         n_skills_trace=result.n_skills_trace,

@@ -207,51 +207,6 @@ def sample_known_features(
                 F[i, k] = owned
 
 
-# -- chain selection ----------------------------------------------------------------------------
-def log_posterior(state: ChainState, data: ARData, settings: SamplerSettings) -> float:
-    r"""The collapsed log posterior of a chain's ``(F, z)`` with known skills (up to a constant).
-
-    .. math::
-
-        \log p(F_\text{new} \mid \gamma, c)
-        + \sum_{i, k < n_\text{known}} \log p(f_{ik} \mid \cdot)
-        + \sum_i \log p(z^{(i)} \mid F_i, \alpha, \kappa)
-        + \sum_{k < n_\text{known}} \log\frac{p(Y^\text{lib}_k, Y_k)}{p(Y^\text{lib}_k)}
-        + \sum_{k \ge n_\text{known}} \log p(Y_k),
-
-    with :math:`\theta` and :math:`\eta` integrated out (the target of the split-merge moves,
-    :mod:`demoskill.segment.splitmerge`, plus the known skills' ownership prior and their
-    *predictive* likelihood given the library's data). A new skill pays its Occam factor
-    here, while the plain :math:`\log p(y \mid F, \theta, \eta)` rewards a new skill fitted to
-    the very steps it explains; with a library the best chain is chosen by this.
-    """
-    from demoskill.segment.densities import log_ibp, log_modes_collapsed
-    from demoskill.segment.splitmerge import prior_constants
-
-    known = settings.known
-    consts = prior_constants(settings.prior)
-    nk = state.n_known
-    F = state.features
-    lp = log_ibp(F[:, nk:], state.gamma, state.c) if F.shape[1] > nk else 0.0
-    N = state.n_demos
-    denom = known.n_library_demos + N + state.c - 1.0
-    for i in range(N):
-        for k in range(nk):
-            m = float(known.demo_counts[k] + F[:, k].sum() - F[i, k])
-            lp += np.log(m / denom) if F[i, k] else np.log1p(-m / denom)
-        lp += log_modes_collapsed(state.modes[i], state.active(i), state.n_skills, state.alpha,
-                                  state.kappa)  # fmt: skip
-    Sxx, Syx, Syy, n = compute_stats(state, data.Y, data.X)
-    for k in range(state.n_skills):
-        if k < nk:
-            lib = (known.Sxx[k], known.Syx[k], known.Syy[k], float(known.n[k]))
-            both = (lib[0] + Sxx[k], lib[1] + Syx[k], lib[2] + Syy[k], lib[3] + float(n[k]))
-            lp += kernels.log_marginal(*both, *consts) - kernels.log_marginal(*lib, *consts)
-        elif n[k] > 0:
-            lp += kernels.log_marginal(Sxx[k], Syx[k], Syy[k], float(n[k]), *consts)
-    return float(lp)
-
-
 # -- the initial state --------------------------------------------------------------------------
 def init_known_state(
     data: ARData, settings: SamplerSettings, rng: np.random.Generator

@@ -76,18 +76,24 @@ class DemoSegmentation:
 
 @dataclass(frozen=True, eq=False)
 class ChainSummary:
-    """What one MCMC chain produced: its seed, final log likelihood and traces per sweep."""
+    """What one MCMC chain produced: its seed, final scores and traces per sweep.
+
+    ``log_likelihood`` is :math:`\\log p(y \\mid F, \\theta, \\eta)` of the final state and
+    ``log_posterior`` its collapsed log posterior (:mod:`demoskill.segment.posterior`).
+    """
 
     seed: int
     log_likelihood: float
     n_skills: int
     log_likelihood_trace: np.ndarray = field(default_factory=lambda: np.zeros(0))
     n_skills_trace: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    log_posterior: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "seed": int(self.seed),
             "log_likelihood": float(self.log_likelihood),
+            "log_posterior": None if self.log_posterior is None else float(self.log_posterior),
             "n_skills": int(self.n_skills),
             "log_likelihood_trace": np.asarray(self.log_likelihood_trace, float).tolist(),
             "n_skills_trace": np.asarray(self.n_skills_trace, int).tolist(),
@@ -101,6 +107,9 @@ class ChainSummary:
             n_skills=int(data.get("n_skills", 0)),
             log_likelihood_trace=np.asarray(data.get("log_likelihood_trace", []), float),
             n_skills_trace=np.asarray(data.get("n_skills_trace", []), int),
+            log_posterior=None
+            if data.get("log_posterior") is None
+            else float(data["log_posterior"]),
         )
 
 

@@ -156,12 +156,19 @@ class PickPlaceConfig:
 
 
 def demonstration_configurations() -> list[PickPlaceConfig]:
-    """The paper's protocol: 5 demonstration configurations, the 5th the 1st at 1.5× speed."""
+    """The paper's protocol: 5 demonstration configurations, the 5th the 1st at 1.5× speed.
+
+    The red block is always to the robot's left of the green one (larger y), at varying
+    places: an AR skill is a direction of motion, so reaching left and reaching right are two
+    skills and a demonstration set that mixes them shares fewer skills across demonstrations
+    (docs/segmentation.md measures both). The novel scenes, fixed and random, have no such
+    restriction.
+    """
     layouts = [
         ((0.45, 0.15), (0.55, -0.12)),
-        ((0.60, -0.15), (0.42, 0.10)),
-        ((0.40, -0.05), (0.60, 0.15)),
-        ((0.55, 0.20), (0.45, -0.20)),
+        ((0.60, 0.05), (0.42, -0.15)),
+        ((0.40, 0.20), (0.60, -0.05)),
+        ((0.55, 0.10), (0.45, -0.20)),
     ]
     configs = [PickPlaceConfig(r, g, 1.0, f"demo{i + 1}") for i, (r, g) in enumerate(layouts)]
     return [*configs, PickPlaceConfig(layouts[0][0], layouts[0][1], 1.5, "demo5")]

@@ -101,6 +101,12 @@ def test_reduced_experiment_writes_its_results(tmp_path):
     assert saved["wall_time_s"] > 0
     assert [t["scene"] for t in saved["novel"]] == ["novel1", "novel2", "novel3"]
     assert saved["random_trials"] == 2 and len(saved["robustness"]) == 2
+    for run in saved["robustness"]:  # each run keeps the best of its own two chains
+        assert len(run["chains_passed"]) == 2 and run["chain"] in (
+            2 * run["run"],
+            2 * run["run"] + 1,
+        )
+    assert saved["overhead_unique_chains"] <= 4
     assert 0.0 <= saved["success_rate"] <= 1.0
     for figure in saved["figures"].values():
         assert (tmp_path / figure).stat().st_size > 1000

@@ -51,8 +51,8 @@ def test_fit_returns_one_label_per_row(rng: np.random.Generator) -> None:
     order = list(dict.fromkeys(first))
     assert order == list(range(len(order)))  # ids 0..K-1 by first appearance
     assert len(seg.chains) == 2 and 0 <= seg.best_chain < 2
-    lls = [c.log_likelihood for c in seg.chains]
-    assert seg.best_chain == int(np.argmax(lls))
+    lps = [c.log_posterior for c in seg.chains]
+    assert seg.best_chain == int(np.argmax(lps))
     assert all(c.log_likelihood_trace.shape == (15,) for c in seg.chains)
     other = model.segmentation(chain=1 - seg.best_chain)
     assert other.best_chain == seg.best_chain

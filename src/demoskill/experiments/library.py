@@ -18,8 +18,10 @@ the MuJoCo pick-and-place scene of :mod:`demoskill.sim.pickplace`:
 2. *Library* (``learned``): the library Experiment 1 learns: its 5 demonstrations segmented by
    the BP-AR-HMM (a reduced run, or Experiment 1's ``segmentation.json``), added as a task;
    its steps are :data:`FINE_STEPS` (each oracle step on its own).
-3. *New demonstration*, per seed: the scripted demonstrator in a random configuration
-   (:func:`demoskill.sim.pickplace.random_configurations`), segmented with
+3. *New demonstration*, per seed: the scripted demonstrator in a random configuration in the
+   arrangement of the library's demonstrations, the red block to the left of the green one
+   (:func:`demoskill.sim.pickplace.random_configurations`; a reach to the right is another
+   AR skill, docs/segmentation.md), segmented with
    ``BPARHMM.fit([demo], library=library)`` (:mod:`demoskill.segment.known`).
 4. *Score* (majority overlap with the demonstrator's true phases): the new demonstration's
    segments are its true steps (runs of one step of the grouping, 6 of them); a segment is
@@ -267,7 +269,8 @@ def run_library_experiment(
     load_start = load_average()
     steps = GROUPINGS[grouping]
     scene_seed, sampler_seed, exp1_seed = spawn_seeds(seed, 3)
-    configs = random_configurations(seeds, seed=scene_seed)
+    # in the arrangement the libraries were shown: an AR skill is a direction of motion
+    configs = random_configurations(seeds, seed=scene_seed, red_left_of_green=True)
     with timer.stage("demonstrate", f"({seeds} new demonstrations)"):
         new_demos = _demonstrate(configs, jobs)
     libraries = {}
@@ -360,7 +363,8 @@ def _experiment1_library(exp1_dir, chains, iters, seed, jobs) -> SkillLibrary:
     from demoskill.sim.pickplace import demonstration_configurations
 
     demos = _demonstrate(demonstration_configurations(), jobs)
-    seg = BPARHMM().fit(demos, chains=chains, iters=iters, seed=seed, jobs=jobs)
+    model = BPARHMM(equalize_speed=True)  # as Experiment 1
+    seg = model.fit(demos, chains=chains, iters=iters, seed=seed, jobs=jobs)
     return learned_library(demos, seg)
 
 

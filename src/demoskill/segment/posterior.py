@@ -16,6 +16,11 @@ rewards a skill fitted to the very steps it explains; on mocap6 (10 chains x 100
 seeds 0-2) choosing by it gives Hamming 0.297, 0.287, 0.330, and by this posterior 0.269,
 0.288, 0.258 (docs/segmentation.md).
 
+The IBP term is that of :func:`~demoskill.segment.densities.log_ibp`, the probability of the
+feature matrix up to the order of its columns (exact when no two skills have the same owners),
+so chains with different numbers of skills compare fairly; ``tests/segment/test_posterior.py``
+checks the whole score against the independent enumeration helper.
+
 With known skills from a library (:mod:`demoskill.segment.known`) the first ``n_known``
 features also carry their ownership prior and their *predictive* likelihood given the
 library's data, :math:`\\log p(Y^\\text{lib}_k, Y_k) - \\log p(Y^\\text{lib}_k)`.

@@ -191,14 +191,17 @@ def random_configurations(
     seed: SeedLike = None,
     region: tuple[tuple[float, float], tuple[float, float]] = TABLE_REGION,
     min_separation: float = MIN_SEPARATION,
+    red_left_of_green: bool = False,
 ) -> list[PickPlaceConfig]:
     """``n`` random configurations: both block centres uniform over ``region``, kept apart.
 
     The distribution: red and green centres independent and uniform on the rectangle
     ``region = ((x_min, x_max), (y_min, y_max))`` (default :data:`TABLE_REGION`, 0.35–0.65 m
     ahead of the base and ±0.25 m to the side, all reachable with the hand pointing down),
-    conditioned on the centres being at least ``min_separation`` apart (rejection sampling).
-    Speed 1. The same seed gives the same configurations.
+    conditioned on the centres being at least ``min_separation`` apart (rejection sampling)
+    and, with ``red_left_of_green``, on the red centre having the larger y (the arrangement of
+    :func:`demonstration_configurations`). Speed 1. The same seed gives the same
+    configurations.
     """
     if n < 0:
         raise SimulationError(f"number of random configurations must be >= 0; got {n}")
@@ -208,6 +211,8 @@ def random_configurations(
     configs = []
     while len(configs) < n:
         red, green = rng.uniform(low, high), rng.uniform(low, high)
+        if red_left_of_green and red[1] <= green[1]:
+            continue
         if np.linalg.norm(red - green) >= min_separation:
             configs.append(
                 PickPlaceConfig(tuple(red), tuple(green), 1.0, f"random{len(configs) + 1}")

@@ -43,12 +43,27 @@ def test_segment_writes_design_json_and_plot(tmp_path, capsys):
     assert data["skills"] == used
     assert len(data["chains"]) == 2
     assert 0 <= data["best_chain"] < 2
-    best = data["chains"][data["best_chain"]]["log_likelihood"]
-    assert best == max(c["log_likelihood"] for c in data["chains"])
+    best = data["chains"][data["best_chain"]]["log_posterior"]
+    assert best == max(c["log_posterior"] for c in data["chains"])
     assert all(isinstance(c["seed"], int) for c in data["chains"])
     assert plot.stat().st_size > 10_000
     printed = capsys.readouterr().out
     assert f"{len(used)} skills" in printed and "best chain" in printed
+
+
+def test_equalize_speed_labels_every_input_row(tmp_path):
+    """A demo shown at half speed (every row twice as dense) is stretched back and labelled."""
+    arrays, _ = _write_demos(tmp_path / "demos")
+    slow = np.repeat(arrays[0], 2, axis=0)
+    np.savetxt(tmp_path / "demos" / "demo3.dat", slow, fmt="%.6f")
+    out = tmp_path / "seg.json"
+    args = ["segment", str(tmp_path / "demos"), "--chains", "1", "--iters", "5", "--seed", "2"]
+    assert main([*args, "--equalize-speed", "--quiet", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["settings"]["equalize_speed"] is True
+    factors = data["settings"]["speed_warp"]["factors"]
+    assert factors[3] < 0.75 * min(factors[:3])  # the slow demo is compressed the most
+    assert [len(d["labels"]) for d in data["demos"]] == [60, 50, 70, 120]
 
 
 def test_same_seed_same_json(tmp_path):

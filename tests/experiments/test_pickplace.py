@@ -258,11 +258,11 @@ def test_trial_results_do_not_depend_on_the_number_of_jobs(truth_run):
 @pytest.mark.sim
 @pytest.mark.slow
 def test_reduced_bparhmm_experiment(tmp_path):
-    results = run_pick_place(tmp_path, n_random=5, seed=0, chains=2, iters=300, progress=False)
+    results = run_pick_place(tmp_path, n_random=5, seed=0, chains=4, iters=500, progress=False)
     on_disk = json.loads((tmp_path / "results.json").read_text())
     assert REQUIRED_KEYS <= set(on_disk)
     assert on_disk["segmentation_method"] == "bparhmm"
-    assert len(on_disk["chains"]) == 2
+    assert len(on_disk["chains"]) == 4
     assert len(on_disk["boundaries_within_1s"]) == 5
     assert sum(on_disk["boundaries_within_1s"]) >= 4, on_disk["boundaries"]
     assert results["frames_meaningful"], results["frames"]

@@ -54,6 +54,26 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress output")
 
 
+def _add_sampling(
+    parser: argparse.ArgumentParser, chains: int, iters: int, random: int | None = None
+) -> None:
+    """``--chains``, ``--iters`` and (for experiments with random scenes) ``--random``."""
+    if random is not None:
+        parser.add_argument(
+            "--random",
+            type=_count,
+            default=random,
+            metavar="N",
+            help=f"random novel scenes ({random})",
+        )
+    parser.add_argument(
+        "--chains", type=_positive_int, default=chains, help=f"MCMC chains ({chains})"
+    )
+    parser.add_argument(
+        "--iters", type=_positive_int, default=iters, help=f"sweeps per chain ({iters})"
+    )
+
+
 def _register_pick_place(experiments: argparse._SubParsersAction) -> None:
     parser = experiments.add_parser(
         "pick-place",
@@ -63,11 +83,7 @@ def _register_pick_place(experiments: argparse._SubParsersAction) -> None:
         "5 fixed and N random novel scenes.",
     )
     _add_common(parser)
-    parser.add_argument(
-        "--random", type=_count, default=100, metavar="N", help="random novel scenes (100)"
-    )
-    parser.add_argument("--chains", type=_positive_int, default=10, help="MCMC chains (10)")
-    parser.add_argument("--iters", type=_positive_int, default=1000, help="sweeps per chain (1000)")
+    _add_sampling(parser, chains=10, iters=1000, random=100)
     parser.add_argument(
         "--segmentation",
         choices=("bparhmm", "truth"),
@@ -109,11 +125,7 @@ def _register_whiteboard(experiments: argparse._SubParsersAction) -> None:
         "segmentations that the over-head lift gets a skill of its own.",
     )
     _add_common(parser)
-    parser.add_argument(
-        "--random", type=_count, default=30, metavar="N", help="random novel configurations (30)"
-    )
-    parser.add_argument("--chains", type=_positive_int, default=10, help="MCMC chains (10)")
-    parser.add_argument("--iters", type=_positive_int, default=1000, help="sweeps per chain (1000)")
+    _add_sampling(parser, chains=10, iters=1000, random=30)
     parser.add_argument(
         "--robust-runs",
         type=_positive_int,
@@ -158,8 +170,7 @@ def _register_library(experiments: argparse._SubParsersAction) -> None:
     )
     _add_common(parser)
     parser.add_argument("--seeds", type=_positive_int, default=10, help="repetitions (10)")
-    parser.add_argument("--chains", type=_positive_int, default=4, help="MCMC chains (4)")
-    parser.add_argument("--iters", type=_positive_int, default=300, help="sweeps per chain (300)")
+    _add_sampling(parser, chains=4, iters=300)
     parser.add_argument(
         "--grouping",
         choices=("motion", "oracle"),

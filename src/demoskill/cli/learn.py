@@ -1,7 +1,8 @@
 """``demoskill learn``: learn a task from demonstrations into a skill library on disk.
 
     demoskill learn INPUT... --library DIR [--task NAME] [--chains 10] [--iters 1000]
-                             [--jobs N] [--seed S] [--preprocess paper|none] [--quiet]
+                             [--jobs N] [--seed S] [--preprocess paper|none]
+                             [--equalize-speed] [--quiet]
 
 Loads the demonstrations, segments them with the BP-AR-HMM (with the library's skills as known
 features when ``DIR`` holds a library), detects the segments' frames, fits a DMP per skill and
@@ -16,8 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from demoskill.cli._common import positive_int as _positive_int
-from demoskill.cli._common import show_progress
+from demoskill.cli._common import add_sampler_arguments, show_progress
 from demoskill.exceptions import DemoskillError
 
 
@@ -31,22 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("inputs", nargs="+", metavar="INPUT", help="files or folders of demos")
     parser.add_argument("--library", required=True, metavar="DIR", help="the library folder")
     parser.add_argument("--task", default=None, help="task name (default task<n>)")
-    parser.add_argument("--chains", type=_positive_int, default=10, help="MCMC chains (10)")
-    parser.add_argument("--iters", type=_positive_int, default=1000, help="sweeps per chain")
-    parser.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (1)")
-    parser.add_argument("--seed", type=int, default=None, help="random seed (default: fresh)")
-    parser.add_argument(
-        "--preprocess",
-        choices=("paper", "none"),
-        default="none",
-        help="'paper': resample to 10 Hz, smooth, quaternion continuity first (default none)",
-    )
-    parser.add_argument(
-        "--equalize-speed",
-        action="store_true",
-        help="resample every demo to the median path speed before segmenting (for one task "
-        "shown at different speeds)",
-    )
+    add_sampler_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     parser.set_defaults(func=run)
 

@@ -1,11 +1,12 @@
 """``demoskill segment``: split demonstrations into shared skills with the BP-AR-HMM.
 
     demoskill segment INPUT... [--chains 10] [--iters 1000] [--jobs N] [--seed S]
-                               [--preprocess paper|none] [--out seg.json] [--plot seg.png]
-                               [--quiet]
+                               [--preprocess paper|none] [--equalize-speed]
+                               [--out seg.json] [--plot seg.png] [--quiet]
 
 Runs ``--chains`` independent MCMC chains of ``--iters`` sweeps each (the protocol of Niekum et
-al. 2012), keeps the chain whose final feature setting has the highest log likelihood, prints a
+al. 2012), keeps the chain whose final state has the highest collapsed log posterior
+(``demoskill.segment.posterior``), prints a
 short summary and optionally writes the segmentation as JSON (the format of DESIGN.md) and the
 figure of the paper's Figure 3. The labels have one entry per input row, also when the
 demonstrations were resampled by ``--preprocess paper`` (each input row takes the label of the
@@ -20,8 +21,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from demoskill.cli._common import positive_int as _positive_int
-from demoskill.cli._common import show_progress
+from demoskill.cli._common import add_sampler_arguments, show_progress
 from demoskill.demo import Demonstration
 from demoskill.exceptions import DemoskillError
 from demoskill.segment.result import DemoSegmentation, Segmentation
@@ -34,24 +34,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Segment demonstrations into shared skills with the BP-AR-HMM.",
     )
     parser.add_argument("inputs", nargs="+", metavar="INPUT", help="files or folders of demos")
-    parser.add_argument("--chains", type=_positive_int, default=10, help="MCMC chains (10)")
-    parser.add_argument("--iters", type=_positive_int, default=1000, help="sweeps per chain")
-    parser.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (1)")
-    parser.add_argument("--seed", type=int, default=None, help="random seed (default: fresh)")
-    parser.add_argument(
-        "--preprocess",
-        choices=("paper", "none"),
-        default="none",
-        help="'paper': resample to 10 Hz, smooth, quaternion continuity first (default none)",
-    )
+    add_sampler_arguments(parser)
     parser.add_argument("--out", default=None, help="write the segmentation JSON here")
     parser.add_argument("--plot", default=None, help="write the segmentation figure here")
-    parser.add_argument(
-        "--equalize-speed",
-        action="store_true",
-        help="resample every demo to the median path speed before segmenting (for one task "
-        "shown at different speeds)",
-    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     parser.set_defaults(func=run)
 
@@ -124,6 +109,6 @@ def summary(segmentation: Segmentation) -> str:
         best = segmentation.chains[segmentation.best_chain]
         lines.append(
             f"best chain {segmentation.best_chain} of {len(segmentation.chains)}: "
-            f"log likelihood {best.log_likelihood:.2f}"
+            f"log posterior {best.log_posterior:.2f}, log likelihood {best.log_likelihood:.2f}"
         )
     return "\n".join(lines)

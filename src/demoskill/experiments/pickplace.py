@@ -5,7 +5,8 @@ The protocol (paper section V-A, in the MuJoCo scene of :mod:`demoskill.sim`):
 1. *Demonstrate*: the scripted demonstrator performs the task in the 5 demonstration
    configurations (the 5th repeats the 1st at a higher speed); each recording becomes an 8-D
    demonstration (x y z qx qy qz qw gripper, 10 Hz, smoothed).
-2. *Segment*: the BP-AR-HMM (10 chains x 1000 sweeps, the chain with the highest log likelihood)
+2. *Segment*: the BP-AR-HMM (10 chains x 1000 sweeps, the chain with the highest collapsed log
+   posterior), the demonstrations first resampled to one speed (``equalize_speed``)
    or, as an oracle ablation, the demonstrator's true phases (``segmentation="truth"``).
 3. *Score* the segmentation against the true phases, which the learner never sees: per
    demonstration, whether every true task boundary has an estimated boundary within
@@ -313,7 +314,12 @@ def _header(
         ],
         "best_chain": int(seg.best_chain),
         "chains": [
-            {"seed": c.seed, "log_likelihood": c.log_likelihood, "n_skills": c.n_skills}
+            {
+                "seed": c.seed,
+                "log_likelihood": c.log_likelihood,
+                "log_posterior": c.log_posterior,
+                "n_skills": c.n_skills,
+            }
             for c in seg.chains
         ],
     }

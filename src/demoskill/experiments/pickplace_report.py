@@ -98,7 +98,8 @@ def _introduction(report: MarkdownReport, results: Mapping[str, Any]) -> None:
     else:
         how = (
             f"by the BP-AR-HMM ({s['chains']} chains x {s['iters']} sweeps, the chain with the "
-            "highest log likelihood)"
+            "highest collapsed log posterior; every demonstration first resampled to the median "
+            "path speed, so the fast one is compared at the others' speed)"
         )
     report.paragraph(
         "A simulated Franka Panda learns to put a small red block on a larger green block from "
@@ -186,9 +187,10 @@ def _segmentation(
     if results["chains"]:
         best = results["chains"][results["best_chain"]]
         report.paragraph(
-            f"Best chain: {results['best_chain']} of {len(results['chains'])} (log likelihood "
-            f"{best['log_likelihood']:.1f}, {best['n_skills']} skills); all chains: "
-            + ", ".join(f"{c['log_likelihood']:.1f} ({c['n_skills']})" for c in results["chains"])
+            f"Best chain: {results['best_chain']} of {len(results['chains'])} (log posterior "
+            f"{best['log_posterior']:.1f}, {best['n_skills']} skills); all chains, log "
+            "posterior (skills): "
+            + ", ".join(f"{c['log_posterior']:.1f} ({c['n_skills']})" for c in results["chains"])
             + "."
         )
     report.paragraph(

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from demoskill.demo import Demonstration
+from demoskill.demo import CARTESIAN_CHANNELS, Demonstration
 from demoskill.exceptions import SimulationError
 from demoskill.experiments.pickplace import run_pick_place, run_trials
 from demoskill.experiments.pickplace_scoring import (
@@ -18,6 +18,7 @@ from demoskill.experiments.pickplace_scoring import (
     expected_frame,
     phase_index_of_rows,
     phase_skills,
+    phase_waypoints,
     score_boundaries,
     task_boundaries,
     truth_labels,
@@ -115,11 +116,41 @@ def test_phase_skills_detects_a_phase_labelled_differently():
     assert table["home_2"]["shared"]
 
 
-def test_expected_frame_is_the_frame_of_the_nearest_phase_end():
-    assert expected_frame(1.9, PHASES) == ("reach_red", "red_block")
-    assert expected_frame(4.9, PHASES) == ("lift_red", "red_block")
-    assert expected_frame(6.5, PHASES) == ("home_1", "robot")
-    assert expected_frame(11.0, PHASES) == ("lift_green", "green_block")
+def _waypoint_demo() -> Demonstration:
+    """A demonstration that rests at each phase's end point for the whole phase."""
+    goals = {
+        "reach_red": [0.5, 0.2, 0.2], "descend_red": [0.5, 0.2, 0.1], "grasp": [0.5, 0.2, 0.1],
+        "lift_red": [0.5, 0.2, 0.2], "home_1": [0.3, 0.0, 0.4], "reach_green": [0.5, -0.2, 0.2],
+        "descend_green": [0.5, -0.2, 0.12], "release": [0.5, -0.2, 0.12],
+        "lift_green": [0.5, -0.2, 0.2], "home_2": [0.3, 0.0, 0.4],
+    }  # fmt: skip
+    times = np.arange(0.0, 13.2 + 1e-9, 0.1)
+    rows = phase_index_of_rows(np.maximum(times - 1e-6, 0.0), PHASES)  # (start, end]
+    positions = np.array([goals[PHASES[r][0]] for r in rows])
+    positions[times < 0.05] = goals["home_1"]  # starts at home
+    values = np.column_stack([positions, np.tile([0.0, 0.0, 0.0, 1.0, 0.0], (times.size, 1))])
+    meta = {"phases": [{"name": n, "start": a, "end": e} for n, a, e in PHASES]}
+    return Demonstration(times, values, CARTESIAN_CHANNELS, name="w", metadata=meta)
+
+
+def test_expected_frame_is_the_nearer_goal_of_the_phase_a_segment_stops_in():
+    demo = _waypoint_demo()
+    points = phase_waypoints(demo)
+    assert [name for name, _ in points] == ["start", *[name for name, _, _ in PHASES]]
+    np.testing.assert_allclose(points[0][1], [0.3, 0.0, 0.4])
+    np.testing.assert_allclose(dict(points)["lift_red"], [0.5, 0.2, 0.2])
+
+    def judge(t, p):
+        return expected_frame(t, p, PHASES, points)
+
+    assert judge(1.9, [0.5, 0.2, 0.19]) == ("reach_red", "red_block")  # a little early
+    assert judge(2.1, [0.5, 0.2, 0.195]) == ("reach_red", "red_block")  # a little late
+    assert judge(2.9, [0.5, 0.2, 0.105]) == ("descend_red", "red_block")
+    assert judge(0.2, [0.31, 0.0, 0.39]) == ("start", "robot")  # has not left home
+    assert judge(5.3, [0.45, 0.15, 0.25]) == ("lift_red", "red_block")  # just left the block
+    assert judge(6.2, [0.33, 0.02, 0.37]) == ("home_1", "robot")  # nearly home
+    assert judge(12.0, [0.45, -0.15, 0.25]) == ("lift_green", "green_block")
+    assert judge(20.0, [0.3, 0.0, 0.4]) == ("home_2", "robot")  # past the last phase
     assert set(PHASE_FRAMES) == {name for name, _, _ in PHASES}
 
 

@@ -226,7 +226,9 @@ def _frames(report: MarkdownReport, results: Mapping[str, Any]) -> None:
     report.paragraph(
         "Cluster sizes: the size of the cluster holding the segment's endpoint in each frame "
         "(1 = a singleton, discarded). Expected: the frame of the true phase the segment "
-        "completes. Segments whose skill occurs in one demonstration only cannot get a frame."
+        "completes: of the phase it stops in and the one before (the demonstration's start, in "
+        "the robot frame, before the first), the one whose end point is nearer to the "
+        "segment's. Segments whose skill occurs in one demonstration only cannot get a frame."
     )
     report.table(
         [

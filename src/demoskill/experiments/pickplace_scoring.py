@@ -6,8 +6,8 @@ they are grouped into the task's steps (:data:`TASK_STEPS`: pick up the red bloc
 place it on the green block, return home), whose boundaries a segmentation should recover
 within :data:`BOUNDARY_TOLERANCE_S`; each phase's majority skill should be the same in every
 demonstration; and each segment's detected frame should be the frame of the phase it completes
-(:data:`PHASE_FRAMES`). A finer grouping (:data:`ORACLE_STEPS`) gives the oracle segmentation
-of the ``truth`` ablation (:func:`truth_segmentation`).
+(:data:`PHASE_FRAMES`, :func:`expected_frame`). A finer grouping (:data:`ORACLE_STEPS`) gives
+the oracle segmentation of the ``truth`` ablation (:func:`truth_segmentation`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from demoskill.demo import Demonstration
+from demoskill.demo import POSITION_CHANNELS, Demonstration
 from demoskill.exceptions import SimulationError
 from demoskill.frames import ROBOT_FRAME, FrameAssignment
 from demoskill.segment.result import Segmentation
@@ -225,17 +225,45 @@ def phase_skills(
     }
 
 
-def expected_frame(
-    end_time: float, phases: Sequence[tuple[str, float, float]]
-) -> tuple[str, str | None]:
-    """The true phase a segment ending at ``end_time`` completes, and that phase's frame.
+#: The pseudo-phase of a segment that ends where the demonstration began (the home pose).
+START = "start"
 
-    The phase is the one whose end is nearest to ``end_time`` (a segment's goal is where it
-    ends; an estimated boundary a little early or late still names the same phase).
+
+def phase_waypoints(demo: Demonstration) -> list[tuple[str, np.ndarray]]:
+    """``(phase, position)``: where the demonstration is at the start (:data:`START`) and at
+    the end of each true phase (the row nearest the phase's end time); scoring only."""
+    positions = demo.select(POSITION_CHANNELS)
+    out = [(START, positions[0])]
+    for name, _, end in true_phases(demo):
+        row = int(np.argmin(np.abs(demo.times - end)))
+        out.append((name, positions[row]))
+    return out
+
+
+def expected_frame(
+    end_time: float,
+    end_position: np.ndarray,
+    phases: Sequence[tuple[str, float, float]],
+    waypoints: Sequence[tuple[str, np.ndarray]],
+) -> tuple[str, str | None]:
+    """The true phase a segment ending at ``end_time`` and ``end_position`` completes, and
+    that phase's frame.
+
+    A segment's goal is where it ends. It stops inside some phase; it completes that phase
+    when its end point is nearer to the phase's end point than to the phase's start point,
+    and the phase before otherwise (:data:`START`, in the robot frame, before the first).
+    So an estimated boundary a little early or late names the phase it is next to, a fragment
+    that ends before the arm has left home ends at home, and a segment that stops
+    mid-movement is judged by the nearer of the two goals it is between. ``waypoints`` are
+    :func:`phase_waypoints` (the start, then one end point per phase).
     """
-    ends = np.array([end for _, _, end in phases])
-    name = phases[int(np.argmin(np.abs(ends - end_time)))][0]
-    return name, PHASE_FRAMES.get(name)
+    point = np.asarray(end_position, dtype=float)
+    inside = [k for k, (_, start, end) in enumerate(phases) if start <= end_time < end]
+    k = inside[0] if inside else len(phases) - 1
+    before, after = waypoints[k], waypoints[k + 1]
+    nearer_end = np.linalg.norm(point - after[1]) <= np.linalg.norm(point - before[1])
+    name = after[0] if nearer_end else before[0]
+    return name, ROBOT_FRAME if name == START else PHASE_FRAMES.get(name)
 
 
 def frame_report(
@@ -253,10 +281,12 @@ def frame_report(
             demos_of_skill.setdefault(seg.skill, set()).add(i)
     records = []
     for i, demo in enumerate(demos):
-        phases = true_phases(demo)
+        phases, waypoints = true_phases(demo), phase_waypoints(demo)
+        positions = demo.select(POSITION_CHANNELS)
         for j, seg_frame in enumerate(frames.demos[i].segments):
             end_time = float(demo.times[seg_frame.end - 1])
-            phase, wanted = expected_frame(end_time, phases)
+            end = positions[seg_frame.end - 1]
+            phase, wanted = expected_frame(end_time, end, phases, waypoints)
             records.append(
                 {
                     "demo": demo.name,

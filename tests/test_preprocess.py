@@ -130,6 +130,16 @@ def test_normalizer_lever_rule_scales_quaternions_by_the_movement_they_cause(rng
     np.testing.assert_array_equal(DifferenceNormalizer().fit(arrays).scale_, paper.scale_)
 
 
+def test_normalizer_lever_rule_ignores_a_position_axis_that_never_moves(rng):
+    demos = [_pose_demo(rng), _pose_demo(rng, 45)]
+    flat = [d.replace(values=np.column_stack([d.values[:, :2], np.full(d.n_steps, 0.4),
+                                              d.values[:, 3:]])) for d in demos]  # fmt: skip
+    lever = DifferenceNormalizer().fit(flat)
+    assert lever.scale_[2] == 1.0  # the still axis
+    s_p = np.sqrt(np.mean(lever.scale_[:2] ** 2))
+    np.testing.assert_allclose(lever.scale_[3:7], s_p / (2 * lever.lever_arm_))
+
+
 def test_normalizer_lever_rule_keeps_a_large_rotation_large(rng):
     """A quarter turn of the wrist while the hand moves 0.5 m outweighs a position channel."""
     demos = [_pose_demo(rng, wobble=np.pi / 2), _pose_demo(rng, 45, wobble=np.pi / 2)]

@@ -167,7 +167,8 @@ class DifferenceNormalizer:
         lever = self.lever_arm
         if lever is None:
             lever = float(np.linalg.norm(np.ptp(positions, axis=0)))
-        position_scale = float(np.sqrt(np.mean(scale[pcols] ** 2)))
+        moving = [c for c in pcols if not constant[c]]  # a still axis keeps its placeholder 1
+        position_scale = float(np.sqrt(np.mean(scale[moving] ** 2)))
         out = scale.copy()
         out[qcols] = position_scale / (2.0 * lever)
         self.lever_arm_ = lever

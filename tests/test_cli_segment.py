@@ -120,3 +120,19 @@ def test_preprocess_paper_keeps_one_label_per_input_row(tmp_path):
     assert main([*args, "--preprocess", "paper", "--quiet", "--out", str(out)]) == 0
     data = json.loads(out.read_text())
     assert [len(d["labels"]) for d in data["demos"]] == [120, 100]
+
+
+def test_summary_of_a_file_written_before_log_posteriors_were_kept(tmp_path):
+    from demoskill.cli.segment import summary
+    from demoskill.segment.result import Segmentation
+
+    _write_demos(tmp_path / "demos")
+    out = tmp_path / "seg.json"
+    assert main(["segment", str(tmp_path / "demos"), "--chains", "2", "--iters", "2",
+                 "--seed", "1", "--quiet", "--out", str(out)]) == 0  # fmt: skip
+    data = json.loads(out.read_text())
+    for chain in data["chains"]:
+        del chain["log_posterior"]
+    out.write_text(json.dumps(data))
+    text = summary(Segmentation.load(out))
+    assert "log likelihood" in text and "log posterior" not in text

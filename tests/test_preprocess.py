@@ -140,6 +140,18 @@ def test_normalizer_lever_rule_ignores_a_position_axis_that_never_moves(rng):
     np.testing.assert_allclose(lever.scale_[3:7], s_p / (2 * lever.lever_arm_))
 
 
+def test_normalizer_round_trips_its_orientation_rule(rng):
+    demos = [_pose_demo(rng), _pose_demo(rng, 45)]
+    paper = DifferenceNormalizer(orientation="paper").fit(demos)
+    assert DifferenceNormalizer.from_dict(paper.to_dict()).orientation == "paper"
+    lever = DifferenceNormalizer().fit(demos)
+    assert hasattr(lever, "lever_arm_")
+    lever.fit([d.values for d in demos])  # no channel names: the rule does not apply
+    assert not hasattr(lever, "lever_arm_")
+    old = {"scale": [1.0, 2.0], "mean": [0.0, 0.0]}  # written before the rule existed
+    assert DifferenceNormalizer.from_dict(old).orientation == "paper"
+
+
 def test_normalizer_lever_rule_keeps_a_large_rotation_large(rng):
     """A quarter turn of the wrist while the hand moves 0.5 m outweighs a position channel."""
     demos = [_pose_demo(rng, wobble=np.pi / 2), _pose_demo(rng, 45, wobble=np.pi / 2)]

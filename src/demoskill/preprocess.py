@@ -76,9 +76,11 @@ class DifferenceNormalizer:
     .. math::
 
         s_q = \\frac{\\bar s_p}{2 L}, \\qquad
-        \\bar s_p = \\sqrt{\\tfrac13 \\textstyle\\sum_{d \\in xyz} s_d^2},
+        \\bar s_p = \\sqrt{\\operatorname{mean}_{d \\in xyz,\\ s_d > 0}\\, s_d^2},
 
-    with :math:`L` the diagonal of the positions' bounding box (pooled), or ``lever_arm``.
+    the mean over the position axes that move, with :math:`L` the diagonal of the positions'
+    bounding box (pooled), or ``lever_arm``. When no position axis moves the rule does not
+    apply and the quaternions are scaled per channel.
     Orientation then weighs as much as the movement it causes instead of always as much as a
     whole position channel: the paper's per-channel scaling blows an end effector's
     sub-degree tracking wobble up to the size of a reach, and that wobble differs with the
@@ -125,6 +127,7 @@ class DifferenceNormalizer:
         """
         if isinstance(arrays, np.ndarray | Demonstration):
             arrays = [arrays]
+        self.__dict__.pop("lever_arm_", None)  # set again only if the rule applies
         data = [_as_array(a, f"sequence {i}") for i, a in enumerate(arrays)]
         if not data:
             raise InvalidDemonstrationError("DifferenceNormalizer.fit needs at least one sequence")
@@ -220,7 +223,11 @@ class DifferenceNormalizer:
         """JSON-ready state: ``{"scale": [...], "mean": [...]}``."""
         if not hasattr(self, "scale_"):
             raise NotFittedError("DifferenceNormalizer is not fitted; nothing to save")
-        return {"scale": self.scale_.tolist(), "mean": self.mean_.tolist()}
+        return {
+            "scale": self.scale_.tolist(),
+            "mean": self.mean_.tolist(),
+            "orientation": self.orientation,
+        }
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> DifferenceNormalizer:
@@ -236,7 +243,12 @@ class DifferenceNormalizer:
             raise InvalidDemonstrationError(
                 "DifferenceNormalizer 'scale' and 'mean' must be equal-length lists, scale > 0"
             )
-        out = cls()
+        orientation = data.get("orientation", "paper")  # files before the lever rule
+        if orientation not in ("lever", "paper"):
+            raise InvalidDemonstrationError(
+                f"a DifferenceNormalizer 'orientation' is 'lever' or 'paper'; got {orientation!r}"
+            )
+        out = cls(orientation)
         out.scale_ = scale
         out.mean_ = mean
         out.n_dims_ = int(scale.shape[0])

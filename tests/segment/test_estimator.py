@@ -56,7 +56,8 @@ def test_fit_returns_one_label_per_row(rng: np.random.Generator) -> None:
     assert all(c.log_likelihood_trace.shape == (15,) for c in seg.chains)
     other = model.segmentation(chain=1 - seg.best_chain)
     assert other.best_chain == seg.best_chain
-    assert seg.settings["normalize"] is True and seg.settings["order"] == 2
+    # channels a, b are no pose: every channel scaled as in the paper
+    assert seg.settings["normalize"] == "paper" and seg.settings["order"] == 2
 
 
 def test_same_seed_same_result_for_any_jobs(rng: np.random.Generator, tmp_path: Path) -> None:
@@ -106,3 +107,35 @@ def test_mocap6_paper_protocol(mocap6_dir: Path) -> None:
     truth = [np.loadtxt(mocap6_dir / "labels" / f"{n}.dat").astype(int) for n in names]
     seg = BPARHMM().fit(demos, chains=10, iters=1000, seed=0, jobs=2)
     assert hamming_distance(truth, seg.labels) <= 0.30
+
+
+def test_a_quaternion_sign_flip_is_not_a_jump(rng: np.random.Generator) -> None:
+    """q and -q are one orientation: flipping half a demonstration changes nothing."""
+    from demoskill.demo import CARTESIAN_CHANNELS
+
+    def demo(flip: bool) -> Demonstration:
+        s = np.linspace(0, 1, 40)
+        q = np.column_stack([np.zeros((40, 2)), np.sin(0.2 * s), np.cos(0.2 * s)])
+        if flip:
+            q[20:] *= -1
+        pos = np.column_stack([0.3 + 0.2 * s, 0.1 * s, 0.4 - 0.1 * s**2])
+        values = np.column_stack([pos, q, (s > 0.5).astype(float)])
+        return Demonstration(s * 4, values, CARTESIAN_CHANNELS, name="d")
+
+    fits = []
+    for flip in (False, True):
+        model = BPARHMM(equalize_speed=True)
+        model.fit([demo(False), demo(flip)], chains=1, iters=3, seed=1)
+        fits.append(model)
+    np.testing.assert_allclose(fits[0].data_.Y, fits[1].data_.Y, atol=1e-12)
+    assert fits[1].speed_warp_.n_resampled == fits[0].speed_warp_.n_resampled
+
+
+def test_equalize_speed_with_a_library_is_refused(rng: np.random.Generator) -> None:
+    from demoskill.library import SkillLibrary
+
+    library = SkillLibrary(("a", "b"))
+    arrays = [rng.normal(size=(20, 2)).cumsum(axis=0)]
+    demos = [Demonstration(np.arange(20) * 0.1, arrays[0], ("a", "b"), name="d")]
+    with pytest.raises(DemoskillError, match="equalize_speed cannot be combined with a library"):
+        BPARHMM(equalize_speed=True).fit(demos, chains=1, iters=1, library=library)

@@ -7,6 +7,7 @@ import pytest
 
 from demoskill.exceptions import DemoskillError
 from demoskill.segment.speed import (
+    compact_labels,
     equalize_speed,
     labels_to_rows,
     mean_step_length,
@@ -61,7 +62,9 @@ def test_the_same_movement_at_three_speeds_becomes_the_same_rows():
         np.testing.assert_allclose(a, arrays[0], atol=2e-4)
     np.testing.assert_allclose(warp.factors, [1.0, 100 / 66, 100 / 150], rtol=1e-9)
     assert warp.target == pytest.approx(mean_step_length(arrays[0]))
-    assert set(warp.to_dict()) == {"target_step", "step_lengths", "factors"}
+    saved = warp.to_dict()
+    assert saved["n_rows"] == [101, 67, 151] and saved["n_resampled"] == [101, 101, 101]
+    assert set(saved) == {"target_step", "step_lengths", "factors", "n_rows", "n_resampled"}
 
 
 def test_labels_return_to_the_given_rows_by_nearest_time():
@@ -74,6 +77,12 @@ def test_labels_return_to_the_given_rows_by_nearest_time():
     for b, n in zip(back, (101, 51), strict=True):
         switch = int(np.argmax(b == 1))
         assert abs(switch / (n - 1) - 0.5) <= 1.0 / (n - 1)  # the switch stays at mid-time
+    # rounding to the nearest row, not flooring: rows 0..4 of 5 over 9 resampled rows
+    np.testing.assert_array_equal(
+        labels_to_rows([np.arange(9)], type(warp)((5,), (9,), (1.0,), 1.0))[0], [0, 2, 4, 6, 8]
+    )
+    back = labels_to_rows([np.array([0, 0, 1, 1, 2, 2, 2])], type(warp)((4,), (7,), (1.0,), 1.0))
+    np.testing.assert_array_equal(back[0], [0, 1, 2, 2])
     with pytest.raises(DemoskillError, match="resampled labels"):
         labels_to_rows([labels[0][:-1], labels[1]], warp)
 
@@ -82,8 +91,17 @@ def test_still_demonstrations_and_minimum_rows():
     still = np.zeros((20, 3))
     out, warp = equalize_speed([still, _movement(30)], min_rows=3)
     assert warp.n_resampled[0] == 20 and out[0].shape == (20, 3)
-    fast = _movement(4)
-    _, warp = equalize_speed([_movement(400), _movement(300), fast], min_rows=3)
-    assert min(warp.n_resampled) >= 3
+    # a demonstration far slower than the median would shrink below min_rows: it is clamped
+    slow = _movement(2000)
+    _, warp = equalize_speed([_movement(10), _movement(11), slow], min_rows=7)
+    assert warp.n_resampled[2] == 11  # the median step is the 11-row one's: 11 rows
+    _, warp = equalize_speed([_movement(5), _movement(5), _movement(4000)], min_rows=7)
+    assert warp.n_resampled[2] == 7  # would be 5: clamped
     with pytest.raises(DemoskillError, match="no demonstrations"):
         equalize_speed([])
+
+
+def test_compact_labels_renumbers_by_first_appearance_and_drops_vanished_ids():
+    """Downsampling can skip a short run; the ids stay 0..K-1."""
+    out = compact_labels([np.array([3, 3, 7]), np.array([7, 5, 5])])
+    assert [o.tolist() for o in out] == [[0, 0, 1], [1, 2, 2]]

@@ -107,8 +107,9 @@ def summary(segmentation: Segmentation) -> str:
         lines.append(f"  {demo.name}: {len(segs)} segments ({skills})")
     if segmentation.chains and segmentation.best_chain >= 0:
         best = segmentation.chains[segmentation.best_chain]
-        lines.append(
-            f"best chain {segmentation.best_chain} of {len(segmentation.chains)}: "
-            f"log posterior {best.log_posterior:.2f}, log likelihood {best.log_likelihood:.2f}"
-        )
+        scores = f"log likelihood {best.log_likelihood:.2f}"
+        if best.log_posterior is not None:  # files written before it was kept have none
+            scores = f"log posterior {best.log_posterior:.2f}, {scores}"
+        chain = f"best chain {segmentation.best_chain} of {len(segmentation.chains)}"
+        lines.append(f"{chain}: {scores}")
     return "\n".join(lines)

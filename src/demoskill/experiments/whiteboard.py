@@ -578,16 +578,17 @@ def _write_report(out: Path, results: Mapping[str, Any], figures, timer: StageTi
         f"{over['unique']}, reach and grasp/lift recognised: {over['recognised']}."
     )
     report.heading("Robustness of the over-head skill")
+    runs = results["robustness"]
+    n_chains = sum(len(r["chains_passed"]) for r in runs)
+    per_run = len(runs[0]["chains_passed"]) if runs else ROBUST_CHAINS
     report.paragraph(
         f"{s['robust_runs']} independent segmentations, each the method at a smaller size: "
-        f"{ROBUST_CHAINS} chains of {s['iters']} sweeps with their own seeds, the one with the "
+        f"{per_run} chains of {s['iters']} sweeps with their own seeds, the one with the "
         "highest collapsed log posterior kept. A run passes when the majority skill of the "
         "over-head lift occurs in no other demonstration and the over-head demonstration's "
         "reach and grasp/lift carry the skills of the same steps in the main task. Scored on "
-        f"its own, every chain passes in {results['overhead_unique_chains']} of "
-        f"{len(results['robustness']) * ROBUST_CHAINS} chains: the chains that fail are the "
-        "ones that have not mixed (their posterior is the lowest), which is what keeping the "
-        "best chain is for."
+        f"their own, {results['overhead_unique_chains']} of {n_chains} chains pass; the runs "
+        "table shows which chain each run kept."
     )
     report.table(
         [

@@ -89,7 +89,9 @@ def learn_task(
     chains, iters, seed, jobs, progress
         As :meth:`demoskill.segment.estimator.BPARHMM.fit`.
     equalize_speed : bool
-        As :class:`~demoskill.segment.estimator.BPARHMM`.
+        As :class:`~demoskill.segment.estimator.BPARHMM`; only for a new library (the sampler
+        refuses it with known skills). The skills' statistics are then still taken from the
+        demonstrations at their recorded rate.
 
     Returns
     -------

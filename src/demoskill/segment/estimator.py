@@ -18,14 +18,14 @@ import numpy as np
 from demoskill._random import SeedLike
 from demoskill.demo import Demonstration
 from demoskill.exceptions import DemoskillError, NotFittedError
-from demoskill.preprocess import DifferenceNormalizer
+from demoskill.preprocess import DifferenceNormalizer, continuous_quaternions
 from demoskill.segment.ardata import ARData, make_ar_data
 from demoskill.segment.chains import chain_seeds, run_chains
 from demoskill.segment.mniw import MNIWPrior
 from demoskill.segment.posterior import log_posterior
 from demoskill.segment.result import ChainSummary, DemoSegmentation, Segmentation
 from demoskill.segment.sampler import MOVES, ChainResult, SamplerSettings, log_likelihood
-from demoskill.segment.speed import equalize_speed, labels_to_rows
+from demoskill.segment.speed import compact_labels, equalize_speed, labels_to_rows
 
 #: Ways to pick the best chain (``BPARHMM(select=...)``).
 SELECTIONS = ("posterior", "likelihood")
@@ -68,12 +68,14 @@ class BPARHMM:
         Resample every (normalised) demonstration to the median path speed before sampling
         (:func:`~demoskill.segment.speed.equalize_speed`), so a task shown faster or slower
         gets the same skills; labels are carried back to the given rows. Use it when the
-        demonstrations repeat one task at different speeds.
+        demonstrations repeat one task at different speeds. Not with a ``library`` (its skills
+        were learned at their demonstrations' recorded rate): ``fit`` refuses the pair.
     select : {"posterior", "likelihood"}, default "posterior"
         What picks the best chain: the collapsed log posterior of its final features and
         modes (:func:`~demoskill.segment.posterior.log_posterior`; every skill pays its
         Occam factor), or the paper's :math:`\\log p(y \\mid F, \\theta, \\eta)` at the
-        final draw. Both are kept in every chain's summary.
+        final draw. Both are kept in every chain's summary; with a library the posterior
+        always decides (``settings["select"]`` records the rule used).
 
     Attributes
     ----------
@@ -178,6 +180,14 @@ class BPARHMM:
         for name, value in (("chains", chains), ("iters", iters), ("jobs", jobs)):
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
                 raise DemoskillError(f"{name} must be a positive integer; got {value!r}")
+        if library is not None and self.equalize_speed:
+            raise DemoskillError(
+                "equalize_speed cannot be combined with a library: the library's skills were "
+                "learned at the recorded rate of their demonstrations; segment with "
+                "equalize_speed=False"
+            )
+        # q and -q are one orientation: a sign flip must not look like a jump
+        demos = [continuous_quaternions(d) if isinstance(d, Demonstration) else d for d in demos]
         names, arrays = _as_arrays(demos)
         known = None
         if library is not None:
@@ -218,6 +228,7 @@ class BPARHMM:
         self.final_log_posteriors_ = posteriors
         # with a library the plain likelihood cannot compare chains fairly: always the posterior
         by_likelihood = self.select == "likelihood" and known is None
+        self.selected_by_ = "likelihood" if by_likelihood else "posterior"
         self.best_chain_ = int(np.argmax(finals if by_likelihood else posteriors))
         self.segmentation_ = self.segmentation()
         return self.segmentation_
@@ -242,6 +253,12 @@ class BPARHMM:
             init=self.init,
         )
 
+    def _orientation_rule(self) -> str | bool:
+        """What ``normalize`` did: ``"lever"``, ``"paper"`` or ``False`` (for the settings)."""
+        if self.normalizer_ is None:
+            return False
+        return "lever" if getattr(self.normalizer_, "lever_arm_", None) is not None else "paper"
+
     # -- queries ---------------------------------------------------------------------------
     def segmentation(self, chain: int | None = None) -> Segmentation:
         """The segmentation of chain ``chain`` (default: the best), without refitting."""
@@ -259,7 +276,8 @@ class BPARHMM:
             modes = self.chains_[index].state.modes
             labels, known_labels = labels_and_known(modes, self.data_.n_rows, known.ids)
         if self.speed_warp_ is not None:
-            labels = labels_to_rows(labels, self.speed_warp_)
+            # a run shorter than a given row can vanish: keep the ids 0..K-1
+            labels = compact_labels(labels_to_rows(labels, self.speed_warp_))
         summaries = tuple(
             _summary(r, s, ll, lp)
             for r, s, ll, lp in zip(
@@ -272,10 +290,10 @@ class BPARHMM:
         )
         settings = self.settings_.to_dict()
         settings.update(
-            normalize=self.normalize,
+            normalize=self._orientation_rule(),
             chain=index,
             equalize_speed=self.equalize_speed,
-            select=self.select,
+            select=self.selected_by_,
         )
         if self.speed_warp_ is not None:
             settings["speed_warp"] = self.speed_warp_.to_dict()

@@ -37,7 +37,7 @@ class SpeedWarp:
     step_lengths : tuple of float
         Mean step length of each demonstration before resampling.
     target : float
-        The common mean step length (the median of ``step_lengths``).
+        The common mean step length (the median of the non-zero ``step_lengths``).
     """
 
     n_rows: tuple[int, ...]
@@ -59,6 +59,8 @@ class SpeedWarp:
             "target_step": self.target,
             "step_lengths": list(self.step_lengths),
             "factors": list(self.factors),
+            "n_rows": list(self.n_rows),
+            "n_resampled": list(self.n_resampled),
         }
 
 
@@ -95,7 +97,7 @@ def equalize_speed(
     arrays : sequence of (T_i, D) arrays
         Demonstrations, already normalised (the step length is measured in their units).
     min_rows : int
-        No demonstration is resampled to fewer rows (the AR order plus one at least).
+        No demonstration is resampled to fewer rows (the estimator passes the AR order + 2).
 
     Returns
     -------
@@ -127,8 +129,19 @@ def equalize_speed(
     return out, warp
 
 
+def compact_labels(labels: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """Renumber labels ``0..K-1`` by first appearance over all sequences (ids that no row
+    carries any more are dropped)."""
+    mapping: dict[int, int] = {}
+    for lab in labels:
+        for k in np.asarray(lab).tolist():
+            mapping.setdefault(int(k), len(mapping))
+    return [np.array([mapping[int(k)] for k in np.asarray(lab)], dtype=np.int64) for lab in labels]
+
+
 def labels_to_rows(labels: Sequence[np.ndarray], warp: SpeedWarp) -> list[np.ndarray]:
-    """Labels of the resampled rows carried back to the given rows (nearest in time)."""
+    """Labels of the resampled rows carried back to the given rows (nearest row index, the
+    resampled rows being evenly spaced over the given ones)."""
     out = []
     for lab, n, m in zip(labels, warp.n_rows, warp.n_resampled, strict=True):
         lab = np.asarray(lab)

@@ -7,7 +7,6 @@ import pytest
 
 from demoskill.exceptions import DemoskillError
 from demoskill.segment.speed import (
-    compact_labels,
     equalize_speed,
     labels_to_rows,
     mean_step_length,
@@ -103,5 +102,8 @@ def test_still_demonstrations_and_minimum_rows():
 
 def test_compact_labels_renumbers_by_first_appearance_and_drops_vanished_ids():
     """Downsampling can skip a short run; the ids stay 0..K-1."""
-    out = compact_labels([np.array([3, 3, 7]), np.array([7, 5, 5])])
+    from demoskill.segment.result import compact_labels
+
+    out, mapping = compact_labels([np.array([3, 3, 7]), np.array([7, 5, 5])])
     assert [o.tolist() for o in out] == [[0, 0, 1], [1, 2, 2]]
+    assert mapping == {3: 0, 7: 1, 5: 2}

@@ -23,9 +23,15 @@ from demoskill.segment.ardata import ARData, make_ar_data
 from demoskill.segment.chains import chain_seeds, run_chains
 from demoskill.segment.mniw import MNIWPrior
 from demoskill.segment.posterior import log_posterior
-from demoskill.segment.result import ChainSummary, DemoSegmentation, Segmentation
+from demoskill.segment.result import (
+    ChainSummary,
+    DemoSegmentation,
+    Segmentation,
+    compact_labels,
+    padded_modes,
+)
 from demoskill.segment.sampler import MOVES, ChainResult, SamplerSettings, log_likelihood
-from demoskill.segment.speed import compact_labels, equalize_speed, labels_to_rows
+from demoskill.segment.speed import equalize_speed, labels_to_rows
 
 #: Ways to pick the best chain (``BPARHMM(select=...)``).
 SELECTIONS = ("posterior", "likelihood")
@@ -277,7 +283,7 @@ class BPARHMM:
             labels, known_labels = labels_and_known(modes, self.data_.n_rows, known.ids)
         if self.speed_warp_ is not None:
             # a run shorter than a given row can vanish: keep the ids 0..K-1
-            labels = compact_labels(labels_to_rows(labels, self.speed_warp_))
+            labels, _ = compact_labels(labels_to_rows(labels, self.speed_warp_))
         summaries = tuple(
             _summary(r, s, ll, lp)
             for r, s, ll, lp in zip(
@@ -325,15 +331,7 @@ def labels_from_modes(modes: Sequence[np.ndarray], data: ARData) -> list[np.ndar
 
     The first ``r`` rows of each demo (conditioning only) copy the label of row ``r``.
     """
-    mapping: dict[int, int] = {}
-    out = []
-    for z, n_rows in zip(modes, data.n_rows, strict=True):
-        for k in z:
-            mapping.setdefault(int(k), len(mapping))
-        compact = np.array([mapping[int(k)] for k in z], dtype=np.int64)
-        labels = np.concatenate([np.full(n_rows - compact.size, compact[0]), compact])
-        out.append(labels)
-    return out
+    return compact_labels(padded_modes(modes, data.n_rows))[0]
 
 
 def _as_arrays(demos: Sequence[Demonstration | np.ndarray]) -> tuple[list[str], list[np.ndarray]]:

@@ -53,6 +53,7 @@ from demoskill.exceptions import SegmentationError
 from demoskill.segment import kernels
 from demoskill.segment.modes import sample_modes
 from demoskill.segment.params import draw_theta, sample_eta
+from demoskill.segment.result import compact_labels, padded_modes
 from demoskill.segment.state import ChainState, compute_stats, prior_eta
 
 if TYPE_CHECKING:
@@ -272,13 +273,7 @@ def labels_and_known(
 ) -> tuple[list[np.ndarray], dict[int, int]]:
     """Compact labels (by first appearance, as :func:`estimator.labels_from_modes`) and the
     map ``label -> library id`` of the labels that are known skills."""
-    mapping: dict[int, int] = {}
-    out = []
-    for z, rows in zip(modes, n_rows, strict=True):
-        for k in z:
-            mapping.setdefault(int(k), len(mapping))
-        compact = np.array([mapping[int(k)] for k in z], dtype=np.int64)
-        out.append(np.concatenate([np.full(rows - compact.size, compact[0]), compact]))
+    out, mapping = compact_labels(padded_modes(modes, n_rows))
     known = {label: int(ids[k]) for k, label in mapping.items() if k < len(ids)}
     return out, known
 

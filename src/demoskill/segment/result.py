@@ -74,6 +74,26 @@ class DemoSegmentation:
         }
 
 
+def padded_modes(modes: Sequence[np.ndarray], n_rows: Sequence[int]) -> list[np.ndarray]:
+    """Each demo's modes (one per AR step) as one entry per input row: the first ``r``
+    conditioning rows copy the first mode."""
+    return [
+        np.concatenate([np.full(n - z.size, z[0]), z]).astype(np.int64)
+        for z, n in zip(modes, n_rows, strict=True)
+    ]
+
+
+def compact_labels(labels: Sequence[np.ndarray]) -> tuple[list[np.ndarray], dict[int, int]]:
+    """Labels renumbered ``0..K-1`` by first appearance over all sequences, and the map
+    ``old id -> new id`` (ids no row carries are dropped)."""
+    mapping: dict[int, int] = {}
+    for lab in labels:
+        for k in np.asarray(lab).tolist():
+            mapping.setdefault(int(k), len(mapping))
+    out = [np.array([mapping[int(k)] for k in np.asarray(lab)], dtype=np.int64) for lab in labels]
+    return out, mapping
+
+
 @dataclass(frozen=True, eq=False)
 class ChainSummary:
     """What one MCMC chain produced: its seed, final scores and traces per sweep.

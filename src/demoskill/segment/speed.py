@@ -81,10 +81,7 @@ def resample_rows(x: np.ndarray, n: int) -> np.ndarray:
     t = x.shape[0]
     if n == t:
         return x.copy()
-    u = np.linspace(0.0, t - 1.0, n)
-    if t < 3:
-        return np.column_stack([np.interp(u, np.arange(t), x[:, j]) for j in range(x.shape[1])])
-    return PchipInterpolator(np.arange(t), x, axis=0)(u)
+    return PchipInterpolator(np.arange(t), x, axis=0)(np.linspace(0.0, t - 1.0, n))
 
 
 def equalize_speed(
@@ -127,16 +124,6 @@ def equalize_speed(
         target=target,
     )
     return out, warp
-
-
-def compact_labels(labels: Sequence[np.ndarray]) -> list[np.ndarray]:
-    """Renumber labels ``0..K-1`` by first appearance over all sequences (ids that no row
-    carries any more are dropped)."""
-    mapping: dict[int, int] = {}
-    for lab in labels:
-        for k in np.asarray(lab).tolist():
-            mapping.setdefault(int(k), len(mapping))
-    return [np.array([mapping[int(k)] for k in np.asarray(lab)], dtype=np.int64) for lab in labels]
 
 
 def labels_to_rows(labels: Sequence[np.ndarray], warp: SpeedWarp) -> list[np.ndarray]:

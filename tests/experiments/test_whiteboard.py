@@ -102,11 +102,11 @@ def test_reduced_experiment_writes_its_results(tmp_path):
     assert [t["scene"] for t in saved["novel"]] == ["novel1", "novel2", "novel3"]
     assert saved["random_trials"] == 2 and len(saved["robustness"]) == 2
     for run in saved["robustness"]:  # each run keeps the best of its own two chains
-        assert len(run["chains_passed"]) == 2 and run["chain"] in (
-            2 * run["run"],
-            2 * run["run"] + 1,
-        )
-    assert saved["overhead_unique_chains"] <= 4
+        group = [2 * run["run"], 2 * run["run"] + 1]
+        assert run["chain"] == group[int(np.argmax(run["chain_log_posteriors"]))]
+        assert run["passed"] == run["chains_passed"][group.index(run["chain"])]
+    passed = sum(sum(run["chains_passed"]) for run in saved["robustness"])
+    assert saved["overhead_unique_chains"] == passed
     assert 0.0 <= saved["success_rate"] <= 1.0
     for figure in saved["figures"].values():
         assert (tmp_path / figure).stat().st_size > 1000

@@ -46,15 +46,18 @@ def test_log_posterior_is_the_exact_joint_up_to_a_constant():
     np.testing.assert_allclose(gaps, gaps[0], atol=1e-8)
 
 
-def test_best_chain_by_posterior_or_likelihood(rng: np.random.Generator):
+def test_best_chain_by_posterior_or_likelihood():
+    """The two rules see the same chains (selection never touches sampling) and here disagree,
+    so each must pick its own argmax."""
+    rng = np.random.default_rng(1)
     arrays = [np.cumsum(rng.normal(size=(30, 2)), axis=0) for _ in range(3)]
+    picked = {}
     for select in ("posterior", "likelihood"):
-        model = BPARHMM(select=select)
-        seg = model.fit(arrays, chains=3, iters=10, seed=5)
-        lps = [c.log_posterior for c in seg.chains]
-        lls = [c.log_likelihood for c in seg.chains]
-        chosen = lps if select == "posterior" else lls
-        assert seg.best_chain == int(np.argmax(chosen))
+        seg = BPARHMM(select=select).fit(arrays, chains=3, iters=10, seed=5)
+        score = "log_posterior" if select == "posterior" else "log_likelihood"
+        assert seg.best_chain == int(np.argmax([getattr(c, score) for c in seg.chains]))
         assert seg.settings["select"] == select
+        picked[select] = seg.best_chain
+    assert picked["posterior"] != picked["likelihood"]
     with pytest.raises(Exception, match="select must be one of"):
         BPARHMM(select="max").fit(arrays, chains=1, iters=1)

@@ -258,8 +258,7 @@ def expected_frame(
     :func:`phase_waypoints` (the start, then one end point per phase).
     """
     point = np.asarray(end_position, dtype=float)
-    inside = [k for k, (_, start, end) in enumerate(phases) if start <= end_time < end]
-    k = inside[0] if inside else (0 if end_time < phases[0][1] else len(phases) - 1)
+    k = int(phase_index_of_rows(np.array([end_time]), phases)[0])
     before, after = waypoints[k], waypoints[k + 1]
     nearer_end = np.linalg.norm(point - after[1]) <= np.linalg.norm(point - before[1])
     name = after[0] if nearer_end else before[0]

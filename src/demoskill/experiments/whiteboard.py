@@ -141,23 +141,21 @@ def robustness(
     estimator = BPARHMM()
     n_chains = runs * chains_per_run
     estimator.fit(demos, chains=n_chains, iters=iters, seed=seed, jobs=jobs, progress=progress)
-    checks = [
-        overhead_check(merge_short_segments(estimator.segmentation(chain=c)), demos)
-        for c in range(n_chains)
-    ]
+    segs = [merge_short_segments(estimator.segmentation(chain=c)) for c in range(n_chains)]
+    checks = [overhead_check(seg, demos) for seg in segs]
     scores = estimator.final_log_posteriors_
     results = []
     for run in range(runs):
         group = list(range(run * chains_per_run, (run + 1) * chains_per_run))
         best = max(group, key=lambda c: scores[c])
-        seg = merge_short_segments(estimator.segmentation(chain=best))
         results.append(
             {
                 "run": run,
                 "chain": best,
-                "n_skills": len(seg.skills),
+                "n_skills": len(segs[best].skills),
                 **checks[best],
                 "chains_passed": [bool(checks[c]["passed"]) for c in group],
+                "chain_log_posteriors": [float(scores[c]) for c in group],
             }
         )
     return results

@@ -155,14 +155,16 @@ def test_sequential_posterior_equals_batch(rng: np.random.Generator) -> None:
 
 def test_from_data_scales_with_first_difference_covariance(rng: np.random.Generator) -> None:
     arrays = [np.cumsum(rng.standard_normal((50, 3)) * [1.0, 2.0, 0.5], axis=0) for _ in range(2)]
-    prior = MNIWPrior.from_data(arrays, order=2, s0_factor=0.5, k_factor=0.3)
+    prior = MNIWPrior.from_data(arrays, order=2, scale="differences", s0_factor=0.5, k_factor=0.3)
     diffs = np.concatenate([np.diff(a, axis=0) for a in arrays])
     cov = np.cov(diffs, rowvar=False, bias=True)
     assert prior.nu0 == 5.0
     np.testing.assert_allclose(prior.S0, 0.5 * cov, rtol=1e-4)
     np.testing.assert_allclose(prior.K, 0.3 * np.eye(6))
     assert prior.M.shape == (3, 6)
-    scaled = MNIWPrior.from_data([10.0 * a for a in arrays], order=2, s0_factor=0.5)
+    scaled = MNIWPrior.from_data(
+        [10.0 * a for a in arrays], order=2, scale="differences", s0_factor=0.5
+    )
     np.testing.assert_allclose(scaled.S0, 100.0 * prior.S0, rtol=1e-6)
 
 

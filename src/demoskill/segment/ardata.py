@@ -1,9 +1,14 @@
 """Demonstrations as vector-autoregression regression pairs ``(Y_i, X_i)``.
 
 For AR order ``r`` the steps ``t = r .. T_i - 1`` of demo ``i`` (0-based) are modelled:
-``Y_i[t - r] = y_t`` and ``X_i[t - r] = [y_{t-1}; ...; y_{t-r}]`` (Fox et al. 2009). The first
-``r`` rows are conditioning only. Everything is also kept concatenated over demos (``Y``,
-``X``, ``offsets``) for the numba kernels.
+``Y_i[t - r] = y_t`` and ``X_i[t - r] = [y_{t-1}; ...; y_{t-r}]`` (Fox et al. 2009), with a
+trailing constant ``1`` in ``X`` when the model has an intercept. The first ``r`` rows are
+conditioning only. Everything is also kept concatenated over demos (``Y``, ``X``,
+``offsets``) for the numba kernels.
+
+With candidate reference frames (:mod:`demoskill.segment.framed`) the data are also kept as
+seen from every frame: :meth:`ARData.view` ``(f)`` is the same demonstrations shifted by
+frame ``f``'s origin, one constant vector per demonstration.
 """
 
 from __future__ import annotations
@@ -32,6 +37,13 @@ class ARData:
         Demo ``i`` is rows ``offsets[i]:offsets[i + 1]`` of ``Y`` and ``X``.
     n_rows : tuple of int
         ``T_i``, the number of input rows per demo.
+    intercept : bool
+        ``X`` ends with a constant ``1`` column.
+    shifted : tuple of ARData
+        The data in the candidate frames ``1 .. F-1`` (frame 0 is this object); empty when
+        the model has no frames.
+    frame_names : tuple of str
+        Names of the frames ``0 .. F-1`` (empty when there are none).
     """
 
     order: int
@@ -41,6 +53,9 @@ class ARData:
     X: np.ndarray
     offsets: np.ndarray
     n_rows: tuple[int, ...]
+    intercept: bool = False
+    shifted: tuple[ARData, ...] = ()
+    frame_names: tuple[str, ...] = ()
 
     @property
     def n_demos(self) -> int:
@@ -62,9 +77,20 @@ class ARData:
     def demo_slice(self, i: int) -> slice:
         return slice(int(self.offsets[i]), int(self.offsets[i + 1]))
 
+    @property
+    def n_frames(self) -> int:
+        """Number of candidate frames ``F`` (1 without frames)."""
+        return 1 + len(self.shifted)
 
-def make_ar_data(arrays: Sequence[np.ndarray], order: int) -> ARData:
+    def view(self, frame: int) -> ARData:
+        """The data as seen from frame ``frame`` (0 is this object)."""
+        return self if frame == 0 else self.shifted[frame - 1]
+
+
+def make_ar_data(arrays: Sequence[np.ndarray], order: int, intercept: bool = False) -> ARData:
     """Build :class:`ARData` from sequences of shape ``(T_i, D)``.
+
+    With ``intercept`` every regressor row ends with a constant ``1``.
 
     Raises
     ------
@@ -98,9 +124,10 @@ def make_ar_data(arrays: Sequence[np.ndarray], order: int) -> ARData:
     for a in data:
         T = a.shape[0]
         Ys.append(np.ascontiguousarray(a[order:]))
-        Xs.append(
-            np.ascontiguousarray(np.hstack([a[order - j : T - j] for j in range(1, order + 1)]))
-        )
+        lags = [a[order - j : T - j] for j in range(1, order + 1)]
+        if intercept:
+            lags.append(np.ones((T - order, 1)))
+        Xs.append(np.ascontiguousarray(np.hstack(lags)))
     offsets = np.concatenate([[0], np.cumsum([y.shape[0] for y in Ys])]).astype(np.int64)
     return ARData(
         order=order,
@@ -110,4 +137,5 @@ def make_ar_data(arrays: Sequence[np.ndarray], order: int) -> ARData:
         X=np.ascontiguousarray(np.concatenate(Xs, axis=0)),
         offsets=offsets,
         n_rows=tuple(int(a.shape[0]) for a in data),
+        intercept=bool(intercept),
     )

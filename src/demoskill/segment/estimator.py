@@ -21,6 +21,12 @@ from demoskill.exceptions import DemoskillError, NotFittedError
 from demoskill.preprocess import DifferenceNormalizer, continuous_quaternions
 from demoskill.segment.ardata import ARData, make_ar_data
 from demoskill.segment.chains import chain_seeds, run_chains
+from demoskill.segment.framed import (
+    common_objects,
+    frame_names_of_skills,
+    frame_transforms,
+    framed_ar_data,
+)
 from demoskill.segment.mniw import MNIWPrior
 from demoskill.segment.posterior import log_posterior
 from demoskill.segment.result import (
@@ -46,8 +52,21 @@ class BPARHMM:
         AR order ``r``.
     prior : MNIWPrior, optional
         Prior of every skill's AR parameters; default :meth:`MNIWPrior.from_data` of the
-        (normalised) demonstrations (why those factors, measured on real, synthetic and
-        simulated data: ``docs/segmentation.md``).
+        (normalised) demonstrations with ``prior_scale`` and ``s0_factor`` (the derivation and
+        the protocol that chose them: ``docs/segmentation.md``).
+    prior_scale : {"residual", "differences"}, default "residual"
+        What the noise scale ``S0`` of the default prior follows: the residual covariance of
+        one least-squares AR fit per demonstration, or the covariance of the first
+        differences (Fox et al.; the ``paper`` preset).
+    s0_factor : float, default 1.0
+        Prior mean of a skill's noise covariance, in units of ``prior_scale``.
+    frames : "auto", "none" or sequence of str, default "auto"
+        Candidate reference frames of the skills (:mod:`demoskill.segment.framed`): every
+        skill acts relative to the robot frame or to one object of each demonstration's
+        scene, so a reach is one skill wherever the object is. ``"auto"``: the objects
+        every demonstration's scene has, when the demonstrations have ``x y z`` channels;
+        otherwise (arrays, no scenes, a library) none, the plain BP-AR-HMM. A sequence names
+        the objects to use.
     gamma, alpha, kappa, c : float
         Initial IBP mass (5), transition concentration (1), sticky bias (25), IBP
         concentration (1) (Hughes et al. 2012 start values).
@@ -122,6 +141,9 @@ class BPARHMM:
         init: str = "unique_blocks",
         equalize_speed: bool = False,
         select: str = "posterior",
+        prior_scale: str = "residual",
+        s0_factor: float = 1.0,
+        frames: str | Sequence[str] = "auto",
     ) -> None:
         self.order = order
         self.prior = prior
@@ -142,6 +164,36 @@ class BPARHMM:
         self.init = init
         self.equalize_speed = equalize_speed
         self.select = select
+        self.prior_scale = prior_scale
+        self.s0_factor = s0_factor
+        self.frames = frames
+
+    @classmethod
+    def paper(cls, **overrides: Any) -> BPARHMM:
+        """The settings of Fox et al.'s BP-AR-HMM toolbox, as Niekum et al. (2012) used them.
+
+        ``S0 = 0.75 (ν0 - D - 1) cov(Δy)``, ``K = 0.1 I``, ``κ ~ Gamma(100, 1)``,
+        ``α ~ Gamma(1, 1)``, ``γ ~ Gamma(0.1, 1)``, ``c`` fixed at 1, every channel scaled
+        alike, no frames, 5 unique blocks per demo to start, and the best chain by
+        :math:`\\log p(y \\mid F, \\theta, \\eta)`
+        (``../shared/reference/bparhmm.md``, the Fox toolbox column). ``overrides`` replace
+        any of them.
+        """
+        settings: dict[str, Any] = dict(
+            prior_scale="differences",
+            s0_factor=0.75,
+            kappa_prior=(100.0, 1.0),
+            alpha_prior=(1.0, 1.0),
+            gamma_prior=(0.1, 1.0),
+            sample_hyper=("gamma", "alpha", "kappa"),
+            c=1.0,
+            normalize="paper",
+            frames="none",
+            init="unique_blocks",
+            select="likelihood",
+        )
+        settings.update(overrides)
+        return cls(**settings)
 
     # -- fitting ---------------------------------------------------------------------------
     def fit(
@@ -212,10 +264,28 @@ class BPARHMM:
         self.speed_warp_ = None
         if self.equalize_speed:
             arrays, self.speed_warp_ = equalize_speed(arrays, min_rows=self.order + 2)
-        self.data_ = make_ar_data(arrays, self.order)
+        frame_names = [] if known is not None else self._frame_names(demos)
+        if frame_names:
+            self.data_ = self._framed_data(demos, frame_names, arrays)
+        else:
+            self.data_ = make_ar_data(arrays, self.order)
         self.prior_ = (
-            self.prior if self.prior is not None else MNIWPrior.from_data(arrays, self.order)
+            self.prior
+            if self.prior is not None
+            else MNIWPrior.from_data(
+                arrays,
+                self.order,
+                scale=self.prior_scale,
+                s0_factor=self.s0_factor,
+                intercept=self.data_.intercept,
+            )
         )
+        if self.prior_.n_regressors != self.data_.n_regressors:
+            raise DemoskillError(
+                f"prior has {self.prior_.n_regressors} regressors; the data have "
+                f"{self.data_.n_regressors} (AR order {self.order}"
+                f"{', an intercept' if self.data_.intercept else ''})"
+            )
         self.settings_ = self._settings(self.prior_)
         if known is not None:
             self.settings_ = dataclasses.replace(self.settings_, known=known)
@@ -238,6 +308,31 @@ class BPARHMM:
         self.best_chain_ = int(np.argmax(finals if by_likelihood else posteriors))
         self.segmentation_ = self.segmentation()
         return self.segmentation_
+
+    def _framed_data(self, demos, names: list[str], arrays: list[np.ndarray]) -> ARData:
+        """The (normalised, resampled) ``arrays`` seen from the robot frame and each object's."""
+        frame_names, origins, rotations = frame_transforms(demos, names, self.normalizer_)
+        return framed_ar_data(arrays, self.order, origins, frame_names, rotations)
+
+    def _frame_names(self, demos: Sequence[Demonstration | np.ndarray]) -> list[str]:
+        """The object frames to use (``frames``); empty for the plain model."""
+        if isinstance(self.frames, str):
+            if self.frames == "none":
+                return []
+            if self.frames != "auto":
+                raise DemoskillError(
+                    f"frames must be 'auto', 'none' or a list of object names; got {self.frames!r}"
+                )
+            return common_objects(demos)
+        names = [str(n) for n in self.frames]
+        available = set(common_objects(demos))
+        missing = [n for n in names if n not in available]
+        if missing:
+            raise DemoskillError(
+                f"frames {missing} are not objects of every demonstration's scene (with x y z "
+                f"channels); available: {sorted(available)}"
+            )
+        return names
 
     def _settings(self, prior: MNIWPrior) -> SamplerSettings:
         return SamplerSettings(
@@ -274,16 +369,23 @@ class BPARHMM:
         if not 0 <= index < len(self.chains_):
             raise DemoskillError(f"chain must be in 0..{len(self.chains_) - 1}; got {chain!r}")
         known = self.settings_.known
-        if known is None:
-            labels = labels_from_modes(self.chains_[index].state.modes, self.data_)
-        else:
-            from demoskill.segment.known import labels_and_known
-
-            modes = self.chains_[index].state.modes
-            labels, known_labels = labels_and_known(modes, self.data_.n_rows, known.ids)
+        state = self.chains_[index].state
+        labels, label_of_skill = compact_labels(padded_modes(state.modes, self.data_.n_rows))
+        if known is not None:
+            n_known = len(known.ids)
+            known_labels = {
+                label: int(known.ids[k]) for k, label in label_of_skill.items() if k < n_known
+            }
         if self.speed_warp_ is not None:
             # a run shorter than a given row can vanish: keep the ids 0..K-1
-            labels, _ = compact_labels(labels_to_rows(labels, self.speed_warp_))
+            labels, renumber = compact_labels(labels_to_rows(labels, self.speed_warp_))
+            label_of_skill = {
+                k: renumber[lab] for k, lab in label_of_skill.items() if lab in renumber
+            }
+            if known is not None:
+                known_labels = {
+                    renumber[lab]: v for lab, v in known_labels.items() if lab in renumber
+                }
         summaries = tuple(
             _summary(r, s, ll, lp)
             for r, s, ll, lp in zip(
@@ -305,6 +407,12 @@ class BPARHMM:
             settings["speed_warp"] = self.speed_warp_.to_dict()
         if known is not None:
             settings["known_skills"] = {str(k): v for k, v in sorted(known_labels.items())}
+        settings.update(prior_scale=self.prior_scale, s0_factor=self.s0_factor)
+        settings["frames"] = list(self.data_.frame_names)
+        if self.data_.frame_names:
+            names = frame_names_of_skills(state, self.data_)
+            by_label = sorted(label_of_skill.items(), key=lambda item: item[1])
+            settings["skill_frames"] = {str(label): names[k] for k, label in by_label}
         return Segmentation(
             demos=tuple(
                 DemoSegmentation(n, lab) for n, lab in zip(self._names, labels, strict=True)

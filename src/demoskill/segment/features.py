@@ -26,6 +26,9 @@ death in a state (``p_b = 1`` when no death is possible),
 and the inverse ratio for a death. The data-driven ``q`` is the 50/50 mixture of ``p_0`` and
 the MNIW posterior given a random window of 15–100 steps of the demo; the window depends only
 on the demo's length, so each window defines a reversible move and their mixture is too.
+With candidate reference frames (:mod:`demoskill.segment.framed`) the newborn's frame is drawn
+from its uniform prior (the factors cancel) and the window posterior is taken in that frame;
+a death evaluates the proposal at the dying skill's frame.
 """
 
 from __future__ import annotations
@@ -96,35 +99,50 @@ def _unique_skills(state: ChainState, i: int) -> np.ndarray:
 
 
 def _proposal(data: ARData, settings: SamplerSettings, i: int, rng: np.random.Generator):
-    """The birth proposal for demo ``i``: ``(log q(A, L_sigma), sample())``."""
+    """The birth proposal for demo ``i``: ``(log q(A, L_sigma | frame), sample())``.
+
+    ``sample()`` returns ``(frame, A, Sigma, L_sigma)``; the frame is uniform over the data's
+    candidate frames (:mod:`demoskill.segment.framed`), the prior's, so it cancels.
+    """
     pa = settings.prior.arrays
     prior_args = (pa.M, pa.chol_K, pa.chol_S0, pa.nu0)
     if settings.birth_proposal == "prior":
-        return (
-            lambda A, L: kernels.mniw_log_density(*prior_args, A, L),
-            lambda: draw_theta(pa, None, rng),
-        )
+
+        def draw_prior() -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+            frame = int(rng.integers(data.n_frames)) if data.n_frames > 1 else 0
+            return (frame, *draw_theta(pa, None, rng))
+
+        return lambda _f, A, L: kernels.mniw_log_density(*prior_args, A, L), draw_prior
     T = int(data.lengths[i])
     length = int(rng.integers(WINDOW_MIN, WINDOW_MAX + 1))
     length = min(length, T)
     start = int(rng.integers(0, T - length + 1))
     sl = slice(start, start + length)
     z = np.zeros(length, dtype=np.int64)
-    Sxx, Syx, Syy, n = kernels.accumulate_stats(data.Ys[i][sl], data.Xs[i][sl], z, 1)
-    window = (Sxx[0], Syx[0], Syy[0], float(n[0]))
-    post_args = kernels.mniw_posterior(*window, pa.K, pa.MK, pa.MKM, pa.S0, pa.nu0)
+    windows: dict[int, tuple] = {}
 
-    def log_q(A: np.ndarray, L: np.ndarray) -> float:
+    def window(frame: int) -> tuple:
+        if frame not in windows:
+            view = data.view(frame)
+            Sxx, Syx, Syy, n = kernels.accumulate_stats(view.Ys[i][sl], view.Xs[i][sl], z, 1)
+            stats = (Sxx[0], Syx[0], Syy[0], float(n[0]))
+            post = kernels.mniw_posterior(*stats, pa.K, pa.MK, pa.MKM, pa.S0, pa.nu0)
+            windows[frame] = (stats, post)
+        return windows[frame]
+
+    def log_q(frame: int, A: np.ndarray, L: np.ndarray) -> float:
         return float(
             np.logaddexp(
                 kernels.mniw_log_density(*prior_args, A, L),
-                kernels.mniw_log_density(*post_args, A, L),
+                kernels.mniw_log_density(*window(frame)[1], A, L),
             )
             + math.log(0.5)
         )
 
-    def draw() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return draw_theta(pa, None if rng.random() < 0.5 else window, rng)
+    def draw() -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+        frame = int(rng.integers(data.n_frames)) if data.n_frames > 1 else 0
+        stats = window(frame)[0]
+        return (frame, *draw_theta(pa, None if rng.random() < 0.5 else stats, rng))
 
     return log_q, draw
 
@@ -164,10 +182,11 @@ def sample_unique_features(
 def _try_birth(state, data, settings, rng, log_lik, i, unique, p_birth, lam, log_q, draw, ll):
     if settings.max_skills is not None and state.n_skills >= settings.max_skills:
         return log_lik
-    A, Sigma, L = draw()
+    frame, A, Sigma, L = draw()
     K = state.n_skills
     sl = data.demo_slice(i)
-    new_col = kernels.ar_log_likelihoods(data.Ys[i], data.Xs[i], A[None], L[None])
+    view = data.view(frame)
+    new_col = kernels.ar_log_likelihoods(view.Ys[i], view.Xs[i], A[None], L[None])
     rows = np.concatenate([log_lik[sl], new_col], axis=1)
     eta_i = np.empty((K + 1, K + 1))
     eta_i[:K, :K] = state.eta[i]
@@ -176,7 +195,9 @@ def _try_birth(state, data, settings, rng, log_lik, i, unique, p_birth, lam, log
     active = np.append(state.active(i), K)
     ll_new = demo_log_likelihood(rows, eta_i, active)
     pa = settings.prior.arrays
-    log_prop = kernels.mniw_log_density(pa.M, pa.chol_K, pa.chol_S0, pa.nu0, A, L) - log_q(A, L)
+    log_prop = kernels.mniw_log_density(pa.M, pa.chol_K, pa.chol_S0, pa.nu0, A, L) - log_q(
+        frame, A, L
+    )
     # the reverse death is chosen with probability 1/2 (a death is possible after a birth)
     log_a = ll_new - ll + math.log(lam / (unique.size + 1)) + log_prop + math.log(0.5 / p_birth)
     if not (log_a >= 0 or rng.random() < math.exp(log_a)):
@@ -187,8 +208,8 @@ def _try_birth(state, data, settings, rng, log_lik, i, unique, p_birth, lam, log
         fresh if d == i else _fresh_eta_entries(K, state.alpha, state.kappa, rng)
         for d in range(state.n_demos)
     ]
-    state.append_skill(owners, A, Sigma, etas)
-    full_col = kernels.ar_log_likelihoods(data.Y, data.X, A[None], L[None])
+    state.append_skill(owners, A, Sigma, etas, frame)
+    full_col = kernels.ar_log_likelihoods(view.Y, view.X, A[None], L[None])
     return np.concatenate([log_lik, full_col], axis=1)
 
 
@@ -202,7 +223,9 @@ def _try_death(state, data, settings, rng, log_lik, i, unique, lam, log_q, ll):
     ll_new = demo_log_likelihood(rows, state.eta[i], np.flatnonzero(F_i))
     pa = settings.prior.arrays
     A, L = state.A[k], state.L_sigma[k]
-    log_prop = log_q(A, L) - kernels.mniw_log_density(pa.M, pa.chol_K, pa.chol_S0, pa.nu0, A, L)
+    log_prop = log_q(int(state.frames[k]), A, L) - kernels.mniw_log_density(
+        pa.M, pa.chol_K, pa.chol_S0, pa.nu0, A, L
+    )
     # reverse birth: chosen with p_b of the smaller state, new skill one of n - 1 + 1 = n
     death_possible_after = (unique.size - 1) >= 1 and F_i.sum() >= 2
     p_birth_after = 0.5 if death_possible_after else 1.0

@@ -221,6 +221,8 @@ def init_known_state(
             f"the library's skills have D = {known.n_dims}, D r = {known.n_regressors}; the "
             f"data have D = {D}, D r = {Dr}"
         )
+    if data.n_frames > 1 or data.intercept:
+        raise SegmentationError("known skills from a library need the plain model (no frames)")
     pa = settings.prior.arrays
     K = Kn + N
     A, Sigma = np.zeros((K, D, Dr)), np.tile(np.eye(D), (K, 1, 1))

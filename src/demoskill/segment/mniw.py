@@ -123,62 +123,109 @@ class MNIWPrior:
         arrays: Sequence[np.ndarray],
         order: int = 1,
         *,
-        s0_factor: float = 2.5,
+        scale: str = "residual",
+        s0_factor: float = 1.0,
         k_factor: float = 0.1,
         extra_dof: float = 2.0,
+        intercept: bool = False,
     ) -> MNIWPrior:
-        """Data-scaled defaults (Fox et al. toolbox; Niekum et al. 2012 used its mocap values).
+        """Priors scaled by the data (``docs/segmentation.md`` derives and measures them).
 
         .. math::
 
             \\nu_0 = D + \\text{extra\\_dof}, \\quad
-            S_0 = \\text{s0\\_factor}\\,(\\nu_0 - D - 1)\\,\\operatorname{cov}(\\Delta y), \\quad
-            M = 0, \\quad K = \\text{k\\_factor}\\, I_{Dr},
+            S_0 = \\text{s0\\_factor}\\,(\\nu_0 - D - 1)\\,\\hat R, \\quad
+            M = 0, \\quad K = \\text{k\\_factor}\\, I,
 
-        with :math:`\\operatorname{cov}(\\Delta y)` the covariance of the first differences of
-        all sequences pooled (never across two sequences). The prior mean of :math:`\\Sigma` is
-        then ``s0_factor`` times that covariance; with :math:`\\nu_0 = D + 2` it weighs as two
-        pseudo-steps, so it mostly sets how coarse skills are where data are few: a skill
-        with ``n`` steps has a posterior noise scale of about ``(S0 + n R) / n`` for a
-        within-skill residual covariance ``R``, so short skills are made noisier (and hence
-        merged) more than long ones. Because the demonstrations are normalised so that
-        :math:`\\operatorname{cov}(\\Delta y) = I`, the same factor means the same thing on any
-        data set: the prior noise of a skill is that many times the noise of a random walk.
+        so the prior mean of every skill's noise covariance :math:`\\Sigma` is
+        ``s0_factor`` times :math:`\\hat R`, with ``nu0 = D + 2`` worth two pseudo-steps.
 
-        How the factor was chosen (``docs/segmentation.md`` has the table): Fox's toolbox
-        uses ``0.75``, Hughes' NPBayesHMM ``0.5`` (``k_factor = 0.5``); on mocap6 both grow
-        18–22 skills for 12 behaviours. Over 2.5, 5 and 10, on mocap6, the synthetic draws of
-        :func:`~demoskill.segment.synthetic.sample_bparhmm` and the simulated pick-and-place
-        demonstrations, 2.5 did best on the first two (mocap6 chains 0.25–0.37, best chain
-        0.30; synthetic Hamming <= 0.031; 5 gives 0.31–0.41 and <= 0.035). On
-        pick-and-place no value tried gives both few segments and skills shared with the fast
-        demonstration (see the doc). The pooled
-        AR-residual covariance was tried as the scale instead of :math:`\\operatorname{cov}
-        (\\Delta y)`; on these data sets it is 0.93–0.95 times the latter, so it only
-        rescales the factor.
+        ``scale="residual"`` (default): :math:`\\hat R` is the residual covariance of one
+        least-squares AR(r) fit per sequence (with an intercept when the model has one),
+        pooled, :math:`\\hat R = \\sum_i E_i^T E_i / \\sum_i (n_i - p)` with ``p`` regressors:
+        the innovation covariance the data have when each demonstration is explained by a
+        single skill. A prior mean of :math:`\\Sigma` equal to it (factor 1) says: a skill is,
+        before seeing its steps, as unpredictable as a whole demonstration; a skill earns its
+        place by explaining its steps better. The quantity is the model's own noise for the
+        data, so it follows the smoothness and the rate of the recording where the
+        first-difference covariance does not: for a single-skill linear system sampled at any
+        rate it is that rate's innovation covariance (``tests/segment/test_mniw.py``), and
+        rescaling a channel rescales it the same way (the normalised prior is unchanged).
+
+        ``scale="differences"``: :math:`\\hat R = \\operatorname{cov}(\\Delta y)`, the
+        covariance of the first differences of all sequences pooled (never across two
+        sequences), the choice of Fox et al.'s toolbox (factor 0.75) and of Niekum et al.
+        (2012). A random walk's innovation; on smooth data many times a skill's noise.
 
         Parameters
         ----------
         arrays : sequence of ndarray, each (T_i, D)
         order : int
             AR order ``r``.
+        scale : {"residual", "differences"}
+        s0_factor, k_factor, extra_dof : float
+        intercept : bool
+            The model's regressors end with a constant 1 (``K`` gets one more row and column).
         """
         data = [np.asarray(a, dtype=float) for a in arrays]
         if not data or any(a.ndim != 2 for a in data):
             raise DemoskillError("MNIWPrior.from_data needs a list of (T_i, D) arrays")
+        if scale not in PRIOR_SCALES:
+            raise DemoskillError(
+                f"prior scale must be one of {', '.join(PRIOR_SCALES)}; got {scale!r}"
+            )
         D = data[0].shape[1]
         diffs = np.concatenate([np.diff(a, axis=0) for a in data], axis=0)
         if diffs.shape[0] < 2:
             raise DemoskillError("MNIWPrior.from_data needs at least three rows of data")
         cov = np.atleast_2d(np.cov(diffs, rowvar=False, bias=True))
+        if scale == "residual":
+            residual = ar_residual_covariance(data, int(order), intercept)
+            cov = cov if residual is None else residual
         # a channel that never moves would make S0 singular: floor its variance
         floor = 1e-6 * max(float(np.trace(cov)) / D, 1e-12)
         cov = cov + floor * np.eye(D)
         nu0 = D + float(extra_dof)
         dof_scale = nu0 - D - 1 if nu0 - D - 1 > 0 else 1.0
         S0 = float(s0_factor) * dof_scale * cov
-        Dr = D * int(order)
+        Dr = D * int(order) + (1 if intercept else 0)
         return cls(np.zeros((D, Dr)), float(k_factor) * np.eye(Dr), nu0, S0)
+
+
+#: How :meth:`MNIWPrior.from_data` scales ``S0``.
+PRIOR_SCALES = ("residual", "differences")
+
+
+def ar_residual_covariance(
+    arrays: Sequence[np.ndarray], order: int, intercept: bool = False
+) -> np.ndarray | None:
+    """Pooled residual covariance of one least-squares AR(``order``) fit per sequence.
+
+    :math:`\\hat R = \\sum_i E_i^T E_i / \\sum_i (n_i - p)`, ``E_i`` the residuals of
+    regressing :math:`y_t` on :math:`[y_{t-1}; \\dots; y_{t-r}]` (and a constant with
+    ``intercept``) over sequence ``i``, ``n_i`` its AR steps and ``p`` the regressors.
+    Sequences with no more steps than regressors are skipped; ``None`` if all are.
+    """
+    total, dof = None, 0
+    for a in arrays:
+        a = np.asarray(a, dtype=float)
+        T, D = a.shape
+        p = D * order + (1 if intercept else 0)
+        if T - order <= p:
+            continue
+        Y = a[order:]
+        lags = [a[order - j : T - j] for j in range(1, order + 1)]
+        if intercept:
+            lags.append(np.ones((T - order, 1)))
+        X = np.hstack(lags)
+        B, *_ = np.linalg.lstsq(X, Y, rcond=None)
+        E = Y - X @ B
+        total = E.T @ E if total is None else total + E.T @ E
+        dof += T - order - p
+    if total is None:
+        return None
+    out = total / dof
+    return 0.5 * (out + out.T)
 
 
 @dataclass(frozen=True, eq=False)

@@ -23,7 +23,9 @@ checks the whole score against the independent enumeration helper.
 
 With known skills from a library (:mod:`demoskill.segment.known`) the first ``n_known``
 features also carry their ownership prior and their *predictive* likelihood given the
-library's data, :math:`\\log p(Y^\\text{lib}_k, Y_k) - \\log p(Y^\\text{lib}_k)`.
+library's data, :math:`\\log p(Y^\\text{lib}_k, Y_k) - \\log p(Y^\\text{lib}_k)`. With
+candidate reference frames (:mod:`demoskill.segment.framed`) each skill's frame is integrated
+out too: its term is :math:`\\log \\sum_f \\tfrac1F p(Y^{(f)}_k)`.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ import numpy as np
 
 from demoskill.segment import kernels
 from demoskill.segment.densities import log_ibp, log_modes_collapsed
+from demoskill.segment.framed import collapsed_log_marginals
 from demoskill.segment.splitmerge import prior_constants
 from demoskill.segment.state import ChainState, compute_stats
 
@@ -60,6 +63,8 @@ def log_posterior(state: ChainState, data: ARData, settings: SamplerSettings) ->
         lp += log_modes_collapsed(
             state.modes[i], state.active(i), state.n_skills, state.alpha, state.kappa
         )
+    if data.n_frames > 1:
+        return float(lp + np.sum(collapsed_log_marginals(state, data, settings.prior)[nk:]))
     Sxx, Syx, Syy, n = compute_stats(state, data.Y, data.X)
     for k in range(state.n_skills):
         if k < nk:

@@ -28,6 +28,8 @@ from demoskill.exceptions import DemoskillError
 from demoskill.segment import kernels
 from demoskill.segment.ardata import ARData
 from demoskill.segment.features import sample_shared_features, sample_unique_features
+from demoskill.segment.framed import own_frame_stats, sample_frames
+from demoskill.segment.framed import skill_log_likelihoods as framed_log_likelihoods
 from demoskill.segment.hyper import sample_hyper
 from demoskill.segment.known import (
     init_known_state,
@@ -38,7 +40,7 @@ from demoskill.segment.mniw import MNIWPrior
 from demoskill.segment.modes import sample_modes
 from demoskill.segment.params import sample_eta, sample_theta_all
 from demoskill.segment.splitmerge import split_merge
-from demoskill.segment.state import ChainState, compute_stats
+from demoskill.segment.state import ChainState
 
 MOVES = ("shared_features", "unique_features", "modes", "split_merge", "eta", "theta", "hyper")
 HYPERPARAMETERS = ("gamma", "alpha", "kappa", "c")
@@ -138,10 +140,11 @@ class SamplerSettings:
             )
         if self.max_skills is not None and int(self.max_skills) < 1:
             raise DemoskillError(f"max_skills must be >= 1 or None; got {self.max_skills!r}")
-        if self.prior.n_regressors != self.prior.n_dims * self.order:
+        lags = self.prior.n_dims * self.order
+        if self.prior.n_regressors not in (lags, lags + 1):
             raise DemoskillError(
                 f"prior has {self.prior.n_regressors} regressors; AR order {self.order} with "
-                f"D = {self.prior.n_dims} needs {self.prior.n_dims * self.order}"
+                f"D = {self.prior.n_dims} needs {lags} (or {lags + 1} with an intercept)"
             )
 
     def to_dict(self) -> dict:
@@ -180,7 +183,7 @@ def skill_log_likelihoods(state: ChainState, data: ARData) -> np.ndarray:
     cached = state.cache.get("log_lik")
     if cached is not None and cached[0] is data and cached[1] == state.theta_version:
         return cached[2]
-    log_lik = kernels.ar_log_likelihoods(data.Y, data.X, state.A, state.L_sigma)
+    log_lik = framed_log_likelihoods(state, data)
     state.cache["log_lik"] = (data, state.theta_version, log_lik)
     return log_lik
 
@@ -235,8 +238,9 @@ def init_state(data: ARData, settings: SamplerSettings, rng: np.random.Generator
         kappa=float(settings.kappa),
         c=float(settings.c),
     )
-    state.stats = compute_stats(state, data.Y, data.X)
+    state.stats = own_frame_stats(state, data)
     sample_eta(state, rng)
+    sample_frames(state, data, settings, rng)
     sample_theta_all(state, settings.prior, rng)
     return state
 
@@ -266,12 +270,13 @@ def sweep(
             log_lik = sample_unique_features(state, data, settings, rng, log_lik, demo_ll)
         if "modes" in moves:
             sample_modes(state, data, rng, log_lik)
-        state.stats = compute_stats(state, data.Y, data.X)
+        state.stats = own_frame_stats(state, data)
     if "split_merge" in moves:
         split_merge(state, data, settings, rng)
     if "eta" in moves:
         sample_eta(state, rng)
     if "theta" in moves:
+        sample_frames(state, data, settings, rng)
         sample_theta_all(state, settings.prior, rng)
         if state.n_known:
             sample_known_theta(state, settings, rng)

@@ -25,6 +25,12 @@ the split allocation,
 the merge's :math:`q` being that of the split which would recreate the current state (zero,
 and the merge rejected, when a demo's ownership is not what that split could produce). The
 accepted state's :math:`\\theta` and :math:`\\eta` are redrawn by the sweep's next steps.
+
+With candidate reference frames (:mod:`demoskill.segment.framed`) the target also has the
+uniform prior :math:`1/F` of every skill's frame: a split allocates in the frame of the skill
+it splits and gives both parts that frame (:math:`\\log\\pi` gains :math:`-\\log F`), and
+only two skills of one frame are merged (:math:`+\\log F`); a merge of skills in different
+frames has no reverse split and is rejected.
 """
 
 from __future__ import annotations
@@ -136,12 +142,14 @@ def _allocation_inputs(state, data, order, skills, r1, r2, z_all):
 
 def _split(state, data, rng, consts, k, r1, r2, z_all) -> bool:
     F = state.features
+    frame = int(state.frames[k])
+    view = data.view(frame)
     order = rng.permutation(np.flatnonzero(F[:, k]))
     steps, starts, fixed, _, counts = _allocation_inputs(state, data, order, [k], r1, r2, z_all)
     u = rng.random(steps.size)
     none = np.full(steps.size, -1, dtype=np.int64)
     labels, log_q, Sxx2, Syx2, Syy2, n2, log_marg = kernels.sequential_allocation(
-        data.Y, data.X, steps, starts, fixed, none, u, state.alpha, state.kappa, *consts[1]
+        view.Y, view.X, steps, starts, fixed, none, u, state.alpha, state.kappa, *consts[1]
     )
     K = state.n_skills
     new_F = np.concatenate([F, np.zeros((F.shape[0], 1), dtype=bool)], axis=1)
@@ -169,6 +177,7 @@ def _split(state, data, rng, consts, k, r1, r2, z_all) -> bool:
         + log_marg[0]
         + log_marg[1]
         - _log_marginal(state.stats, k, consts[0])
+        - math.log(data.n_frames)  # the new skill's frame prior
     )
     log_a = log_pi - log_q
     if not (log_a >= 0 or rng.random() < math.exp(log_a)):
@@ -178,7 +187,7 @@ def _split(state, data, rng, consts, k, r1, r2, z_all) -> bool:
     for _ in range(state.n_demos):
         fresh = prior_eta(K + 1, state.alpha, state.kappa, rng)
         etas.append((fresh[K, :K], fresh[:K, K], float(fresh[K, K])))
-    state.append_skill(owners_b, state.A[k].copy(), state.Sigma[k].copy(), etas)
+    state.append_skill(owners_b, state.A[k].copy(), state.Sigma[k].copy(), etas, frame)
     state.features[:, k] = new_F[:, k]
     state.modes = new_modes
     for s, new in zip(state.stats, (Sxx2, Syx2, Syy2, n2), strict=True):
@@ -188,6 +197,9 @@ def _split(state, data, rng, consts, k, r1, r2, z_all) -> bool:
 
 
 def _merge(state, data, rng, consts, ka, kb, r1, r2, z_all) -> bool:
+    if state.frames[ka] != state.frames[kb]:
+        return False  # no split (which keeps the frame) could produce this pair
+    view = data.view(int(state.frames[ka]))
     F = state.features
     owners = F[:, ka] | F[:, kb]
     order = rng.permutation(np.flatnonzero(owners))
@@ -225,6 +237,7 @@ def _merge(state, data, rng, consts, ka, kb, r1, r2, z_all) -> bool:
         + _stats_log_marginal(*m_stats, consts[0])
         - _log_marginal(state.stats, ka, consts[0])
         - _log_marginal(state.stats, kb, consts[0])
+        + math.log(data.n_frames)  # one frame prior fewer
     )
     # log q <= 0: decide against the uniform first and skip the allocation when it cannot win
     log_u = math.log(rng.random())
@@ -232,7 +245,7 @@ def _merge(state, data, rng, consts, ka, kb, r1, r2, z_all) -> bool:
         return False
     u = np.zeros(steps.size)
     _, log_alloc, _, _, _, _, _ = kernels.sequential_allocation(
-        data.Y, data.X, steps, starts, fixed, given, u, state.alpha, state.kappa, *consts[1]
+        view.Y, view.X, steps, starts, fixed, given, u, state.alpha, state.kappa, *consts[1]
     )
     if log_pi + log_q + log_alloc < log_u:
         return False

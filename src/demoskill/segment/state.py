@@ -46,6 +46,9 @@ class ChainState:
         Lower Cholesky factors of ``Sigma``.
     n_known : int
         Number of leading skills that are fixed (library skills); 0 for now.
+    frames : ndarray of int, shape (K,)
+        Each skill's reference frame, an index into the data's candidate frames
+        (:mod:`demoskill.segment.framed`); all 0 without frames.
     theta_version : int
         Bumped whenever ``A``, ``Sigma`` or the skill set changes (keys the likelihood cache).
     """
@@ -62,12 +65,15 @@ class ChainState:
     stats: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] = field(default=None)  # type: ignore[assignment]
     L_sigma: np.ndarray = field(default=None)  # type: ignore[assignment]
     n_known: int = 0
+    frames: np.ndarray = field(default=None)  # type: ignore[assignment]
     theta_version: int = 0
     cache: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         if self.L_sigma is None:
             self.L_sigma = np.linalg.cholesky(self.Sigma) if len(self.Sigma) else self.Sigma.copy()
+        if self.frames is None:
+            self.frames = np.zeros(self.features.shape[1], dtype=np.int64)
 
     # -- queries ---------------------------------------------------------------------------
     @property
@@ -97,6 +103,7 @@ class ChainState:
             stats=None if self.stats is None else tuple(s.copy() for s in self.stats),  # type: ignore[arg-type]
             L_sigma=self.L_sigma.copy(),
             n_known=self.n_known,
+            frames=self.frames.copy(),
             theta_version=self.theta_version,
         )
 
@@ -119,15 +126,18 @@ class ChainState:
         A: np.ndarray,
         Sigma: np.ndarray,
         eta_prior: list[tuple[np.ndarray, np.ndarray, float]],
+        frame: int = 0,
     ) -> int:
         """Append a skill owned by the demos in the boolean mask ``owners``.
 
         ``eta_prior[i] = (row, col, diag)``: the new weights of demo ``i`` from the new skill to
-        the old ones (K,), from the old ones to it (K,), and its self-transition weight.
-        Returns the new skill's index. The statistics get a zero entry.
+        the old ones (K,), from the old ones to it (K,), and its self-transition weight;
+        ``frame`` its reference frame. Returns the new skill's index. The statistics get a
+        zero entry.
         """
         K = self.n_skills
         self.theta_version += 1
+        self.frames = np.append(self.frames, np.int64(frame))
         self.features = np.concatenate([self.features, owners.reshape(-1, 1)], axis=1)
         self.A = np.concatenate([self.A, A[None]], axis=0)
         self.Sigma = np.concatenate([self.Sigma, Sigma[None]], axis=0)
@@ -154,6 +164,7 @@ class ChainState:
         new_index = np.cumsum(keep) - 1
         new_index[~keep] = -1
         self.features = self.features[:, keep]
+        self.frames = self.frames[keep]
         self.A = self.A[keep]
         self.Sigma = self.Sigma[keep]
         self.L_sigma = self.L_sigma[keep]

@@ -139,3 +139,23 @@ def test_equalize_speed_with_a_library_is_refused(rng: np.random.Generator) -> N
     demos = [Demonstration(np.arange(20) * 0.1, arrays[0], ("a", "b"), name="d")]
     with pytest.raises(DemoskillError, match="equalize_speed cannot be combined with a library"):
         BPARHMM(equalize_speed=True).fit(demos, chains=1, iters=1, library=library)
+
+
+def test_paper_preset_runs_the_fox_toolbox_settings(rng: np.random.Generator) -> None:
+    """``BPARHMM.paper()``: the Fox toolbox column of the reference (S0 = 0.75 (nu0 - D - 1)
+    cov(dy), K = 0.1 I, kappa ~ Gamma(100, 1), c fixed at 1, best chain by likelihood)."""
+    model = BPARHMM.paper()
+    assert (model.prior_scale, model.s0_factor) == ("differences", 0.75)
+    assert model.kappa_prior == (100.0, 1.0) and model.alpha_prior == (1.0, 1.0)
+    assert model.gamma_prior == (0.1, 1.0) and "c" not in model.sample_hyper and model.c == 1.0
+    assert (model.select, model.normalize, model.frames) == ("likelihood", "paper", "none")
+    arrays = _demos(rng)
+    seg = model.fit(arrays, chains=2, iters=5, seed=0)
+    D = arrays[0].shape[1]
+    normalised = [model.normalizer_.transform(a) for a in arrays]
+    cov = np.cov(np.concatenate([np.diff(a, axis=0) for a in normalised]), rowvar=False, bias=True)
+    np.testing.assert_allclose(model.prior_.S0, 0.75 * cov, rtol=1e-4)
+    np.testing.assert_allclose(model.prior_.K, 0.1 * np.eye(D))
+    assert seg.best_chain == int(np.argmax(model.final_log_likelihoods_))
+    assert seg.settings["select"] == "likelihood" and seg.settings["prior_scale"] == "differences"
+    assert BPARHMM.paper(s0_factor=2.0).s0_factor == 2.0

@@ -201,3 +201,71 @@ def test_numba_posterior_draw_and_density_match_reference(rng: np.random.Generat
     fast_lm = kernels.log_marginal(ss.Sxx, ss.Syx, ss.Syy, ss.n, pa.K, pa.MK, pa.MKM, pa.S0,
                                    pa.nu0, pa.logdet_K, pa.logdet_S0)  # fmt: skip
     assert fast_lm == pytest.approx(log_marginal_likelihood(prior, ss), abs=1e-10)
+
+
+def _damped_rotation(rate: float, rng: np.random.Generator, seconds: float = 200.0):
+    """A 2-D linear SDE dx = B x dt + dW (a 1 Hz rotation damped at 0.5 /s), sampled exactly at
+    ``rate`` Hz; returns the sequence and the innovation covariance of that rate."""
+    from scipy.linalg import expm
+
+    lam, omega = 0.5, 2.0 * np.pi
+    B = np.array([[-lam, -omega], [omega, -lam]])
+    dt = 1.0 / rate
+    A = expm(B * dt)
+    q = (1.0 - np.exp(-2.0 * lam * dt)) / (2.0 * lam)  # the rotation part is orthogonal
+    n = int(seconds * rate)
+    x = np.zeros((n, 2))
+    noise = np.sqrt(q) * rng.standard_normal((n, 2))
+    for t in range(1, n):
+        x[t] = A @ x[t - 1] + noise[t]
+    return x, q * np.eye(2)
+
+
+def test_residual_scale_is_the_innovation_at_any_rate() -> None:
+    """The default S0 follows the model's own noise, whatever the sampling rate; the first
+    differences' covariance does not (it mixes in the motion, more at a low rate)."""
+    rng = np.random.default_rng(0)
+    residual_ratio, difference_ratio = [], []
+    for rate in (10.0, 30.0, 100.0):
+        x, Q = _damped_rotation(rate, rng)
+        halves = [x[: len(x) // 2], x[len(x) // 2 :]]
+        prior = MNIWPrior.from_data(halves, scale="residual", s0_factor=1.0)
+        mean_sigma = prior.S0 / (prior.nu0 - 2 - 1)
+        residual_ratio.append(np.trace(mean_sigma) / np.trace(Q))
+        diff = MNIWPrior.from_data(halves, scale="differences", s0_factor=1.0)
+        difference_ratio.append(np.trace(diff.S0 / (diff.nu0 - 3)) / np.trace(Q))
+    np.testing.assert_allclose(residual_ratio, 1.0, atol=0.05)
+    assert difference_ratio[0] > 2.0 * difference_ratio[2]
+
+
+def test_prior_scale_is_invariant_to_a_channel_rescaling(rng: np.random.Generator) -> None:
+    """A channel in millimetres instead of metres: the raw prior scales with it, the prior of
+    the normalised data is unchanged, for either scale."""
+    from demoskill.preprocess import DifferenceNormalizer
+
+    arrays = [np.cumsum(rng.standard_normal((80, 3)), axis=0) for _ in range(3)]
+    C = np.diag([1.0, 1000.0, 1.0])
+    rescaled = [a @ C for a in arrays]
+    for scale in ("residual", "differences"):
+        raw = MNIWPrior.from_data(arrays, scale=scale)
+        raw_mm = MNIWPrior.from_data(rescaled, scale=scale)
+        np.testing.assert_allclose(raw_mm.S0, C @ raw.S0 @ C, rtol=1e-6)
+        normalised = [DifferenceNormalizer().fit(arrays).transform(a) for a in arrays]
+        normalised_mm = [DifferenceNormalizer().fit(rescaled).transform(a) for a in rescaled]
+        a = MNIWPrior.from_data(normalised, scale=scale)
+        b = MNIWPrior.from_data(normalised_mm, scale=scale)
+        np.testing.assert_allclose(a.S0, b.S0, rtol=1e-9)
+
+
+def test_residual_scale_with_intercept_and_short_sequences(rng: np.random.Generator) -> None:
+    from demoskill.segment.mniw import ar_residual_covariance
+
+    a = np.cumsum(rng.standard_normal((60, 2)), axis=0) + 50.0
+    plain = ar_residual_covariance([a], 1)
+    with_intercept = ar_residual_covariance([a], 1, intercept=True)
+    assert np.trace(with_intercept) <= np.trace(plain) * (60 - 3) / (60 - 4) + 1e-12
+    assert ar_residual_covariance([a[:3]], 1, intercept=True) is None  # 2 steps, 3 regressors
+    prior = MNIWPrior.from_data([a[:3], a[:4]], intercept=True)  # falls back to differences
+    assert prior.K.shape == (3, 3) and prior.M.shape == (2, 3)
+    with pytest.raises(DemoskillError, match="scale"):
+        MNIWPrior.from_data([a], scale="noise")

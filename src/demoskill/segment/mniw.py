@@ -182,9 +182,12 @@ class MNIWPrior:
         if scale == "residual":
             residual = ar_residual_covariance(data, int(order), intercept)
             cov = cov if residual is None else residual
-        # a channel that never moves would make S0 singular: floor its variance
-        floor = 1e-6 * max(float(np.trace(cov)) / D, 1e-12)
-        cov = cov + floor * np.eye(D)
+        # a channel that never moves would make S0 singular: floor every variance relative to
+        # the channel's own (so a channel's units do not matter), a still one to the others'
+        variances = np.diag(cov).copy()
+        moving = variances > 0
+        typical = float(np.mean(variances[moving])) if moving.any() else 1.0
+        cov = cov + np.diag(1e-6 * np.where(moving, variances, max(typical, 1e-12)))
         nu0 = D + float(extra_dof)
         dof_scale = nu0 - D - 1 if nu0 - D - 1 > 0 else 1.0
         S0 = float(s0_factor) * dof_scale * cov

@@ -252,3 +252,35 @@ def test_frames_setting_errors(rng: np.random.Generator) -> None:
         BPARHMM(frames=["cup"]).fit(demos, chains=1, iters=1)
     named = BPARHMM(frames=["block"]).fit(demos, chains=1, iters=2, seed=0)
     assert named.settings["frames"] == ["robot", "block", "start>block"]
+
+
+def test_library_skills_keep_their_frame_and_are_recognised_in_a_new_arrangement() -> None:
+    """A library learned from reaches in some arrangements recognises the reach and the return
+    of a new demonstration in an arrangement it has not seen (frames on); its skills' frames
+    and step counts come from the library's own demonstrations."""
+    from demoskill.library import SkillLibrary
+    from demoskill.segment.known import framed_known_skills, known_skills_from_library
+    from demoskill.segment.result import Segmentation
+
+    rng = np.random.default_rng(4)
+    demos = _arranged_reaches(rng, 5)
+    library_demos, new = demos[:4], demos[4]
+    library = SkillLibrary(CHANNELS, 1, DifferenceNormalizer().fit(library_demos))
+    truth = np.r_[np.zeros(20, int), np.ones(20, int)]
+    names = [d.name for d in library_demos]
+    library.add_task("reach", library_demos, Segmentation.from_labels([truth] * 4, names=names))
+    prior = MNIWPrior.from_data(
+        [library.normalize(d) for d in library_demos], s0_factor=2.5, intercept=True
+    )
+    known = framed_known_skills(library, ["block"], 1, prior)
+    assert known.frame_names == ("robot", "block", "start>block")
+    assert known.n.tolist() == known_skills_from_library(library).n.tolist()
+    # the reach ends over the block, the return at the start: frames that see each end fixed
+    assert [known.frame_names[f] for f in known.frames] == ["block", "start>block"]
+    seg = BPARHMM(s0_factor=2.5).fit([new], chains=2, iters=60, seed=0, library=library)
+    labels = seg.demos[0].labels
+    known_labels = {int(k): v for k, v in seg.settings["known_skills"].items()}
+    for step, library_id in ((0, 0), (1, 1)):
+        values, counts = np.unique(labels[truth == step][2:], return_counts=True)
+        assert known_labels.get(int(values[np.argmax(counts)])) == library_id
+    assert seg.settings["known"]["frames"] == ["block", "start>block"]

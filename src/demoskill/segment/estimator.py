@@ -65,8 +65,10 @@ class BPARHMM:
         skill acts relative to the robot frame or to one object of each demonstration's
         scene, so a reach is one skill wherever the object is. ``"auto"``: the objects
         every demonstration's scene has, when the demonstrations have ``x y z`` channels;
-        otherwise (arrays, no scenes, a library) none, the plain BP-AR-HMM. A sequence names
-        the objects to use.
+        otherwise (arrays, no scenes) none, the plain BP-AR-HMM. A sequence names the objects
+        to use. With a library, the objects in the scenes of its demonstrations too; each
+        library skill keeps the frame its library data fit best
+        (:func:`~demoskill.segment.known.framed_known_skills`).
     gamma, alpha, kappa, c : float
         Initial IBP mass (5), transition concentration (1), sticky bias (25), IBP
         concentration (1) (Hughes et al. 2012 start values).
@@ -264,7 +266,15 @@ class BPARHMM:
         self.speed_warp_ = None
         if self.equalize_speed:
             arrays, self.speed_warp_ = equalize_speed(arrays, min_rows=self.order + 2)
-        frame_names = [] if known is not None else self._frame_names(demos)
+        frame_names = self._frame_names(demos)
+        prior_arrays = arrays
+        if library is not None:
+            from demoskill.segment.known import library_demo_arrays, library_frame_names
+
+            shared = set(library_frame_names(library, demos))
+            frame_names = [n for n in frame_names if n in shared]
+            # the prior describes the library's coordinates: estimate it from all their data
+            prior_arrays = [*library_demo_arrays(library), *arrays]
         if frame_names:
             self.data_ = self._framed_data(demos, frame_names, arrays)
         else:
@@ -273,13 +283,17 @@ class BPARHMM:
             self.prior
             if self.prior is not None
             else MNIWPrior.from_data(
-                arrays,
+                prior_arrays,
                 self.order,
                 scale=self.prior_scale,
                 s0_factor=self.s0_factor,
                 intercept=self.data_.intercept,
             )
         )
+        if known is not None and frame_names:
+            from demoskill.segment.known import framed_known_skills
+
+            known = framed_known_skills(library, frame_names, self.order, self.prior_)
         if self.prior_.n_regressors != self.data_.n_regressors:
             raise DemoskillError(
                 f"prior has {self.prior_.n_regressors} regressors; the data have "

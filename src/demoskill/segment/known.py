@@ -51,10 +51,11 @@ import numpy as np
 
 from demoskill.exceptions import SegmentationError
 from demoskill.segment import kernels
+from demoskill.segment.framed import own_frame_stats, skill_log_likelihoods
 from demoskill.segment.modes import sample_modes
 from demoskill.segment.params import draw_theta, sample_eta
 from demoskill.segment.result import compact_labels, padded_modes
-from demoskill.segment.state import ChainState, compute_stats, prior_eta
+from demoskill.segment.state import ChainState, prior_eta
 
 if TYPE_CHECKING:
     from demoskill.segment.ardata import ARData
@@ -82,6 +83,12 @@ class KnownSkills:
         ``m_k``: library demonstrations that used skill ``k`` (at least 1).
     n_library_demos : int
         ``N_lib``: demonstrations in the library (at least ``max(m_k)``).
+    frames : ndarray of int, shape (K,), optional
+        With reference frames (:mod:`demoskill.segment.framed`): each skill's frame, an index
+        into ``frame_names``; the statistics are then those of the library's data seen from
+        that frame, with an intercept. ``None`` for the plain model.
+    frame_names : tuple of str
+        The candidate frames (empty for the plain model).
     """
 
     ids: np.ndarray
@@ -91,6 +98,8 @@ class KnownSkills:
     n: np.ndarray
     demo_counts: np.ndarray
     n_library_demos: int
+    frames: np.ndarray | None = None
+    frame_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         K = len(self.ids)
@@ -116,12 +125,15 @@ class KnownSkills:
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready summary (ids and counts; the statistics stay in the library)."""
-        return {
+        out = {
             "ids": [int(k) for k in self.ids],
             "steps": [int(v) for v in self.n],
             "demo_counts": [int(v) for v in self.demo_counts],
             "n_library_demos": int(self.n_library_demos),
         }
+        if self.frames is not None:
+            out["frames"] = [self.frame_names[int(f)] for f in self.frames]
+        return out
 
 
 def known_skills_from_library(library: Any) -> KnownSkills:
@@ -144,6 +156,74 @@ def known_skills_from_library(library: Any) -> KnownSkills:
         demo_counts=counts,
         n_library_demos=int(n_demos),
     )
+
+
+def framed_known_skills(library: Any, names: Sequence[str], order: int, prior: Any) -> KnownSkills:
+    """:class:`KnownSkills` with reference frames, rebuilt from the library's demonstrations.
+
+    Every task demonstration of the library is seen from the candidate frames of its own scene
+    (:func:`~demoskill.segment.framed.frame_transforms` with the objects ``names``, in the
+    library's normalised coordinates), and each library skill's rows (the task segmentations'
+    labels are library ids) are summed in every frame, with an intercept. A skill keeps the
+    frame in which its library data are most probable, :math:`\\arg\\max_f p(Y^{(f)}_k)` under
+    ``prior`` (the frame Gibbs step's conditional, at its mode), and the statistics seen from it.
+    The counts ``m_k`` and ``N_lib`` are those of :func:`known_skills_from_library`.
+    """
+    from demoskill.segment.framed import frame_log_marginals, frame_transforms, framed_ar_data
+
+    base = known_skills_from_library(library)
+    index = {int(k): j for j, k in enumerate(base.ids)}
+    K = len(base.ids)
+    totals = None
+    frame_names: list[str] = []
+    for task in library.tasks:
+        demos = list(task.demos)
+        arrays = [library.normalize(d) for d in demos]
+        frame_names, origins, rotations = frame_transforms(demos, names, library.normalizer)
+        data = framed_ar_data(arrays, order, origins, frame_names, rotations)
+        z = np.concatenate(
+            [
+                np.array([index.get(int(v), -1) for v in seg.labels[order:]], dtype=np.int64)
+                for seg in task.segmentation.demos
+            ]
+        )
+        per_frame = [
+            kernels.accumulate_stats(data.view(f).Y, data.view(f).X, z, K)
+            for f in range(data.n_frames)
+        ]
+        stacked = tuple(np.stack([s[j] for s in per_frame]) for j in range(4))
+        totals = (
+            stacked
+            if totals is None
+            else tuple(a + b for a, b in zip(totals, stacked, strict=True))
+        )
+    frames = np.argmax(frame_log_marginals(totals, prior), axis=0).astype(np.int64)
+    cols = np.arange(K)
+    Sxx, Syx, Syy, n = (t[frames, cols] for t in totals)
+    return KnownSkills(
+        ids=base.ids,
+        Sxx=Sxx,
+        Syx=Syx,
+        Syy=Syy,
+        n=n,
+        demo_counts=base.demo_counts,
+        n_library_demos=base.n_library_demos,
+        frames=frames,
+        frame_names=tuple(frame_names),
+    )
+
+
+def library_frame_names(library: Any, demos: Sequence[Any]) -> list[str]:
+    """Objects in the scene of every library demonstration and every new one (else none)."""
+    from demoskill.segment.framed import common_objects
+
+    every = [d for task in library.tasks for d in task.demos] + list(demos)
+    return common_objects(every)
+
+
+def library_demo_arrays(library: Any) -> list[np.ndarray]:
+    """The library's task demonstrations in its normalised coordinates."""
+    return [library.normalize(d) for task in library.tasks for d in task.demos]
 
 
 # -- the moves ----------------------------------------------------------------------------------
@@ -221,8 +301,10 @@ def init_known_state(
             f"the library's skills have D = {known.n_dims}, D r = {known.n_regressors}; the "
             f"data have D = {D}, D r = {Dr}"
         )
-    if data.n_frames > 1 or data.intercept:
-        raise SegmentationError("known skills from a library need the plain model (no frames)")
+    if (data.n_frames > 1) != (known.frames is not None):
+        raise SegmentationError(
+            "the library's skills and the data disagree on reference frames (both or neither)"
+        )
     pa = settings.prior.arrays
     K = Kn + N
     A, Sigma = np.zeros((K, D, Dr)), np.tile(np.eye(D), (K, 1, 1))
@@ -234,6 +316,9 @@ def init_known_state(
         z = np.zeros(int(data.lengths[i]), dtype=np.int64)
         whole = kernels.accumulate_stats(data.Ys[i], data.Xs[i], z, 1)
         A[Kn + i], Sigma[Kn + i], _ = draw_theta(pa, tuple(s[0] for s in whole), rng)
+    frames = np.zeros(K, dtype=np.int64)
+    if known.frames is not None:
+        frames[:Kn] = known.frames
     features = np.zeros((N, K), dtype=bool)
     features[np.arange(N), Kn + np.arange(N)] = True
     state = ChainState(
@@ -247,8 +332,9 @@ def init_known_state(
         kappa=float(settings.kappa),
         c=float(settings.c),
         n_known=Kn,
+        frames=frames,
     )
-    log_lik = kernels.ar_log_likelihoods(data.Y, data.X, state.A, state.L_sigma)
+    log_lik = skill_log_likelihoods(state, data)
     for i in range(N):
         candidates = _initial_known(log_lik[data.demo_slice(i)], Kn)
         state.features[i, :Kn] = candidates
@@ -257,7 +343,7 @@ def init_known_state(
     keep[:Kn] = True
     state.keep_skills(keep)
     sample_modes(state, data, rng, log_lik[:, keep])
-    state.stats = compute_stats(state, data.Y, data.X)
+    state.stats = own_frame_stats(state, data)
     sample_eta(state, rng)
     return state
 

@@ -25,7 +25,8 @@ With known skills from a library (:mod:`demoskill.segment.known`) the first ``n_
 features also carry their ownership prior and their *predictive* likelihood given the
 library's data, :math:`\\log p(Y^\\text{lib}_k, Y_k) - \\log p(Y^\\text{lib}_k)`. With
 candidate reference frames (:mod:`demoskill.segment.framed`) each skill's frame is integrated
-out too: its term is :math:`\\log \\sum_f \\tfrac1F p(Y^{(f)}_k)`.
+out too: its term is :math:`\\log \\sum_f \\tfrac1F p(Y^{(f)}_k)` (a library skill keeps the frame
+the library gave it).
 """
 
 from __future__ import annotations
@@ -36,9 +37,9 @@ import numpy as np
 
 from demoskill.segment import kernels
 from demoskill.segment.densities import log_ibp, log_modes_collapsed
-from demoskill.segment.framed import collapsed_log_marginals
+from demoskill.segment.framed import collapsed_log_marginals, own_frame_stats
 from demoskill.segment.splitmerge import prior_constants
-from demoskill.segment.state import ChainState, compute_stats
+from demoskill.segment.state import ChainState
 
 if TYPE_CHECKING:
     from demoskill.segment.ardata import ARData
@@ -63,14 +64,15 @@ def log_posterior(state: ChainState, data: ARData, settings: SamplerSettings) ->
         lp += log_modes_collapsed(
             state.modes[i], state.active(i), state.n_skills, state.alpha, state.kappa
         )
-    if data.n_frames > 1:
-        return float(lp + np.sum(collapsed_log_marginals(state, data, settings.prior)[nk:]))
-    Sxx, Syx, Syy, n = compute_stats(state, data.Y, data.X)
+    Sxx, Syx, Syy, n = own_frame_stats(state, data)
+    collapsed = collapsed_log_marginals(state, data, settings.prior) if data.n_frames > 1 else None
     for k in range(state.n_skills):
         if k < nk:
             lib = (known.Sxx[k], known.Syx[k], known.Syy[k], float(known.n[k]))
             both = (lib[0] + Sxx[k], lib[1] + Syx[k], lib[2] + Syy[k], lib[3] + float(n[k]))
             lp += kernels.log_marginal(*both, *consts) - kernels.log_marginal(*lib, *consts)
+        elif collapsed is not None:
+            lp += float(collapsed[k])
         elif n[k] > 0:
             lp += kernels.log_marginal(Sxx[k], Syx[k], Syy[k], float(n[k]), *consts)
     return float(lp)

@@ -22,7 +22,6 @@ from demoskill.exceptions import ReplayError
 from demoskill.frames import (
     FrameAssignment,
     detect_frames,
-    workspace_extent,
 )
 from demoskill.replay import (
     Plan,
@@ -62,7 +61,7 @@ class MinimumJerkPrimitive:
     """A stand-in movement primitive with the DMP interface: min-jerk from start to goal over the
     demonstrated duration (componentwise, quaternions renormalised by replay)."""
 
-    def fit(self, times: np.ndarray, values: np.ndarray) -> MinimumJerkPrimitive:
+    def fit(self, times: np.ndarray, values: np.ndarray, name=None) -> MinimumJerkPrimitive:
         self.duration_ = float(times[-1] - times[0])
         return self
 
@@ -103,7 +102,7 @@ def expected_ends(scene: Scene, full_pose: bool = False) -> list[np.ndarray]:
 
 def fitted_task(demos, seg, frames, factory=None) -> Task:
     """A :class:`Task` of the given parts, one DMP of ``factory`` per frame segment."""
-    factory = factory or default_dmp_factory(workspace_extent(demos))
+    factory = factory or default_dmp_factory()
     dmps = [
         fit_segment_dmps(d, frames.demos[i].segments, factory, index=i) for i, d in enumerate(demos)
     ]

@@ -21,7 +21,6 @@ segment and skill of every step, which :mod:`demoskill.robot` turns into joint c
 
 from __future__ import annotations
 
-import functools
 import itertools
 import json
 import os
@@ -35,7 +34,7 @@ import numpy as np
 from demoskill._atomic import atomic_path
 from demoskill.demo import CARTESIAN_CHANNELS, Demonstration, Scene
 from demoskill.exceptions import InvalidDemonstrationError, ReplayError
-from demoskill.frames import DemoFrames, FrameAssignment, workspace_extent
+from demoskill.frames import DemoFrames, FrameAssignment
 from demoskill.rotations import (
     make_quaternions_continuous,
     normalize_quaternions,
@@ -54,7 +53,7 @@ _GRIP = 7
 class SegmentDMP(Protocol):
     """What replay needs of a DMP (:class:`demoskill.dmp.PoseDMP` satisfies it)."""
 
-    def fit(self, times: np.ndarray, values: np.ndarray) -> Any: ...
+    def fit(self, times: np.ndarray, values: np.ndarray, name: str | None = None) -> Any: ...
 
     def plan(
         self, start: np.ndarray, goal: np.ndarray, tau: float | None = None, dt: float = ...
@@ -308,8 +307,6 @@ def shift_goal(
 
 
 # -- replay ----------------------------------------------------------------------------------
-#: Default goal precision of replayed segments, as a fraction of the workspace diagonal.
-GOAL_PRECISION = 0.005
 
 
 def fit_segment_dmps(
@@ -327,7 +324,8 @@ def fit_segment_dmps(
     segments : sequence of objects with ``start`` and ``end``
         Rows ``start:end`` of ``demo`` (the segments of a frame assignment or a segmentation).
     dmp_factory : callable
-        Returns a fresh, unfitted DMP with ``fit(times, values)``.
+        Returns a fresh, unfitted DMP with ``fit(times, values, name=...)`` (``name``: the
+        segment, for its warnings).
     values : (T, D) array, optional
         The rows to fit; default the Cartesian channels (:func:`cartesian_values`).
     index : int
@@ -343,7 +341,8 @@ def fit_segment_dmps(
             )
         times = demo.times[seg.start : seg.end]
         dmp = dmp_factory()
-        dmp.fit(times - times[0], values[seg.start : seg.end])
+        name = f"{demo.name or f'demos[{index}]'} segment {k}"
+        dmp.fit(times - times[0], values[seg.start : seg.end], name=name)
         dmps.append(dmp)
     return dmps
 
@@ -463,8 +462,7 @@ def replay(
     scene : Scene
         The new object configuration, in the robot base frame.
     dmp_factory : callable, optional
-        Returns a fresh, unfitted DMP. Default :func:`default_dmp_factory` of the task's
-        workspace extent.
+        Returns a fresh, unfitted DMP. Default :func:`default_dmp_factory`.
     dt : float, optional
         Planning step in seconds. Default: the chosen demonstration's sampling period.
     start : array-like (8,), optional
@@ -483,7 +481,7 @@ def replay(
     demos = list(demos)
     check_frames_match(demos, segmentation, frames)
     chosen = nearest_demonstration(demos, frames, scene)
-    factory = dmp_factory or default_dmp_factory(workspace_extent(demos))
+    factory = dmp_factory or default_dmp_factory()
     segments = frames.demos[chosen].segments
     dmps = fit_segment_dmps(demos[chosen], segments, factory, index=chosen)
     return plan_demonstration(
@@ -566,15 +564,13 @@ def _as_state(start: Any) -> np.ndarray:
     return state
 
 
-def default_dmp_factory(extent: float) -> Callable[[], SegmentDMP]:
-    """``PoseDMP`` with its position threshold floored at 0.5 % of the task's workspace extent.
+def default_dmp_factory(extent: float | None = None) -> Callable[[], SegmentDMP]:
+    """The DMP every replayed segment gets: :class:`~demoskill.dmp.PoseDMP` with its defaults.
 
-    Without the floor a segment in which the arm barely moves (a grasp) gets a goal threshold
-    of micrometres and its plan waits for the spring's exponential tail; with it every plan
-    ends within :data:`GOAL_PRECISION` of the workspace diagonal of its goal (4 mm on a
-    0.8 m table).
+    Its plans end at rest exactly at their (shifted) goal (``docs/dmp.md``: the goal-reaching
+    phase), so no goal threshold depends on the task's size; ``extent`` is accepted for
+    callers that scale one and ignored.
     """
     from demoskill.dmp import PoseDMP  # imported late: replay does not need it for planning
-    from demoskill.dmp.dmp import THRESHOLD_FRACTION
 
-    return functools.partial(PoseDMP, position_extent=extent * GOAL_PRECISION / THRESHOLD_FRACTION)
+    return PoseDMP

@@ -28,7 +28,6 @@ from __future__ import annotations
 import functools
 import json
 import os
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -50,10 +49,10 @@ from demoskill.demo import (
     Scene,
     check_same_channels,
 )
-from demoskill.dmp import DMP, DMPWarning
+from demoskill.dmp import DMP, min_segment_rows
 from demoskill.dmp.state import dmp_from_state, dmp_to_state
 from demoskill.exceptions import DemoskillError, LibraryError, ReplayError
-from demoskill.frames import FrameAssignment, detect_frames, frames_for_replay, workspace_extent
+from demoskill.frames import FrameAssignment, detect_frames, frames_for_replay
 from demoskill.preprocess import DifferenceNormalizer, decide_preprocessing, preprocess_paper
 from demoskill.replay import (
     Plan,
@@ -74,8 +73,6 @@ TASK_SCHEMA_VERSION = 1
 #: The description file of a saved task folder.
 TASK_FILE = "task.json"
 
-#: Segments with fewer rows are merged into a neighbour: a DMP needs at least two samples.
-MIN_SEGMENT_ROWS = 2
 
 #: The pose channels that make a demonstration's DMPs :class:`~demoskill.dmp.PoseDMP` s.
 POSE_CHANNELS = CARTESIAN_CHANNELS[:7]
@@ -411,10 +408,12 @@ def learn(
         seg = _given_segmentation(segmentation, demos)
         normalizer = known.normalizer if known is not None else DifferenceNormalizer().fit(demos)
         decisions["segmentation"] = "given (not sampled)"
-    seg = merge_short_segments(seg, MIN_SEGMENT_ROWS)
+    min_rows = min_segment_rows()
+    seg = merge_short_segments(seg, min_rows)
     merged = int(seg.settings.get("merged_short_segments", 0))
     decisions["short_segments"] = (
-        f"{merged} segment(s) shorter than {MIN_SEGMENT_ROWS} rows merged into a neighbour"
+        f"{merged} segment(s) shorter than {min_rows} rows (too short for a DMP, "
+        "docs/dmp.md) merged into a neighbour"
     )
     frames = _frames(seg, demos, decisions)
     replay_frames = None if frames is None else frames_for_replay(frames)
@@ -538,7 +537,7 @@ def _fit_dmps(
 ) -> tuple[list[list[Any]], str]:
     pose = set(POSE_CHANNELS) <= set(demos[0].channels) and frames is not None
     if pose:
-        factory = default_dmp_factory(workspace_extent(demos))
+        factory = default_dmp_factory()
         kind = "PoseDMP per segment (x y z, SO(3) orientation, gripper)"
     else:
         factory = DMP
@@ -547,23 +546,8 @@ def _fit_dmps(
     for i, demo in enumerate(demos):
         segments = frames.demos[i].segments if frames is not None else seg.segments(i)
         values = None if pose else np.asarray(demo.values, dtype=float)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", DMPWarning)
-            out.append(fit_segment_dmps(demo, segments, factory, values=values, index=i))
-        _warn_once(demo, caught)
+        out.append(fit_segment_dmps(demo, segments, factory, values=values, index=i))
     return out, kind
-
-
-def _warn_once(demo: Demonstration, caught: list[warnings.WarningMessage]) -> None:
-    """One warning per demonstration for its DMP fits' warnings, naming it."""
-    messages = sorted({str(w.message) for w in caught if issubclass(w.category, DMPWarning)})
-    if messages:
-        warnings.warn(
-            f"demonstration {demo.name!r}: {len(messages)} DMP fit warning(s): "
-            + "; ".join(messages),
-            DMPWarning,
-            stacklevel=3,
-        )
 
 
 def _robot_settings(robot: Any) -> dict[str, Any]:

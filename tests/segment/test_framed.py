@@ -233,13 +233,11 @@ def test_frames_share_a_reach_across_arrangements() -> None:
     rng = np.random.default_rng(2)
     demos = _arranged_reaches(rng)
     truth = [np.r_[np.zeros(20, int), np.ones(20, int)] for _ in demos]
-    framed = BPARHMM(s0_factor=2.5).fit(demos, chains=2, iters=120, seed=1)
-    plain = BPARHMM(s0_factor=2.5, frames="none").fit(demos, chains=2, iters=120, seed=1)
+    framed = BPARHMM(2, 120, 1, s0_factor=2.5).fit_predict(demos)
+    plain = BPARHMM(2, 120, 1, s0_factor=2.5, frames="none").fit_predict(demos)
     assert framed.settings["frames"] == ["robot", "block", "start>block"]
     assert set(framed.settings["skill_frames"]) == {str(k) for k in framed.skills}
     assert "skill_frames" not in plain.settings and plain.settings["frames"] == []
-    print("framed", hamming_distance(truth, framed.labels), framed.n_skills)
-    print("plain", hamming_distance(truth, plain.labels), plain.n_skills)
     assert hamming_distance(truth, framed.labels) <= 0.1
     assert framed.n_skills < plain.n_skills
 
@@ -247,10 +245,10 @@ def test_frames_share_a_reach_across_arrangements() -> None:
 def test_frames_setting_errors(rng: np.random.Generator) -> None:
     demos = _arranged_reaches(rng, 2)
     with pytest.raises(DemoskillError, match="frames"):
-        BPARHMM(frames="objects").fit(demos, chains=1, iters=1)
+        BPARHMM(1, 1, frames="objects").fit(demos)
     with pytest.raises(DemoskillError, match="cup"):
-        BPARHMM(frames=["cup"]).fit(demos, chains=1, iters=1)
-    named = BPARHMM(frames=["block"]).fit(demos, chains=1, iters=2, seed=0)
+        BPARHMM(1, 1, frames=["cup"]).fit(demos)
+    named = BPARHMM(1, 2, 0, frames=["block"]).fit_predict(demos)
     assert named.settings["frames"] == ["robot", "block", "start>block"]
 
 
@@ -259,7 +257,7 @@ def test_library_skills_keep_their_frame_and_are_recognised_in_a_new_arrangement
     of a new demonstration in an arrangement it has not seen (frames on); its skills' frames
     and step counts come from the library's own demonstrations."""
     from demoskill.library import SkillLibrary
-    from demoskill.segment.known import framed_known_skills, known_skills_from_library
+    from demoskill.segment.known import framed_known_skills
     from demoskill.segment.result import Segmentation
 
     rng = np.random.default_rng(4)
@@ -272,12 +270,12 @@ def test_library_skills_keep_their_frame_and_are_recognised_in_a_new_arrangement
     prior = MNIWPrior.from_data(
         [library.normalize(d) for d in library_demos], s0_factor=2.5, intercept=True
     )
-    known = framed_known_skills(library, ["block"], 1, prior)
+    known = framed_known_skills(library.known_skills(), ["block"], 1, prior)
     assert known.frame_names == ("robot", "block", "start>block")
-    assert known.n.tolist() == known_skills_from_library(library).n.tolist()
+    assert known.n.tolist() == library.known_skills().n.tolist()
     # the reach ends over the block, the return at the start: frames that see each end fixed
     assert [known.frame_names[f] for f in known.frames] == ["block", "start>block"]
-    seg = BPARHMM(s0_factor=2.5).fit([new], chains=2, iters=60, seed=0, library=library)
+    seg = BPARHMM(2, 60, 0, known_skills=library.known_skills(), s0_factor=2.5).fit_predict([new])
     labels = seg.demos[0].labels
     known_labels = {int(k): v for k, v in seg.settings["known_skills"].items()}
     for step, library_id in ((0, 0), (1, 1)):

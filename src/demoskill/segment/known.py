@@ -83,12 +83,23 @@ class KnownSkills:
         ``m_k``: library demonstrations that used skill ``k`` (at least 1).
     n_library_demos : int
         ``N_lib``: demonstrations in the library (at least ``max(m_k)``).
+    channels : tuple of str
+        The channels (names and order) new demonstrations must have; empty: not checked.
+    order : int
+        AR order of the skills.
+    normalizer : DifferenceNormalizer or None
+        The library's normalisation, applied to new demonstrations (never refitted).
     frames : ndarray of int, shape (K,), optional
         With reference frames (:mod:`demoskill.segment.framed`): each skill's frame, an index
         into ``frame_names``; the statistics are then those of the library's data seen from
         that frame, with an intercept. ``None`` for the plain model.
     frame_names : tuple of str
         The candidate frames (empty for the plain model).
+    library_demos : tuple of Demonstration
+        The library's task demonstrations (with their scenes), from which
+        :func:`framed_known_skills` rebuilds the statistics in every frame; empty: not kept.
+    library_labels : tuple of ndarray of int
+        Per library demonstration, the library skill id of every row (``-1``: no skill).
     """
 
     ids: np.ndarray
@@ -98,8 +109,13 @@ class KnownSkills:
     n: np.ndarray
     demo_counts: np.ndarray
     n_library_demos: int
+    channels: tuple[str, ...] = ()
+    order: int = 1
+    normalizer: Any = None
     frames: np.ndarray | None = None
     frame_names: tuple[str, ...] = ()
+    library_demos: tuple[Any, ...] = ()
+    library_labels: tuple[np.ndarray, ...] = ()
 
     def __post_init__(self) -> None:
         K = len(self.ids)
@@ -136,94 +152,75 @@ class KnownSkills:
         return out
 
 
-def known_skills_from_library(library: Any) -> KnownSkills:
-    """:class:`KnownSkills` of every skill of a :class:`~demoskill.library.SkillLibrary`.
+def framed_known_skills(
+    known: KnownSkills, names: Sequence[str], order: int, prior: Any
+) -> KnownSkills:
+    """``known`` with reference frames, rebuilt from the library's demonstrations.
 
-    ``m_k`` counts the distinct ``(task, demo)`` pairs of the skill's segments; ``N_lib`` the
-    library's demonstrations.
+    Every library demonstration (``known.library_demos``) is seen from the candidate frames of
+    its own scene (:func:`~demoskill.segment.framed.frame_transforms` with the objects
+    ``names``, in the library's normalised coordinates), and each library skill's rows
+    (``known.library_labels``, library ids) are summed in every frame, with an intercept. A
+    skill keeps the frame in which its library data are most probable,
+    :math:`\\arg\\max_f p(Y^{(f)}_k)` under ``prior`` (the frame Gibbs step's conditional,
+    at its mode), and the statistics seen from it. The counts ``m_k`` and ``N_lib`` are
+    ``known``'s.
+
+    Raises
+    ------
+    SegmentationError
+        ``known`` does not carry the library's demonstrations.
     """
-    stats = library.known_feature_stats()
-    skills = library.skills
-    counts = np.array([max(1, len(s.demonstrations)) for s in skills], dtype=np.int64)
-    n_demos = sum(len(t.demos) for t in library.tasks)
-    n_demos = max(n_demos, int(counts.max()) if counts.size else 0)
-    return KnownSkills(
-        ids=np.asarray(stats.ids, dtype=np.int64),
-        Sxx=np.asarray(stats.Sxx, dtype=float),
-        Syx=np.asarray(stats.Syx, dtype=float),
-        Syy=np.asarray(stats.Syy, dtype=float),
-        n=np.asarray(stats.n, dtype=float),
-        demo_counts=counts,
-        n_library_demos=int(n_demos),
-    )
+    import dataclasses
 
-
-def framed_known_skills(library: Any, names: Sequence[str], order: int, prior: Any) -> KnownSkills:
-    """:class:`KnownSkills` with reference frames, rebuilt from the library's demonstrations.
-
-    Every task demonstration of the library is seen from the candidate frames of its own scene
-    (:func:`~demoskill.segment.framed.frame_transforms` with the objects ``names``, in the
-    library's normalised coordinates), and each library skill's rows (the task segmentations'
-    labels are library ids) are summed in every frame, with an intercept. A skill keeps the
-    frame in which its library data are most probable, :math:`\\arg\\max_f p(Y^{(f)}_k)` under
-    ``prior`` (the frame Gibbs step's conditional, at its mode), and the statistics seen from it.
-    The counts ``m_k`` and ``N_lib`` are those of :func:`known_skills_from_library`.
-    """
     from demoskill.segment.framed import frame_log_marginals, frame_transforms, framed_ar_data
 
-    base = known_skills_from_library(library)
-    index = {int(k): j for j, k in enumerate(base.ids)}
-    K = len(base.ids)
-    totals = None
-    frame_names: list[str] = []
-    for task in library.tasks:
-        demos = list(task.demos)
-        arrays = [library.normalize(d) for d in demos]
-        frame_names, origins, rotations = frame_transforms(demos, names, library.normalizer)
-        data = framed_ar_data(arrays, order, origins, frame_names, rotations)
-        z = np.concatenate(
-            [
-                np.array([index.get(int(v), -1) for v in seg.labels[order:]], dtype=np.int64)
-                for seg in task.segmentation.demos
-            ]
+    if not known.library_demos or len(known.library_demos) != len(known.library_labels):
+        raise SegmentationError(
+            "known skills with reference frames need the library's demonstrations and their "
+            "labels (SkillLibrary.known_skills() provides them)"
         )
-        per_frame = [
-            kernels.accumulate_stats(data.view(f).Y, data.view(f).X, z, K)
-            for f in range(data.n_frames)
+    index = {int(k): j for j, k in enumerate(known.ids)}
+    K = known.n_skills
+    demos = list(known.library_demos)
+    arrays = [_normalized(known, d) for d in demos]
+    frame_names, origins, rotations = frame_transforms(demos, names, known.normalizer)
+    data = framed_ar_data(arrays, order, origins, frame_names, rotations)
+    z = np.concatenate(
+        [
+            np.array([index.get(int(v), -1) for v in labels[order:]], dtype=np.int64)
+            for labels in known.library_labels
         ]
-        stacked = tuple(np.stack([s[j] for s in per_frame]) for j in range(4))
-        totals = (
-            stacked
-            if totals is None
-            else tuple(a + b for a, b in zip(totals, stacked, strict=True))
-        )
+    )
+    per_frame = [
+        kernels.accumulate_stats(data.view(f).Y, data.view(f).X, z, K) for f in range(data.n_frames)
+    ]
+    totals = tuple(np.stack([s[j] for s in per_frame]) for j in range(4))
     frames = np.argmax(frame_log_marginals(totals, prior), axis=0).astype(np.int64)
     cols = np.arange(K)
     Sxx, Syx, Syy, n = (t[frames, cols] for t in totals)
-    return KnownSkills(
-        ids=base.ids,
-        Sxx=Sxx,
-        Syx=Syx,
-        Syy=Syy,
-        n=n,
-        demo_counts=base.demo_counts,
-        n_library_demos=base.n_library_demos,
-        frames=frames,
-        frame_names=tuple(frame_names),
+    return dataclasses.replace(
+        known, Sxx=Sxx, Syx=Syx, Syy=Syy, n=n, frames=frames, frame_names=tuple(frame_names)
     )
 
 
-def library_frame_names(library: Any, demos: Sequence[Any]) -> list[str]:
+def _normalized(known: KnownSkills, demo: Any) -> np.ndarray:
+    values = np.asarray(demo.values, dtype=np.float64)
+    return values if known.normalizer is None else known.normalizer.transform(values)
+
+
+def library_frame_names(known: KnownSkills, demos: Sequence[Any]) -> list[str]:
     """Objects in the scene of every library demonstration and every new one (else none)."""
     from demoskill.segment.framed import common_objects
 
-    every = [d for task in library.tasks for d in task.demos] + list(demos)
-    return common_objects(every)
+    if not known.library_demos:
+        return []
+    return common_objects([*known.library_demos, *demos])
 
 
-def library_demo_arrays(library: Any) -> list[np.ndarray]:
-    """The library's task demonstrations in its normalised coordinates."""
-    return [library.normalize(d) for task in library.tasks for d in task.demos]
+def library_demo_arrays(known: KnownSkills) -> list[np.ndarray]:
+    """The library's demonstrations in its normalised coordinates."""
+    return [_normalized(known, d) for d in known.library_demos]
 
 
 # -- the moves ----------------------------------------------------------------------------------
@@ -367,27 +364,23 @@ def labels_and_known(
 
 
 # -- inputs -------------------------------------------------------------------------------------
-def library_arrays(
-    library: Any, demos: Sequence[Any], order: int
-) -> tuple[list[np.ndarray], Any, KnownSkills]:
-    """The new demonstrations in the library's coordinates, its normaliser and its skills.
+def library_arrays(known: KnownSkills, demos: Sequence[Any], order: int) -> list[np.ndarray]:
+    """The new demonstrations in the known skills' (the library's) normalised coordinates.
 
     Raises
     ------
-    LibraryError
-        ``library`` is not a skill library.
     SegmentationError
-        A demonstration is not a :class:`Demonstration`, its channels are not the library's
-        (names and order), or the AR order differs from the library's.
+        There are no known skills, a demonstration is not a :class:`Demonstration`, its
+        channels are not the library's (names and order), or the AR order differs from the
+        skills'.
     """
     from demoskill.demo import Demonstration
-    from demoskill.exceptions import LibraryError
 
-    if not (hasattr(library, "known_feature_stats") and hasattr(library, "channels")):
-        raise LibraryError(f"library must be a SkillLibrary; got {type(library).__name__}")
-    if int(order) != library.order:
+    if known.n_skills == 0:
+        raise SegmentationError("the library has no skills to segment with")
+    if int(order) != known.order:
         raise SegmentationError(
-            f"the library's skills are VAR({library.order}); the segmenter has AR order {order}"
+            f"the library's skills are VAR({known.order}); the segmenter has AR order {order}"
         )
     arrays = []
     for i, demo in enumerate(demos):
@@ -396,12 +389,11 @@ def library_arrays(
                 f"demos[{i}]: segmenting with a library needs Demonstration objects (with "
                 f"channel names); got {type(demo).__name__}"
             )
-        if tuple(demo.channels) != tuple(library.channels):
+        if known.channels and tuple(demo.channels) != tuple(known.channels):
             raise SegmentationError(
                 f"demos[{i}] ({demo.name or 'unnamed'}) has channels ({' '.join(demo.channels)}); "
-                f"the library has ({' '.join(library.channels)}) in that order"
+                f"the library has ({' '.join(known.channels)}) in that order"
             )
-        arrays.append(library.normalize(demo))
-    if len(library) == 0:
-        raise LibraryError("the library has no skills to segment with")
-    return arrays, library.normalizer, known_skills_from_library(library)
+        values = np.asarray(demo.values, dtype=np.float64)
+        arrays.append(values if known.normalizer is None else known.normalizer.transform(values))
+    return arrays

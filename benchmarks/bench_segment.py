@@ -2,12 +2,17 @@
 
     python benchmarks/bench_segment.py [--chains 10] [--iters 1000] [--jobs 2] [--seeds 1]
                                        [--dataset mocap6|synthetic|both] [--baseline-seeds 5]
+                                       [--preset default|paper] [--first-seed 0]
+                                       [--model '{"s0_factor": 2.5}']
 
 For each data set and seed it fits :class:`demoskill.segment.estimator.BPARHMM` (N chains,
 best chain as in Niekum et al. 2012) and prints: sweeps per second per core, wall time, Hamming
 distance (one-to-one matched labels, all sequences together) and NMI against the true labels,
-and the number of skills found. In the same run, as the baseline, ``hmmlearn.hmm.GaussianHMM``
-is told the true number of states and fitted on the first differences (several seeds).
+and the number of skills found. ``--preset paper`` runs :meth:`BPARHMM.paper` (Fox's toolbox
+settings, best chain by likelihood) instead of the defaults; ``--model`` overrides settings
+(JSON). In the same run, as the
+baseline, ``hmmlearn.hmm.GaussianHMM`` is told the true number of states and fitted on the
+first differences (several seeds).
 
 mocap6 is read from ``../shared/data/mocap6`` relative to the repository root (labels in its
 ``labels/`` folder). Results, with the git commit and package versions, are written to
@@ -83,7 +88,14 @@ def _values(demo) -> np.ndarray:
 
 
 def run_bparhmm(dataset, demos, labels, seed, args) -> Row:
-    model = BPARHMM(n_chains=args.chains, n_iter=args.iters, random_state=seed, n_jobs=args.jobs)
+    make = BPARHMM.paper if args.preset == "paper" else BPARHMM
+    model = make(
+        n_chains=args.chains,
+        n_iter=args.iters,
+        random_state=seed,
+        n_jobs=args.jobs,
+        **json.loads(args.model),
+    )
     start = time.perf_counter()
     segmentation = model.fit_predict(demos)
     wall = time.perf_counter() - start
@@ -91,7 +103,7 @@ def run_bparhmm(dataset, demos, labels, seed, args) -> Row:
     est = segmentation.labels
     return Row(
         dataset,
-        "BP-AR-HMM (best chain)",
+        f"BP-AR-HMM {args.preset}{'' if args.model == '{}' else ' ' + args.model}",
         seed,
         args.chains,
         args.iters,
@@ -166,14 +178,14 @@ def environment() -> dict:
 
 def print_table(rows: list[Row]) -> None:
     header = (
-        f"{'dataset':<10} {'method':<36} {'seed':>4} {'N':>3} {'iters':>5} {'wall s':>8} "
+        f"{'dataset':<10} {'method':<44} {'seed':>4} {'N':>3} {'iters':>5} {'wall s':>8} "
         f"{'sw/s/core':>9} {'Hamming':>8} {'NMI':>6} {'skills':>6} {'true':>4}"
     )
     print(header)
     print("-" * len(header))
     for r in rows:
         print(
-            f"{r.dataset:<10} {r.method:<36} {r.seed:>4} {r.chains:>3} {r.iters:>5} "
+            f"{r.dataset:<10} {r.method:<44} {r.seed:>4} {r.chains:>3} {r.iters:>5} "
             f"{r.wall_s:>8.2f} {r.sweeps_per_s_per_core:>9.1f} {r.hamming:>8.3f} "
             f"{r.nmi:>6.3f} {r.n_skills:>6} {r.n_true:>4}"
         )
@@ -187,6 +199,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=1, help="BP-AR-HMM seeds 0..n-1")
     parser.add_argument("--baseline-seeds", type=int, default=5, help="hmmlearn seeds")
     parser.add_argument("--dataset", choices=("mocap6", "synthetic", "both"), default="both")
+    parser.add_argument("--preset", choices=("default", "paper"), default="default")
+    parser.add_argument("--model", default="{}", help="BPARHMM settings (JSON)")
+    parser.add_argument("--first-seed", type=int, default=0, help="BP-AR-HMM seeds start here")
     args = parser.parse_args(argv)
 
     datasets = ["mocap6", "synthetic"] if args.dataset == "both" else [args.dataset]
@@ -195,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
         if name == "mocap6" and not (MOCAP6 / "demos").is_dir():
             print(f"skipping mocap6: {MOCAP6} not found", file=sys.stderr)
             continue
-        for seed in range(args.seeds):
+        for seed in range(args.first_seed, args.first_seed + args.seeds):
             demos, labels = load_mocap6() if name == "mocap6" else load_synthetic(seed)
             rows.append(run_bparhmm(name, demos, labels, seed, args))
         demos, labels = load_mocap6() if name == "mocap6" else load_synthetic(0)

@@ -159,7 +159,33 @@ def test_bad_settings_are_reported_before_any_work(tmp_path):
         run_pick_place(tmp_path, segmentation="guess")
     with pytest.raises(SimulationError, match="n_random must be an integer >= 0"):
         run_pick_place(tmp_path, n_random=-1)
+    with pytest.raises(SimulationError, match="demo_set must be one of one, any"):
+        run_pick_place(tmp_path, demo_set="left")
     assert not any(tmp_path.iterdir())
+
+
+def test_demonstrations_in_any_arrangement_follow_the_paper_protocol():
+    """``demo_set="any"``: 4 arrangements drawn like the random novel scenes (not all with the
+    red block on the left), the 5th the 1st at 1.5x speed; the same seed, the same set."""
+    from demoskill.experiments.pickplace import any_demonstration_configurations
+    from demoskill.sim.pickplace import MIN_SEPARATION, TABLE_REGION
+
+    sets = [any_demonstration_configurations(seed) for seed in range(6)]
+    assert [c.to_dict() for c in sets[0]] == [
+        c.to_dict() for c in any_demonstration_configurations(0)
+    ]
+    (x0, x1), (y0, y1) = TABLE_REGION
+    red_left = []
+    for configs in sets:
+        assert [c.speed for c in configs] == [1.0, 1.0, 1.0, 1.0, 1.5]
+        assert (configs[4].red, configs[4].green) == (configs[0].red, configs[0].green)
+        for c in configs:
+            for x, y in (c.red, c.green):
+                assert x0 <= x <= x1 and y0 <= y <= y1
+            assert np.hypot(*np.subtract(c.red, c.green)) >= MIN_SEPARATION
+        red_left += [c.red[1] > c.green[1] for c in configs[:4]]
+    assert 0 < sum(red_left) < len(red_left)
+    assert sets[0][0].red != sets[1][0].red
 
 
 def test_cli_passes_its_options_through(monkeypatch, tmp_path, capsys):
@@ -184,8 +210,11 @@ def test_cli_passes_its_options_through(monkeypatch, tmp_path, capsys):
         "jobs": 1,
         "segmentation": "bparhmm",
         "progress": False,
+        "demo_set": "one",
     }
     assert capsys.readouterr().out == ""
+    assert main([*argv, "--demos", "any", "--quiet"]) == 0
+    assert seen["demo_set"] == "any"
     with pytest.raises(SystemExit):
         main(["experiment", "pick-place", "--out", str(tmp_path), "--random", "-2"])
 

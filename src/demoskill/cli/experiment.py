@@ -1,7 +1,8 @@
 """``demoskill experiment``: the paper's experiments, end to end, in the MuJoCo simulation.
 
     demoskill experiment pick-place --out DIR [--random N] [--seed S] [--chains C] [--iters I]
-                                    [--jobs J] [--segmentation bparhmm|truth] [--quiet]
+                                    [--jobs J] [--segmentation bparhmm|truth] [--demos one|any]
+                                    [--quiet]
     demoskill experiment library --out DIR [--seeds 10] [--seed S] [--chains C] [--iters I]
                                  [--jobs J] [--grouping motion|oracle]
                                  [--variants given learned] [--exp1 DIR] [--quiet]
@@ -90,6 +91,13 @@ def _register_pick_place(experiments: argparse._SubParsersAction) -> None:
         default="bparhmm",
         help="'truth': use the demonstrator's true phases (an oracle ablation)",
     )
+    parser.add_argument(
+        "--demos",
+        choices=("one", "any"),
+        default="one",
+        help="demonstration configurations: 'one' keeps the red block left of the green one; "
+        "'any' draws them like the random novel scenes (the 5th again the 1st at 1.5x speed)",
+    )
     parser.set_defaults(func=_run_pick_place)
 
 
@@ -105,6 +113,7 @@ def _run_pick_place(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         segmentation=args.segmentation,
         progress=not args.quiet,
+        demo_set=args.demos,
     )
     if not args.quiet:
         print(

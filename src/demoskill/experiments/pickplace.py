@@ -39,7 +39,7 @@ import numpy as np
 
 from demoskill import __version__
 from demoskill._atomic import write_text_atomic
-from demoskill._random import spawn_seeds
+from demoskill._random import SeedLike, spawn_seeds
 from demoskill.demo import Demonstration
 from demoskill.exceptions import SimulationError
 from demoskill.experiments.pickplace_report import write_figures, write_report
@@ -107,6 +107,22 @@ def _segment(
     return merge_short_segments(seg)
 
 
+#: Demonstration sets of :func:`run_pick_place` (``demo_set=``, ``--demos``).
+DEMONSTRATION_SETS = ("one", "any")
+
+
+def any_demonstration_configurations(seed: SeedLike = 0) -> list[Any]:
+    """5 demonstration configurations in any arrangement: 4 drawn like the random novel
+    scenes (:func:`~demoskill.sim.pickplace.random_configurations`, from the third stream of
+    ``seed``, independent of the sampler's and the novel scenes'), the 5th the 1st at 1.5x
+    speed (the paper's protocol)."""
+    from demoskill.sim.pickplace import PickPlaceConfig, random_configurations
+
+    drawn = random_configurations(4, seed=spawn_seeds(seed, 3)[2])
+    configs = [PickPlaceConfig(c.red, c.green, 1.0, f"demo{i + 1}") for i, c in enumerate(drawn)]
+    return [*configs, PickPlaceConfig(configs[0].red, configs[0].green, 1.5, "demo5")]
+
+
 def _check_settings(n_random: int, chains: int, iters: int, jobs: int, segmentation: str) -> None:
     if segmentation not in SEGMENTATIONS:
         raise SimulationError(
@@ -131,6 +147,7 @@ def run_pick_place(
     jobs: int | None = None,
     segmentation: str = "bparhmm",
     progress: bool = True,
+    demo_set: str = "one",
 ) -> dict[str, Any]:
     """Run Experiment 1 end to end and write its results to ``out_dir``.
 
@@ -155,12 +172,20 @@ def run_pick_place(
         ablation, reported as such).
     progress : bool
         Stage lines on standard error (and progress bars on a terminal).
+    demo_set : {"one", "any"}
+        The demonstrations' configurations: ``"one"`` keeps the red block left of the green
+        one (:func:`~demoskill.sim.pickplace.demonstration_configurations`); ``"any"`` draws
+        them like the random novel scenes (:func:`any_demonstration_configurations`).
 
     Returns
     -------
     dict
         The content of ``results.json``.
     """
+    if demo_set not in DEMONSTRATION_SETS:
+        raise SimulationError(
+            f"demo_set must be one of {', '.join(DEMONSTRATION_SETS)}; got {demo_set!r}"
+        )
     if jobs is None:
         jobs = os.cpu_count() or 1
     _check_settings(n_random, chains, iters, jobs, segmentation)
@@ -183,9 +208,14 @@ def run_pick_place(
         "iters": iters,
         "jobs": jobs,
         "segmentation": segmentation,
+        "demo_set": demo_set,
     }
 
-    demo_configs = demonstration_configurations()
+    demo_configs = (
+        demonstration_configurations()
+        if demo_set == "one"
+        else any_demonstration_configurations(seed)
+    )
     with timer.stage("demonstrate", f"({len(demo_configs)} scripted demonstrations)"):
         demos = demonstrate(demo_configs, jobs)
     detail = "(truth: oracle)" if segmentation == "truth" else f"({chains} chains x {iters} sweeps)"

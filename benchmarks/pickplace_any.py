@@ -8,10 +8,10 @@ For each seed ``S`` the 5 demonstration configurations are drawn like the random
 at least 15 cm apart), the 5th again the 1st at 1.5x speed, from a stream of its own
 (``SeedSequence(S).spawn(3)[2]``, so the experiment's sampler and scene streams are those of
 ``demoskill experiment pick-place --seed S``), and the whole of Experiment 1 runs on them
-(:func:`demoskill.experiments.pickplace.run_pick_place`, its defaults: the BP-AR-HMM with speed
-equalisation, frames, replay in the 5 fixed and ``--random`` random novel scenes). This is what
-``demoskill experiment pick-place --demos any`` is to do; until the experiment has the option,
-this script swaps the demonstration configurations in. Prints one row per seed: segments per
+(``demoskill experiment pick-place --demos any``,
+:func:`demoskill.experiments.pickplace.run_pick_place` with ``demo_set="any"``: the BP-AR-HMM
+with speed equalisation, frames, replay in the 5 fixed and ``--random`` random novel scenes).
+Prints one row per seed: segments per
 demonstration, phases with one skill in all 5 demonstrations, segments with a wrong or missing
 frame, fixed and random replay successes.
 """
@@ -19,40 +19,22 @@ frame, fixed and random replay successes.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
-
-from demoskill._random import spawn_seeds
-
-
-def any_configurations(seed: int):
-    """4 random arrangements and the 1st again at 1.5x speed, from the seed's 3rd stream."""
-    from demoskill.sim.pickplace import PickPlaceConfig, random_configurations
-
-    stream = spawn_seeds(seed, 3)[2]
-    drawn = random_configurations(4, seed=stream)
-    configs = [PickPlaceConfig(c.red, c.green, 1.0, f"demo{i + 1}") for i, c in enumerate(drawn)]
-    return [*configs, PickPlaceConfig(configs[0].red, configs[0].green, 1.5, "demo5")]
 
 
 def run(seed: int, out: Path, n_random: int, chains: int, iters: int, jobs: int) -> dict:
-    from demoskill.experiments import pickplace as experiment
-    from demoskill.sim import pickplace as sim
+    from demoskill.experiments.pickplace import run_pick_place
 
-    original = sim.demonstration_configurations
-    sim.demonstration_configurations = lambda: any_configurations(seed)
-    try:
-        return experiment.run_pick_place(
-            out / f"seed{seed}",
-            n_random=n_random,
-            seed=seed,
-            chains=chains,
-            iters=iters,
-            jobs=jobs,
-            progress=False,
-        )
-    finally:
-        sim.demonstration_configurations = original
+    return run_pick_place(
+        out / f"seed{seed}",
+        n_random=n_random,
+        seed=seed,
+        chains=chains,
+        iters=iters,
+        jobs=jobs,
+        progress=False,
+        demo_set="any",
+    )
 
 
 def main() -> None:
@@ -77,9 +59,6 @@ def main() -> None:
             f"{r['frames_missing']} (of {needing}) | {fixed} / {len(r['novel'])} | "
             f"{r['random_successes']} / {r['random_trials']} |",
             flush=True,
-        )
-        (args.out / f"seed{seed}" / "configurations_used.json").write_text(
-            json.dumps([c.to_dict() for c in any_configurations(seed)], indent=1)
         )
 
 

@@ -9,22 +9,23 @@ import numpy as np
 import pytest
 from scipy.special import gammaln
 
-from demoskill.exceptions import DemoskillError
+from demoskill.exceptions import DemoskillError, SegmentationError
 from demoskill.segment import kernels
 from demoskill.segment.ardata import make_ar_data
-from demoskill.segment.densities import log_dirichlet_rows, log_ibp
+from demoskill.segment.densities import log_dirichlet_rows, log_ibp, log_modes_collapsed
 from demoskill.segment.hyper import _direction_summaries, _log_target_alpha_kappa
 from demoskill.segment.metrics import hamming_distance
 from demoskill.segment.mniw import MNIWPrior
 from demoskill.segment.sampler import (
     MOVES,
+    REQUIRED_MOVES,
     SamplerSettings,
     init_state,
     log_likelihood,
     run_chain,
     sweep,
 )
-from demoskill.segment.state import compute_stats
+from demoskill.segment.state import compute_stats, transition_counts
 
 
 def _two_skill_data(rng: np.random.Generator, n_demos: int = 3, T: int = 80) -> list[np.ndarray]:
@@ -44,7 +45,7 @@ def _settings(arrays: list[np.ndarray], **kw: object) -> SamplerSettings:
     return SamplerSettings(prior=MNIWPrior.from_data(arrays, 1), **kw)  # type: ignore[arg-type]
 
 
-def _check_invariants(state, data, settings, modes_valid: bool = True) -> None:
+def _check_invariants(state, data, settings) -> None:
     F = state.features
     K = state.n_skills
     assert F.shape == (data.n_demos, K)
@@ -52,16 +53,14 @@ def _check_invariants(state, data, settings, modes_valid: bool = True) -> None:
     assert F.any(axis=1).all(), "every demo owns a skill"
     for i, z in enumerate(state.modes):
         assert z.shape == (data.lengths[i],)
-        if modes_valid:
-            assert F[i, z].all(), "modes use owned skills only"
+        assert F[i, z].all(), "modes use owned skills only"
         assert state.eta[i].shape == (K, K)
         assert np.all(state.eta[i] > 0)
     assert state.A.shape == (K, data.n_dims, data.n_regressors)
     np.testing.assert_allclose(state.L_sigma @ state.L_sigma.transpose(0, 2, 1), state.Sigma,
                                atol=1e-8)  # fmt: skip
-    if modes_valid:
-        for mine, fresh in zip(state.stats, compute_stats(state, data.Y, data.X), strict=True):
-            np.testing.assert_allclose(mine, fresh, atol=1e-8)
+    for mine, fresh in zip(state.stats, compute_stats(state, data.Y, data.X), strict=True):
+        np.testing.assert_allclose(mine, fresh, atol=1e-8)
     if settings.max_skills is not None:
         assert K <= settings.max_skills
 
@@ -118,17 +117,63 @@ def test_vectorised_dirichlet_target_matches_rowwise(rng: np.random.Generator) -
 
 
 # -- moves -------------------------------------------------------------------------------------
+def _minimal_moves(move: str) -> tuple[str, ...]:
+    """``move`` with the moves it needs (``REQUIRED_MOVES``), in the canonical order."""
+    needed = {move, *REQUIRED_MOVES.get(move, ())}
+    return tuple(m for m in MOVES if m in needed)
+
+
 @pytest.mark.parametrize("move", MOVES)
 def test_each_move_keeps_the_state_consistent(move: str, rng: np.random.Generator) -> None:
     arrays = _two_skill_data(rng)
     data = make_ar_data(arrays, 1)
-    settings = _settings(arrays, moves=(move,), init="unique_blocks", init_blocks=3)
+    settings = _settings(arrays, moves=_minimal_moves(move), init="unique_blocks", init_blocks=3)
     state = init_state(data, settings, rng)
-    # the feature moves marginalise the modes: alone, they leave them stale by design
-    modes_valid = move not in ("shared_features", "unique_features")
     for _ in range(15):
         sweep(state, data, settings, rng)
-        _check_invariants(state, data, settings, modes_valid)
+        _check_invariants(state, data, settings)
+
+
+@pytest.mark.parametrize(
+    ("moves", "missing"),
+    [
+        (("split_merge",), "'eta', 'theta'"),
+        (("split_merge", "modes", "eta"), "'theta'"),
+        (("split_merge", "theta"), "'eta'"),
+        (("shared_features", "eta", "theta"), "'modes'"),
+        (("unique_features",), "'modes'"),
+    ],
+)
+def test_move_sets_that_leave_stale_variables_are_refused(moves, missing, rng) -> None:
+    arrays = _two_skill_data(rng)
+    data = make_ar_data(arrays, 1)
+    with pytest.raises(DemoskillError, match=f"without {missing}"):
+        init_state(data, _settings(arrays, moves=moves), rng)
+    for bad in ((), ("modes", "modes")):
+        with pytest.raises(DemoskillError, match="at most once and at least one"):
+            _settings(arrays, moves=bad).validate()
+    # every minimal set passes
+    for move in MOVES:
+        _settings(arrays, moves=_minimal_moves(move)).validate()
+
+
+def test_modes_outside_the_active_skills_are_an_error() -> None:
+    # skill 2 is not among demo's active skills [0, 1]; it used to count as the last row
+    z = np.array([0, 2, 1, 1])
+    active = np.array([0, 1])
+    with pytest.raises(SegmentationError, match="active skills"):
+        kernels.log_modes_collapsed(z, active, 3, 1.0, 2.0)
+    with pytest.raises(SegmentationError, match="skill 2 at step 1"):
+        transition_counts(z, active, 3)
+    with pytest.raises(SegmentationError, match="skill 3"):
+        transition_counts(np.array([0, 3]), active, 3)
+    with pytest.raises(SegmentationError):
+        log_modes_collapsed(z, active, 3, 1.0, 2.0)
+    # inside the active set both agree with each other
+    ok = np.array([0, 1, 1, 0])
+    assert kernels.log_modes_collapsed(ok, active, 3, 1.0, 2.0) == pytest.approx(
+        log_modes_collapsed(ok, active, 3, 1.0, 2.0), abs=1e-12
+    )
 
 
 def test_full_sweep_keeps_state_consistent_and_respects_max_skills(

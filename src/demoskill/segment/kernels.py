@@ -23,6 +23,8 @@ import math
 import numba
 import numpy as np
 
+from demoskill.exceptions import SegmentationError
+
 _LOG_2PI = math.log(2.0 * math.pi)
 _LOG_PI = math.log(math.pi)
 
@@ -905,11 +907,17 @@ def mniw_log_density(
 def log_modes_collapsed(
     z: np.ndarray, active: np.ndarray, K: int, alpha: float, kappa: float
 ) -> float:
-    """:math:`\\log p(z | F_i, \\alpha, \\kappa)`, transitions integrated out (see densities)."""
+    """:math:`\\log p(z | F_i, \\alpha, \\kappa)`, transitions integrated out (see densities).
+
+    Raises ``SegmentationError`` when ``z`` uses a skill outside ``active``.
+    """
     Ka = active.shape[0]
     pos = np.full(K, -1, dtype=np.int64)
     for a in range(Ka):
         pos[active[a]] = a
+    for t in range(z.shape[0]):
+        if z[t] < 0 or z[t] >= K or pos[z[t]] < 0:
+            raise SegmentationError("modes use a skill outside the demo's active skills")
     counts = np.zeros((Ka, Ka))
     for t in range(z.shape[0] - 1):
         counts[pos[z[t]], pos[z[t + 1]]] += 1.0

@@ -41,6 +41,15 @@ from demoskill.segment.splitmerge import split_merge
 from demoskill.segment.state import ChainState, compute_stats
 
 MOVES = ("shared_features", "unique_features", "modes", "split_merge", "eta", "theta", "hyper")
+#: Moves that leave other variables stale and need these moves in the same sweep: the feature
+#: moves sum the modes out (a switched-off skill may still be in use until FFBS redraws the
+#: modes); split-merge integrates ``theta`` and ``eta`` out, so both must be redrawn given the
+#: new features and modes before any move conditions on them.
+REQUIRED_MOVES = {
+    "shared_features": ("modes",),
+    "unique_features": ("modes",),
+    "split_merge": ("eta", "theta"),
+}
 HYPERPARAMETERS = ("gamma", "alpha", "kappa", "c")
 BIRTH_PROPOSALS = ("prior", "data")
 INITS = ("one_shared", "unique_blocks")
@@ -123,6 +132,18 @@ class SamplerSettings:
         bad = [m for m in self.moves if m not in MOVES]
         if bad:
             raise DemoskillError(f"unknown moves {bad}; choose from {MOVES}")
+        if not self.moves or len(set(self.moves)) != len(self.moves):
+            raise DemoskillError(
+                f"moves must name each move at most once and at least one; got {self.moves!r}"
+            )
+        for move, needs in REQUIRED_MOVES.items():
+            missing = [m for m in needs if move in self.moves and m not in self.moves]
+            if missing:
+                raise DemoskillError(
+                    f"moves has {move!r} without {', '.join(map(repr, missing))}: {move} leaves "
+                    f"{' and '.join(needs)} stale, so the sweep must redraw them; add "
+                    f"{' and '.join(missing)} to moves (got {self.moves!r})"
+                )
         bad = [h for h in self.sample_hyper if h not in HYPERPARAMETERS]
         if bad:
             raise DemoskillError(f"unknown hyperparameters {bad}; choose from {HYPERPARAMETERS}")

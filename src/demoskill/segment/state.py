@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from demoskill.exceptions import SegmentationError
 from demoskill.segment import kernels
 
 
@@ -184,9 +185,24 @@ def compute_stats(
 
 
 def transition_counts(z: np.ndarray, active: np.ndarray, K: int) -> np.ndarray:
-    """``(K_i, K_i)`` counts of transitions ``j -> k`` in ``z`` among the ``active`` skills."""
+    """``(K_i, K_i)`` counts of transitions ``j -> k`` in ``z`` among the ``active`` skills.
+
+    Raises
+    ------
+    SegmentationError
+        ``z`` uses a skill that is not in ``active`` (or not in ``0..K-1``).
+    """
     pos = np.full(K, -1, dtype=np.int64)
     pos[active] = np.arange(active.size)
+    z = np.asarray(z)
+    outside = (z < 0) | (z >= K)
+    if not outside.any():
+        outside = pos[z] < 0
+    if outside.any():
+        raise SegmentationError(
+            f"modes use skill {int(z[np.argmax(outside)])} at step {int(np.argmax(outside))}, "
+            f"which is not among the active skills {active.tolist()} (of {K})"
+        )
     a = pos[z[:-1]]
     b = pos[z[1:]]
     counts = np.zeros((active.size, active.size))

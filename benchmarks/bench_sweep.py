@@ -1,0 +1,552 @@
+"""Cost of one BP-AR-HMM sweep: the compute floor, each move's share, this version against a
+baseline commit measured in the same run, and how the cost grows with rows and skills.
+
+    python benchmarks/bench_sweep.py [--baseline REF] [--burn 150] [--sweeps 100]
+                                     [--rounds 3] [--scaling] [--no-baseline]
+
+*Start state.* mocap6 (6 demonstrations, 2064 AR steps, D = 12), normalised as ``BPARHMM``
+does, and one chain of this version run ``--burn`` sweeps from seed 0; its state (features,
+modes, AR parameters, transition weights, hyperparameters) is saved so that both versions
+start every repeat from the very same state with the same seed.
+
+*Versions.* The baseline (``--baseline``, default the commit before this sampler work) is
+extracted with ``git archive`` into a temporary folder and run as a subprocess with that
+folder first on ``PYTHONPATH``; this version likewise. The two alternate, ``--rounds`` times
+each, so that a change in the machine's load hits both; the table gives the medians.
+
+*What is timed* (process CPU time, BLAS limited to one thread, one core):
+
+- the floor: the numba log-likelihood matrix of all rows and skills plus every forward pass a
+  sweep must make (per demonstration one for its current skills, one per shared-feature flip
+  candidate, the forward filter and backward draw of FFBS, one birth), with the version's
+  fastest kernels;
+- each move of ``sampler.sweep`` (its module-level functions wrapped with a timer) over
+  ``--sweeps`` sweeps from the start state, and the whole sweep including the per-sweep
+  bookkeeping of ``run_chain`` (the log-likelihood trace);
+- with ``--scaling``: this version alone on synthetic data (:func:`demoskill.segment.
+  synthetic.sample_bparhmm`, D = 12) at 1x, 10x and 100x mocap6's rows with 12 skills, and at
+  mocap6's rows with 6, 12, 24 and 48 skills, each size in a fresh process: CPU ms per sweep,
+  per row and per skill, and the peak resident memory of the process (``ru_maxrss``).
+
+Results, with the git commits and versions, go to ``benchmarks/results/`` (ignored by git).
+Timings on a shared machine are noisy: say so when you quote them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+MOCAP6 = ROOT.parent / "shared" / "data" / "mocap6"
+RESULTS = ROOT / "benchmarks" / "results"
+#: The last commit before the sweep was reworked (issue 14).
+DEFAULT_BASELINE = "c62ad5f"
+
+#: Rows of the table: a label and the names in ``demoskill.segment.sampler`` whose calls it
+#: times (the first that exists in a version is wrapped).
+MOVES = (
+    ("log-likelihood matrix", ("skill_log_likelihoods",)),
+    ("known-skill flips", ("sample_known_features",)),
+    ("shared flips", ("sample_shared_features",)),
+    ("births/deaths", ("sample_unique_features",)),
+    ("FFBS", ("sample_modes",)),
+    ("statistics", ("compute_stats",)),
+    ("split-merge", ("split_merge",)),
+    ("eta", ("sample_eta",)),
+    ("theta", ("sample_theta_all",)),
+    ("hyperparameters", ("sample_hyper",)),
+    ("eta, theta, hyper (one kernel)", ("update_parameters",)),
+    ("log-likelihood trace", ("log_likelihood",)),
+)
+
+
+# -- shared by both processes ------------------------------------------------------------------
+def mocap6_arrays() -> list[np.ndarray]:
+    """mocap6, normalised as ``BPARHMM`` does (first differences to unit variance)."""
+    from demoskill.io import load_demonstrations
+    from demoskill.preprocess import DifferenceNormalizer
+
+    demos = list(load_demonstrations(MOCAP6 / "demos"))
+    normalizer = DifferenceNormalizer("lever").fit(demos)
+    return [normalizer.transform(np.asarray(d.values, float)) for d in demos]
+
+
+def _cpu() -> float:
+    return time.process_time()
+
+
+# -- the worker (runs inside the version being measured) -------------------------------------
+def _make_state(saved: dict, data):
+    from demoskill.segment import state as state_module
+
+    offsets = saved["mode_offsets"]
+    modes = [saved["modes"][offsets[i] : offsets[i + 1]].copy() for i in range(len(offsets) - 1)]
+    state = state_module.ChainState(
+        features=saved["features"].copy(),
+        modes=modes,
+        A=saved["A"].copy(),
+        Sigma=saved["Sigma"].copy(),
+        eta=[e.copy() for e in saved["eta"]],
+        gamma=float(saved["gamma"]),
+        alpha=float(saved["alpha"]),
+        kappa=float(saved["kappa"]),
+        c=float(saved["c"]),
+    )
+    state.stats = _stats(state, data)
+    return state
+
+
+def _stats(state, data):
+    from demoskill.segment import state as state_module
+
+    try:
+        return state_module.compute_stats(state, data)
+    except TypeError:
+        return state_module.compute_stats(state, data.Y, data.X)
+
+
+def _trace_every(settings) -> int:
+    return int(getattr(settings, "trace_every", 1))
+
+
+def floor_ms(state, data, repeats: int = 20) -> float:
+    """CPU ms of the log-likelihood matrix and the forward passes of one sweep."""
+    from demoskill.segment import kernels
+
+    F = state.features
+    K = F.shape[1]
+    flip_sets = []
+    for i in range(state.n_demos):
+        owned = F[i]
+        others = F.sum(axis=0) - owned
+        sets = [np.flatnonzero(owned)]
+        for k in np.flatnonzero(others > 0):
+            trial = owned.copy()
+            trial[k] = not trial[k]
+            if trial.any():
+                sets.append(np.flatnonzero(trial))
+        flip_sets.append(sets)
+    birth_eta = [np.ones((K + 1, K + 1)) for _ in range(state.n_demos)]
+    best = np.inf
+    for _ in range(repeats):
+        start = _cpu()
+        if hasattr(kernels, "design_log_likelihoods"):
+            log_lik = kernels.design_log_likelihoods(data.design, state.A, state.L_sigma)
+        else:
+            log_lik = kernels.ar_log_likelihoods(data.Y, data.X, state.A, state.L_sigma)
+        lik, shift = kernels.scaled_likelihoods(log_lik)
+        for i in range(state.n_demos):
+            sl = data.demo_slice(i)
+            rows, lik_i, shift_i = log_lik[sl], lik[sl], shift[sl]
+            eta = state.eta[i]
+            if hasattr(kernels, "forward_candidates"):
+                kernels.forward_candidates(lik_i, shift_i, rows, eta, flip_sets[i])
+            else:
+                for active in flip_sets[i]:
+                    kernels.forward_log_likelihood_scaled(lik_i, shift_i, rows, eta, active)
+            active = flip_sets[i][0]
+            trans = kernels.transition_matrix(eta, active)
+            alpha, _ = kernels.forward_filter(np.ascontiguousarray(rows[:, active]), trans)
+            kernels.backward_sample(alpha, trans, np.full(alpha.shape[0], 0.5))
+            with_new = np.concatenate([rows, rows[:, :1]], axis=1)
+            kernels.forward_log_likelihood(with_new, birth_eta[i], np.append(active, K))
+        best = min(best, _cpu() - start)
+    return 1e3 * best
+
+
+_DEPTH = [0]
+
+
+def _wrap(module, name: str, totals: dict, label: str) -> None:
+    """Time the calls of ``module.name`` under ``label``; a call made inside another timed
+    call counts for the outer one only (the trace computes its own likelihood matrix)."""
+    inner = getattr(module, name)
+
+    def timed(*args, **kwargs):
+        _DEPTH[0] += 1
+        start = _cpu()
+        try:
+            return inner(*args, **kwargs)
+        finally:
+            _DEPTH[0] -= 1
+            if _DEPTH[0] == 0:
+                totals[label] = totals.get(label, 0.0) + _cpu() - start
+
+    setattr(module, name, timed)
+
+
+def run_worker(args: argparse.Namespace) -> int:
+    from threadpoolctl import threadpool_limits
+
+    from demoskill.segment import sampler
+    from demoskill.segment.ardata import make_ar_data
+    from demoskill.segment.mniw import MNIWPrior
+
+    saved = dict(np.load(args.state, allow_pickle=False))
+    saved["eta"] = [saved["eta"][i] for i in range(saved["eta"].shape[0])]
+    lengths = saved["lengths"]
+    arrays = np.split(saved["values"], np.cumsum(lengths)[:-1])
+    data = make_ar_data(arrays, 1)
+    settings = sampler.SamplerSettings(prior=MNIWPrior.from_data(arrays, 1))
+    out = {"floor_ms": [], "sweep_ms": [], "moves_ms": [], "n_skills_end": []}
+    with threadpool_limits(limits=1):
+        # warm-up: numba caches and first calls of every path
+        state = _make_state(saved, data)
+        warm = np.random.default_rng(0)
+        for _ in range(10):
+            sampler.sweep(state, data, settings, warm)
+            sampler.log_likelihood(state, data)
+        floor_ms(_make_state(saved, data), data, repeats=2)
+        totals: dict[str, float] = {}
+        for label, names in MOVES:
+            for name in names:
+                if hasattr(sampler, name):
+                    _wrap(sampler, name, totals, label)
+                    break
+        every = _trace_every(settings)
+        for repeat in range(args.repeats):
+            out["floor_ms"].append(floor_ms(_make_state(saved, data), data))
+            state = _make_state(saved, data)
+            rng = np.random.default_rng(1000 + repeat)
+            totals.clear()
+            start = _cpu()
+            for it in range(args.sweeps):
+                sampler.sweep(state, data, settings, rng)
+                if (it + 1) % every == 0 or it + 1 == args.sweeps:
+                    sampler.log_likelihood(state, data)
+            elapsed = _cpu() - start
+            out["sweep_ms"].append(1e3 * elapsed / args.sweeps)
+            out["moves_ms"].append({k: 1e3 * v / args.sweeps for k, v in totals.items()})
+            out["n_skills_end"].append(int(state.n_skills))
+    Path(args.out).write_text(json.dumps(out))
+    return 0
+
+
+def run_scaling_worker(args: argparse.Namespace) -> int:
+    """One size of the scaling benchmark (this version only), in its own process."""
+    import resource
+
+    from threadpoolctl import threadpool_limits
+
+    from demoskill.segment import sampler
+    from demoskill.segment.ardata import make_ar_data
+    from demoskill.segment.mniw import MNIWPrior
+    from demoskill.segment.synthetic import sample_bparhmm
+
+    n_demos, rows, skills = args.size
+    own = np.zeros((n_demos, skills), dtype=bool)
+    per_demo = min(skills, 6)
+    for i in range(n_demos):
+        own[i, (i * per_demo // 2 + np.arange(per_demo)) % skills] = True
+    own[:, own.sum(axis=0) == 0] = False
+    for k in np.flatnonzero(~own.any(axis=0)):
+        own[k % n_demos, k] = True
+    arrays, _, params = sample_bparhmm(n_demos, rows, 12, skills, ownership=own, seed=7)
+    data = make_ar_data(arrays, 1)
+    settings = sampler.SamplerSettings(prior=MNIWPrior.from_data(arrays, 1))
+    rng = np.random.default_rng(0)
+    with threadpool_limits(limits=1):
+        state = sampler.init_state(data, settings, rng)
+        # start from the true segmentation's skills, so that K is the planted number
+        from demoskill.segment.state import ChainState
+
+        truth = _true_state(params, arrays, data, ChainState)
+        state = truth
+        state.stats = _stats(state, data)
+        sampler.sweep(state, data, settings, rng)  # warm-up
+        start = _cpu()
+        for _ in range(args.sweeps):
+            sampler.sweep(state, data, settings, rng)
+        elapsed = _cpu() - start
+    peak_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    out = {
+        "n_demos": n_demos,
+        "rows": int(data.Y.shape[0]),
+        "skills": skills,
+        "skills_end": int(state.n_skills),
+        "ms_per_sweep": 1e3 * elapsed / args.sweeps,
+        "peak_mib": peak_kib / 1024,
+    }
+    Path(args.out).write_text(json.dumps(out))
+    return 0
+
+
+def _true_state(params, arrays, data, ChainState):
+    """A chain state at the planted skills (ownership, AR parameters, labels)."""
+    from demoskill.segment.synthetic import sample_bparhmm  # noqa: F401  (same module)
+
+    K = params.ownership.shape[1]
+    N = len(arrays)
+    modes = []
+    for i in range(N):
+        T = int(data.lengths[i])
+        owned = np.flatnonzero(params.ownership[i])
+        modes.append(owned[(np.arange(T) * owned.size // T)].astype(np.int64))
+    return ChainState(
+        features=params.ownership.copy(),
+        modes=modes,
+        A=params.A.copy(),
+        Sigma=params.Sigma.copy(),
+        eta=[np.ones((K, K)) + 20 * np.eye(K) for _ in range(N)],
+        gamma=5.0,
+        alpha=1.0,
+        kappa=25.0,
+        c=1.0,
+    )
+
+
+# -- the parent ----------------------------------------------------------------------------------
+def _git(*argv: str) -> str:
+    return subprocess.run(
+        ["git", *argv], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.strip()
+
+
+def _extract(ref: str) -> Path:
+    """The ``src`` folder of ``ref``, extracted once under ``benchmarks/results`` (so that its
+    numba cache survives between runs)."""
+    commit = _git("rev-parse", "--short", ref)
+    where = RESULTS / f"baseline-{commit}"
+    if not (where / "src").is_dir():
+        where.mkdir(parents=True, exist_ok=True)
+        archive = subprocess.run(
+            ["git", "archive", commit, "src"], cwd=ROOT, capture_output=True, check=True
+        ).stdout
+        subprocess.run(["tar", "-x", "-C", str(where)], input=archive, check=True)
+    return where / "src"
+
+
+def _run(src: Path, argv: list[str]) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(src), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as handle:
+        out = handle.name
+    try:
+        subprocess.run(
+            [sys.executable, str(Path(__file__).resolve()), *argv, "--out", out],
+            env=env,
+            check=True,
+        )
+        return json.loads(Path(out).read_text())
+    finally:
+        os.unlink(out)
+
+
+def save_start_state(path: Path, burn: int) -> int:
+    """Run this version's chain ``burn`` sweeps on mocap6 and save its state."""
+    from threadpoolctl import threadpool_limits
+
+    from demoskill.segment import sampler
+    from demoskill.segment.ardata import make_ar_data
+    from demoskill.segment.mniw import MNIWPrior
+
+    arrays = mocap6_arrays()
+    data = make_ar_data(arrays, 1)
+    settings = sampler.SamplerSettings(prior=MNIWPrior.from_data(arrays, 1))
+    rng = np.random.default_rng(0)
+    with threadpool_limits(limits=1):
+        state = sampler.init_state(data, settings, rng)
+        for _ in range(burn):
+            sampler.sweep(state, data, settings, rng)
+    np.savez(
+        path,
+        values=np.concatenate(arrays),
+        lengths=np.array([len(a) for a in arrays]),
+        features=state.features,
+        modes=np.concatenate(state.modes),
+        mode_offsets=np.concatenate([[0], np.cumsum([len(z) for z in state.modes])]),
+        A=state.A,
+        Sigma=state.Sigma,
+        eta=np.stack(state.eta),
+        gamma=state.gamma,
+        alpha=state.alpha,
+        kappa=state.kappa,
+        c=state.c,
+    )
+    return state.n_skills
+
+
+def _median(values) -> float:
+    return float(np.median(values)) if len(values) else float("nan")
+
+
+def _summarise(results: list[dict]) -> dict:
+    moves: dict[str, list[float]] = {}
+    for r in results:
+        for per_repeat in r["moves_ms"]:
+            for k, v in per_repeat.items():
+                moves.setdefault(k, []).append(v)
+    return {
+        "floor": _median([v for r in results for v in r["floor_ms"]]),
+        "sweep": _median([v for r in results for v in r["sweep_ms"]]),
+        "moves": {k: _median(v) for k, v in moves.items()},
+        "skills_end": [v for r in results for v in r["n_skills_end"]],
+    }
+
+
+def print_table(base: dict | None, new: dict, base_label: str, sweeps: int, K: int) -> None:
+    cols = ("baseline", "this") if base else ("this",)
+    print(f"\nmocap6 (2064 AR steps, D = 12), {K} skills at the start, {sweeps} sweeps, CPU ms")
+    header = f"{'':<32}" + "".join(f"{c:>12}{'share':>7}" for c in cols)
+    header += f"{'baseline/this':>15}" if base else ""
+    print(header)
+    print("-" * len(header))
+
+    def row(label: str, key: str | None, move: str | None = None) -> None:
+        cells = ""
+        values = []
+        for summary in (base, new) if base else (new,):
+            if move is not None:
+                v = summary["moves"].get(move)
+            else:
+                v = summary[key]
+            values.append(v)
+            share = "" if v is None or move is None else f"{100 * v / summary['sweep']:6.1f}%"
+            cells += f"{'-' if v is None else f'{v:.3f}':>12}{share:>7}"
+        if base:
+            a, b = values
+            cells += f"{a / b:>15.2f}" if a and b else f"{'':>15}"
+        print(f"{label:<32}{cells}")
+
+    row("floor (log-lik + forward passes)", "floor")
+    labels = [label for label, _ in MOVES]
+    for label in labels:
+        if (base and label in base["moves"]) or label in new["moves"]:
+            row(f"  {label}", None, label)
+    row("sweep (with trace bookkeeping)", "sweep")
+    cells = "".join(
+        f"{1e3 / s['sweep']:>12.1f}{'':>7}" for s in ((base, new) if base else (new,))
+    )
+    print(f"{'sweeps/s (one core)':<32}{cells}")
+    cells = "".join(
+        f"{s['sweep'] / s['floor']:>12.2f}{'':>7}" for s in ((base, new) if base else (new,))
+    )
+    print(f"{'sweep / floor':<32}{cells}")
+    if base:
+        print(f"baseline: {base_label}")
+
+
+SCALING = (
+    # (demos, rows per demo, skills)
+    (6, 344, 12),
+    (60, 344, 12),
+    (600, 344, 12),
+    (6, 344, 6),
+    (6, 344, 24),
+    (6, 344, 48),
+)
+
+
+def run_scaling(src: Path, sweeps: int) -> list[dict]:
+    rows = []
+    for size in SCALING:
+        argv = ["--scaling-worker", *map(str, size), "--sweeps", str(sweeps)]
+        rows.append(_run(src, argv))
+    print("\nscaling (synthetic, D = 12, this version, one core)")
+    header = (
+        f"{'demos':>6}{'rows':>9}{'skills':>7}{'ms/sweep':>11}{'us/row':>9}"
+        f"{'us/row/skill':>14}{'peak MiB':>10}"
+    )
+    print(header)
+    print("-" * len(header))
+    for r in rows:
+        per_row = 1e3 * r["ms_per_sweep"] / r["rows"]
+        print(
+            f"{r['n_demos']:>6}{r['rows']:>9}{r['skills']:>7}{r['ms_per_sweep']:>11.2f}"
+            f"{per_row:>9.3f}{per_row / r['skills']:>14.4f}{r['peak_mib']:>10.0f}"
+        )
+    return rows
+
+
+def environment() -> dict:
+    from importlib import metadata
+
+    versions = {}
+    for package in ("numpy", "scipy", "numba"):
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = None
+    try:
+        commit = _git("rev-parse", "HEAD")
+        dirty = bool(_git("status", "--porcelain"))
+    except (OSError, subprocess.CalledProcessError):
+        commit, dirty = "unknown", None
+    return {
+        "commit": commit,
+        "dirty": dirty,
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "load_average": os.getloadavg(),
+        "versions": versions,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--baseline", default=DEFAULT_BASELINE, help="git ref to compare with")
+    parser.add_argument("--no-baseline", action="store_true", help="measure this version only")
+    parser.add_argument("--burn", type=int, default=150, help="sweeps to the start state")
+    parser.add_argument("--sweeps", type=int, default=100, help="sweeps timed per repeat")
+    parser.add_argument("--repeats", type=int, default=2, help="repeats per worker process")
+    parser.add_argument("--rounds", type=int, default=2, help="worker processes per version")
+    parser.add_argument("--scaling", action="store_true", help="also the rows/skills scaling")
+    parser.add_argument("--scaling-sweeps", type=int, default=5)
+    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--scaling-worker", nargs=3, type=int, dest="size", help=argparse.SUPPRESS)
+    parser.add_argument("--state", help=argparse.SUPPRESS)
+    parser.add_argument("--out", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.worker:
+        return run_worker(args)
+    if args.size:
+        return run_scaling_worker(args)
+
+    this_src = ROOT / "src"
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        state_file = tmp / "start.npz"
+        K = save_start_state(state_file, args.burn)
+        base_src = None
+        if not args.no_baseline:
+            base_src = _extract(args.baseline)
+        worker = ["--worker", "--state", str(state_file), "--sweeps", str(args.sweeps)]
+        worker += ["--repeats", str(args.repeats)]
+        base_runs, new_runs = [], []
+        for _ in range(args.rounds):
+            if base_src is not None:
+                base_runs.append(_run(base_src, worker))
+            new_runs.append(_run(this_src, worker))
+        base = _summarise(base_runs) if base_runs else None
+        new = _summarise(new_runs)
+        print_table(base, new, args.baseline, args.sweeps, K)
+        scaling = run_scaling(this_src, args.scaling_sweeps) if args.scaling else None
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    out = RESULTS / f"bench_sweep-{time.strftime('%Y%m%d-%H%M%S')}.json"
+    out.write_text(
+        json.dumps(
+            {
+                "args": {k: v for k, v in vars(args).items() if k not in ("state", "out")},
+                "environment": environment(),
+                "baseline": base,
+                "this": new,
+                "scaling": scaling,
+            },
+            indent=1,
+        )
+    )
+    print(f"results written to {out.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -423,9 +423,7 @@ def print_table(base: dict | None, new: dict, base_label: str, sweeps: int, K: i
         if (base and label in base["moves"]) or label in new["moves"]:
             row(f"  {label}", None, label)
     row("sweep (with trace bookkeeping)", "sweep")
-    cells = "".join(
-        f"{1e3 / s['sweep']:>12.1f}{'':>7}" for s in ((base, new) if base else (new,))
-    )
+    cells = "".join(f"{1e3 / s['sweep']:>12.1f}{'':>7}" for s in ((base, new) if base else (new,)))
     print(f"{'sweeps/s (one core)':<32}{cells}")
     cells = "".join(
         f"{s['sweep'] / s['floor']:>12.2f}{'':>7}" for s in ((base, new) if base else (new,))

@@ -63,6 +63,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 from scipy.special import betaln, gammaln, logsumexp
 
 Key = tuple[tuple[tuple[int, ...], ...], tuple[tuple[int, ...], ...], tuple[tuple[int, ...], ...]]
@@ -269,3 +270,299 @@ def pooled_chi_square(
     e = np.array(exp_cells)
     o = np.array(obs_cells)
     return float(np.sum((o - e) ** 2 / e)), len(e) - 1, outside
+
+
+# -- hyperparameters integrated out -------------------------------------------------------------
+@dataclass(frozen=True)
+class HyperPriors:
+    """Gamma(shape, rate) priors of gamma, c, alpha, kappa (the sampler's parametrisation)."""
+
+    gamma: tuple[float, float] = (4.0, 2.0)
+    c: tuple[float, float] = (4.0, 4.0)
+    alpha: tuple[float, float] = (4.0, 2.0)
+    kappa: tuple[float, float] = (4.0, 1.0)
+
+
+def _log_grid(prior: tuple[float, float], n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes in u = log x covering the Gamma prior's mass far into both tails;
+    returns x, log weights (quadrature weight times the prior density times the Jacobian x)."""
+    shape, rate = prior
+    lo = stats.gamma.ppf(1e-13, shape, scale=1 / rate)
+    hi = stats.gamma.isf(1e-13, shape, scale=1 / rate)
+    u_lo, u_hi = math.log(lo) - 1.0, math.log(hi) + 0.5
+    nodes, weights = np.polynomial.legendre.leggauss(n)
+    u = 0.5 * (u_hi - u_lo) * nodes + 0.5 * (u_hi + u_lo)
+    x = np.exp(u)
+    log_w = np.log(0.5 * (u_hi - u_lo) * weights) + stats.gamma.logpdf(x, shape, scale=1 / rate) + u
+    return x, log_w, u
+
+
+class HyperIntegrals:
+    """The IBP and mode probabilities with the hyperparameters integrated out, and the
+    posterior moments of the hyperparameters given (F, z).
+
+    gamma is integrated in closed form (the Gamma prior is conjugate to the IBP's
+    gamma^K+ exp(-gamma H_N(c))), c by Gauss-Legendre quadrature in log c, and (alpha, kappa) by
+    a two-dimensional Gauss-Legendre rule in (log alpha, log kappa); ``n`` nodes per axis.
+    """
+
+    def __init__(self, priors: HyperPriors, n_demos: int, n: int = 96) -> None:
+        self.priors = priors
+        self.n_demos = n_demos
+        self.c, self.log_wc, _ = _log_grid(priors.c, n)
+        self.alpha, log_wa, _ = _log_grid(priors.alpha, n)
+        self.kappa, log_wk, _ = _log_grid(priors.kappa, n)
+        self.log_wak = log_wa[:, None] + log_wk[None, :]
+        self.harmonic = np.array(
+            [sum(c / (c + i) for i in range(n_demos)) for c in self.c.tolist()]
+        )
+        self._features: dict = {}
+        self._modes: dict = {}
+        self._demo_grids: dict = {}
+
+    # F with (gamma, c) integrated out
+    def _feature_terms(self, m: tuple[int, ...]) -> tuple[float, dict[str, float]]:
+        if m in self._features:
+            return self._features[m]
+        k_plus = len(m)
+        a, b = self.priors.gamma
+        c = self.c
+        N = self.n_demos
+        # log of  int Gamma(gamma; a, b) gamma^K exp(-gamma H) dgamma  (labelled IBP, 1/K+!)
+        log_f = (
+            self.log_wc
+            + k_plus * np.log(c)
+            + sum(betaln(mk, N - mk + c) for mk in m)
+            + a * math.log(b)
+            - gammaln(a)
+            + gammaln(a + k_plus)
+            - (a + k_plus) * np.log(b + self.harmonic)
+            - gammaln(k_plus + 1)
+        )
+        total = logsumexp(log_f)
+        w = np.exp(log_f - total)
+        e_gamma_given_c = (a + k_plus) / (b + self.harmonic)
+        e_gamma2_given_c = (a + k_plus) * (a + k_plus + 1) / (b + self.harmonic) ** 2
+        moments = {
+            "gamma": float(w @ e_gamma_given_c),
+            "gamma2": float(w @ e_gamma2_given_c),
+            "c": float(w @ c),
+            "c2": float(w @ c**2),
+        }
+        self._features[m] = (float(total), moments)
+        return self._features[m]
+
+    def log_features(self, F: np.ndarray) -> tuple[float, dict[str, float]]:
+        """log of the labelled IBP of F with gamma and c integrated out, and E[gamma | F],
+        E[c | F] (and second moments)."""
+        return self._feature_terms(tuple(sorted(int(v) for v in F.sum(axis=0))))
+
+    # z with (alpha, kappa) integrated out
+    def _demo_log_modes(self, zi: np.ndarray, active: np.ndarray) -> np.ndarray:
+        """log p(z_i | F_i, alpha, kappa) on the (alpha, kappa) grid."""
+        n_active = active.size
+        counts = Counter(zip(zi[:-1].tolist(), zi[1:].tolist(), strict=True))
+        al = self.alpha[:, None]
+        ka = self.kappa[None, :]
+        out = np.full((al.size, ka.size), -math.log(n_active))
+        for j in active.tolist():
+            row_total = 0
+            for k in active.tolist():
+                n = counts.get((j, k), 0)
+                if n:
+                    beta = al + ka if j == k else al
+                    out = out + gammaln(beta + n) - gammaln(beta)
+                    row_total += n
+            if row_total:
+                out = out + gammaln(n_active * al + ka) - gammaln(n_active * al + ka + row_total)
+        return out
+
+    def log_modes(self, z: Sequence[np.ndarray], F: np.ndarray) -> tuple[float, dict[str, float]]:
+        """log p(z | F) with alpha and kappa integrated out, and E[alpha | z, F], E[kappa | z, F]
+        (and second moments)."""
+        key = []
+        for i, zi in enumerate(z):
+            active = np.flatnonzero(F[i])
+            rename = {int(k): r for r, k in enumerate(active.tolist())}
+            key.append((active.size, tuple(rename[int(k)] for k in zi.tolist())))
+        key = tuple(key)
+        if key not in self._modes:
+            log_g = self.log_wak.copy()
+            for demo_key in key:
+                if demo_key not in self._demo_grids:
+                    n_active, zr = demo_key
+                    self._demo_grids[demo_key] = self._demo_log_modes(
+                        np.array(zr), np.arange(n_active)
+                    )
+                log_g = log_g + self._demo_grids[demo_key]
+            total = logsumexp(log_g)
+            w = np.exp(log_g - total)
+            wa, wk = w.sum(axis=1), w.sum(axis=0)
+            moments = {
+                "alpha": float(wa @ self.alpha),
+                "alpha2": float(wa @ self.alpha**2),
+                "kappa": float(wk @ self.kappa),
+                "kappa2": float(wk @ self.kappa**2),
+            }
+            self._modes[key] = (float(total), moments)
+        return self._modes[key]
+
+
+def exact_posterior_hyper(
+    arrays: Sequence[np.ndarray],
+    model: TinyModel,
+    priors: HyperPriors,
+    allowed: Callable[[Key], bool] | None = None,
+    n_nodes: int = 96,
+) -> tuple[dict[Key, float], dict[str, float]]:
+    """As :func:`exact_posterior` with gamma, c, alpha, kappa integrated out under ``priors``
+    (``model``'s values of them are ignored).
+
+    The joint the sampler targets is p(gamma) p(c) IBP(F | gamma, c) 1[F admissible] p(alpha)
+    p(kappa) p(z | F, alpha, kappa) p(y | z): the IBP is restricted to at most ``max_skills``
+    features and rows with a feature *without* renormalising, since the sampler's gamma and c
+    updates use the unrestricted IBP (test_geweke.py's forward simulator does the same).
+
+    Returns
+    -------
+    probs : dict
+        Posterior probability of every canonical class.
+    moments : dict
+        Posterior means of gamma, c, alpha, kappa and of their squares ("gamma2", ...).
+    """
+    ys, xs = ar1_design(arrays)
+    n_demos = len(ys)
+    hyper = HyperIntegrals(priors, n_demos, n_nodes)
+    patterns = [p for p in itertools.product((0, 1), repeat=n_demos) if any(p)]
+    log_weights: dict[Key, list[float]] = {}
+    moments: dict[Key, list[dict[str, float]]] = {}
+    for k_plus in range(1, model.max_skills + 1):
+        for columns in itertools.product(patterns, repeat=k_plus):
+            F = np.array(columns, dtype=bool).T
+            if not F.any(axis=1).all():
+                continue
+            log_f, m_f = hyper.log_features(F)
+            per_demo = [
+                itertools.product(np.flatnonzero(F[i]).tolist(), repeat=ys[i].size)
+                for i in range(n_demos)
+            ]
+            for z_tuple in itertools.product(*per_demo):
+                z = [np.array(zi, dtype=np.int64) for zi in z_tuple]
+                key = canonical_key(F, z)
+                if allowed is not None and not allowed(key):
+                    continue
+                log_z, m_z = hyper.log_modes(z, F)
+                log_weights.setdefault(key, []).append(
+                    log_f + log_z + log_data_given_modes(ys, xs, z, model)
+                )
+                moments.setdefault(key, []).append({**m_f, **m_z})
+    keys = list(log_weights)
+    lw_states = np.concatenate([log_weights[k] for k in keys])
+    norm = logsumexp(lw_states)
+    probs = {k: float(np.exp(logsumexp(log_weights[k]) - norm)) for k in keys}
+    names = moments[keys[0]][0].keys()
+    means = {}
+    for name in names:
+        values = np.concatenate([[m[name] for m in moments[k]] for k in keys])
+        means[name] = float(np.sum(np.exp(lw_states - norm) * values))
+    return probs, means
+
+
+# -- chi-square tests of a Markov chain's frequencies, and their power ---------------------------
+@dataclass(frozen=True)
+class ChainChiSquare:
+    """A Pearson chi-square of a chain's cell frequencies with the Rao-Scott first-order
+    correction for autocorrelation.
+
+    ``statistic`` is Pearson's X^2 divided by ``inflation``, the mean eigenvalue of the design
+    effect matrix diag-multinomial^{-1} V (V the long-run covariance of the cell indicators,
+    estimated from ``n_batches`` batch means), so that it is approximately chi-square with
+    ``dof`` degrees of freedom; ``n / inflation`` is the effective sample size.
+    """
+
+    statistic: float
+    dof: int
+    p_value: float
+    n: int
+    inflation: float
+    cells_of: dict
+    probs: np.ndarray
+
+    @property
+    def n_effective(self) -> float:
+        return self.n / self.inflation
+
+    def power(self, alternative: dict, level: float) -> float:
+        """Probability that the test rejects at ``level`` when the chain's probabilities of
+        the values are ``alternative`` instead, at this effective sample size: a noncentral
+        chi-square with noncentrality n_eff sum_cells (q - p)^2 / p."""
+        q = np.zeros_like(self.probs)
+        for value, prob in alternative.items():
+            q[self.cells_of[value]] += prob
+        lam = self.n_effective * float(np.sum((q - self.probs) ** 2 / self.probs))
+        critical = stats.chi2.isf(level, self.dof)
+        return float(stats.ncx2.sf(critical, self.dof, lam))
+
+
+def cell_probabilities(
+    probs: dict[Key, float],
+    statistic: Callable[[Key], object],
+    factor: float = 1.0,
+    size: Callable[[Key], int] | None = None,
+) -> dict:
+    """Probabilities of the values of ``statistic(key)``; with ``factor`` != 1, those of the
+    tilted posterior q(key) ~ p(key) factor^size(key) (e.g. a posterior wrong by ``factor``
+    per skill)."""
+    out: dict = {}
+    for key, p in probs.items():
+        w = p * (factor ** size(key) if size is not None else 1.0)
+        value = statistic(key)
+        out[value] = out.get(value, 0.0) + w
+    total = sum(out.values())
+    return {k: v / total for k, v in out.items()}
+
+
+def pool_cells(probs: dict, min_prob: float) -> dict:
+    """Map every value to a cell: the values of probability >= ``min_prob`` are their own
+    cells, the others pooled into one (merged with the smallest cell if still too small)."""
+    ordered = sorted(probs, key=lambda k: -probs[k])
+    big = [k for k in ordered if probs[k] >= min_prob]
+    small = [k for k in ordered if probs[k] < min_prob]
+    cells = {k: i for i, k in enumerate(big)}
+    if small:
+        pooled = sum(probs[k] for k in small)
+        target = len(big) if pooled >= min_prob or not big else len(big) - 1
+        cells.update({k: target for k in small})
+    return cells
+
+
+def chain_chi_square(
+    values: Sequence, probs: dict, min_prob: float = 0.005, n_batches: int = 50
+) -> ChainChiSquare:
+    """Rao-Scott corrected chi-square of the chain ``values`` (in chain order) against the
+    exact probabilities ``probs`` of each value; values outside ``probs`` fail it outright."""
+    cells_of = pool_cells(probs, min_prob)
+    n_cells = max(cells_of.values()) + 1
+    p = np.zeros(n_cells)
+    for value, prob in probs.items():
+        p[cells_of[value]] += prob
+    outside = [v for v in values if v not in cells_of]
+    if outside:
+        raise AssertionError(f"{len(outside)} samples of probability 0, e.g. {outside[0]!r}")
+    idx = np.array([cells_of[v] for v in values])
+    n = idx.size
+    counts = np.bincount(idx, minlength=n_cells)
+    pearson = float(np.sum((counts - n * p) ** 2 / (n * p)))
+    dof = n_cells - 1
+    # long-run covariance of the indicators (all but the last cell) from batch means
+    m = n // n_batches * n_batches
+    indicators = np.eye(n_cells)[idx[:m], :-1]
+    batches = indicators.reshape(n_batches, -1, dof).mean(axis=1)
+    long_run = np.atleast_2d(np.cov(batches, rowvar=False, ddof=1)) * (m / n_batches)
+    q = p[:-1]
+    multinomial_inv = np.diag(1.0 / q) + 1.0 / p[-1]
+    inflation = max(float(np.trace(multinomial_inv @ long_run)) / dof, 1.0)
+    statistic = pearson / inflation
+    return ChainChiSquare(
+        statistic, dof, float(stats.chi2.sf(statistic, dof)), n, inflation, cells_of, p
+    )

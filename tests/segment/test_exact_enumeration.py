@@ -1,25 +1,54 @@
-"""The sampler's long-run frequencies over (F, z) against the exact posterior.
+"""The sampler's long-run frequencies against the exact posterior, by enumeration.
 
-Tiny model: two scalar demos of 4 rows (3 AR steps each), AR order 1, at most 3 skills, fixed
-gamma, alpha, kappa, c. The exact posterior over label-invariant classes of (F, z) comes from
-tests/segment/_exact.py, written without the sampler's code (see its docstring for the
-canonical form and the IBP combinatorics). Each test runs one chain at a fixed seed, keeps every
-second sweep after a burn-in (lag-2 autocorrelations of the cell indicators are below ~0.1
-here) and applies Pearson's chi-square with rare cells pooled; the tolerance is p > 0.001.
+Tiny model: two scalar demos of 4 rows (3 AR steps each), AR order 1, at most 3 skills. The
+exact posterior over label-invariant classes of (F, z) comes from tests/segment/_exact.py,
+written without the sampler's code (its docstring has the canonical form and the IBP
+combinatorics); with the hyperparameters sampled, it integrates gamma, c, alpha and kappa out
+(gamma in closed form, the others by Gauss-Legendre quadrature, checked in
+test_exact_helper.py).
+
+Each test runs one chain at a fixed seed and compares, after a burn-in, every sweep's state
+with four Pearson chi-square tests, Rao-Scott corrected for the chain's autocorrelation (the
+design effect from 50 batch means, ``_exact.chain_chi_square``): the classes of (F, z) (rare
+ones pooled), the number of skills K+, the number of skills owned by one demo only (unique)
+and the number owned but unused. Each check is at level 0.001.
+
+*Power.* The alternative is a posterior wrong by a factor 0.9 per skill, q(F, z) ~ p(F, z)
+0.9^K+ (for move sets that keep K+ fixed: 0.9 per owned feature, or per used skill when F is
+fixed). The probability that the test fails under it is at least that of its best single
+check, computed at the chain's effective sample size with a noncentral chi-square
+(``ChainChiSquare.power``) and printed; the full sweep's tests assert it is >= 0.8. With the
+sweep counts below (measured at the fixed seeds) it is:
+
+===========================================  =======  ========  ========
+test                                          sweeps   n_eff     power
+===========================================  =======  ========  ========
+full sweep (fixed hyperparameters)            see the printed output
+===========================================  =======  ========  ========
 
 A move set that cannot reach the whole support is compared with the posterior restricted to
-what it can reach from its start (e.g. modes only: F fixed).
+what it can reach from its start (e.g. modes only: F fixed; split-merge alone: no owned but
+unused skill).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections import Counter
 from collections.abc import Callable
 
 import numpy as np
 import pytest
-from _exact import Key, TinyModel, canonical_key, exact_posterior, pooled_chi_square
+from _exact import (
+    HyperIntegrals,
+    HyperPriors,
+    Key,
+    TinyModel,
+    canonical_key,
+    cell_probabilities,
+    chain_chi_square,
+    exact_posterior,
+    exact_posterior_hyper,
+)
 from scipy import stats
 
 from demoskill.segment.ardata import make_ar_data
@@ -28,10 +57,53 @@ from demoskill.segment.sampler import SamplerSettings, init_state, sweep
 
 ARRAYS = [np.array([0.0, 1.0, -0.8, 1.5]), np.array([0.5, 0.4, -1.2, -0.3])]
 FULL = ("shared_features", "unique_features", "modes", "split_merge", "eta", "theta")
-P_MIN = 0.001
-BURN, THIN = 100, 2
+HYPER = ("gamma", "alpha", "kappa", "c")
+LEVEL = 0.001
+TILT = 0.9
+MIN_POWER = 0.8
+BURN = 200
 
 
+# -- statistics of a class ----------------------------------------------------------------------
+def n_skills(key: Key) -> int:
+    return len(key[0]) + len(key[1])
+
+
+def n_unique(key: Key) -> int:
+    return sum(1 for pattern in key[0] + key[1] if sum(pattern) == 1)
+
+
+def n_unused(key: Key) -> int:
+    return len(key[1])
+
+
+def n_owned(key: Key) -> int:
+    return sum(sum(pattern) for pattern in key[0] + key[1])
+
+
+def n_used(key: Key) -> int:
+    return len(key[0])
+
+
+def n_shared(key: Key) -> int:
+    return sum(1 for pattern in key[0] + key[1] if all(pattern))
+
+
+def owners_use_their_skills(key: Key) -> bool:
+    """Every demo uses every skill it owns (no owned-but-unused feature anywhere)."""
+    used, unused, modes = key
+    if unused:
+        return False
+    return all(
+        bool(pattern[i]) == (j in modes[i]) for j, pattern in enumerate(used) for i in range(2)
+    )
+
+
+def feature_class(key: Key) -> tuple:
+    return tuple(sorted(key[0] + key[1]))
+
+
+# -- running the sampler ------------------------------------------------------------------------
 def _settings(model: TinyModel, moves, **overrides) -> SamplerSettings:
     prior = MNIWPrior([[model.M]], [[model.K]], model.nu0, [[model.S0]])
     options = dict(
@@ -51,18 +123,6 @@ def _settings(model: TinyModel, moves, **overrides) -> SamplerSettings:
     return SamplerSettings(**options)
 
 
-def _n_skills(key: Key) -> int:
-    return len(key[0]) + len(key[1])
-
-
-def _feature_class(key: Key) -> tuple:
-    return tuple(sorted(key[0] + key[1]))
-
-
-def _n_shared(key: Key) -> int:
-    return sum(1 for pattern in key[0] + key[1] if all(pattern))
-
-
 def _start(data, settings, rng, wanted: Callable[[Key], bool] | None):
     """The initial state, or (to start a restricted move set somewhere interesting) the first
     state of a full-sweep chain whose class satisfies ``wanted``."""
@@ -77,41 +137,135 @@ def _start(data, settings, rng, wanted: Callable[[Key], bool] | None):
     raise AssertionError("the full sweep never reached the wanted starting class")
 
 
-def _sample_keys(model, moves, n_sweeps, seed, wanted=None, **overrides):
+def sample_chain(model, moves, n_sweeps, seed, wanted=None, **overrides):
+    """Classes of (F, z) and hyperparameters (gamma, c, alpha, kappa) after each sweep past
+    the burn-in, and the starting class."""
     data = make_ar_data([a[:, None] for a in ARRAYS], 1)
     settings = _settings(model, moves, **overrides)
     rng = np.random.default_rng(seed)
     state = _start(data, settings, rng, wanted)
     start_key = canonical_key(state.features, state.modes)
-    counts: Counter = Counter()
-    for it in range(n_sweeps):
+    keys, hyper = [], []
+    for it in range(BURN + n_sweeps):
         sweep(state, data, settings, rng)
-        if it >= BURN and it % THIN == 0:
-            counts[canonical_key(state.features, state.modes)] += 1
-    return counts, start_key
+        if it >= BURN:
+            keys.append(canonical_key(state.features, state.modes))
+            hyper.append((state.gamma, state.c, state.alpha, state.kappa))
+    return keys, np.array(hyper), start_key
 
 
-def _check(counts: Counter, probs: dict) -> float:
-    statistic, dof, outside = pooled_chi_square(counts, probs)
-    assert outside == 0, f"{outside} samples in classes of probability 0"
-    assert dof >= 3, "too few cells for a meaningful test"
-    p_value = float(stats.chi2.sf(statistic, dof))
-    print(f"chi2 = {statistic:.1f}, dof = {dof}, p = {p_value:.4f}")
-    assert p_value > P_MIN
-    return p_value
+def check_against(keys, probs, size: Callable[[Key], int], min_power: float | None = None):
+    """The four chi-square checks and the power of the best one against the 0.9 tilt in
+    ``size``; returns that power."""
+    n = len(keys)
+    checks = {
+        "classes": (lambda k: k, 5.0 / n),
+        "K+": (n_skills, 0.005),
+        "unique": (n_unique, 0.005),
+        "unused": (n_unused, 0.005),
+    }
+    if size not in (n_skills, n_unique, n_unused):
+        checks["tilted statistic"] = (size, 0.005)
+    failures, powers = [], {}
+    for name, (statistic, min_prob) in checks.items():
+        exact = cell_probabilities(probs, statistic)
+        if len(exact) < 2:
+            continue
+        test = chain_chi_square([statistic(k) for k in keys], exact, min_prob=min_prob)
+        alternative = cell_probabilities(probs, statistic, TILT, size=size)
+        powers[name] = test.power(alternative, LEVEL)
+        print(
+            f"{name:>16}: chi2 = {test.statistic:7.1f}, dof = {test.dof:3d}, p = "
+            f"{test.p_value:.4f}, n = {n}, n_eff = {test.n_effective:7.0f}, power vs "
+            f"{TILT}^size = {powers[name]:.3f}"
+        )
+        if test.p_value <= LEVEL:
+            failures.append(f"{name} (p = {test.p_value:.2g})")
+    assert not failures, "sampler frequencies differ from the exact posterior: " + ", ".join(
+        failures
+    )
+    power = max(powers.values())
+    print(f"power of the test against the {TILT} tilt: >= {power:.3f}")
+    if min_power is not None:
+        assert power >= min_power, f"too few effective draws: power {power:.3f} < {min_power}"
+    return power
 
 
-def test_full_sweep_matches_exact_posterior():
+def check_means(samples: np.ndarray, exact: dict[str, float], names, n_batches: int = 50):
+    """z-tests of the chain means of ``names`` (and of their squares, ``name2``) against the
+    exact posterior moments, standard errors from batch means; family level ~0.001."""
+    columns = {}
+    for j, name in enumerate(names):
+        columns[name] = samples[:, j]
+        columns[name + "2"] = samples[:, j] ** 2
+    z_crit = stats.norm.isf(LEVEL / (2 * len(columns)))
+    bad = []
+    for name, x in columns.items():
+        m = x.size // n_batches * n_batches
+        batch = x[:m].reshape(n_batches, -1).mean(axis=1)
+        se = batch.std(ddof=1) / np.sqrt(n_batches)
+        z = (x.mean() - exact[name]) / se
+        print(f"{name:>8}: chain {x.mean():8.4f}  exact {exact[name]:8.4f}  z = {z:6.2f}")
+        if abs(z) > z_crit:
+            bad.append(f"{name} (z = {z:.2f})")
+    assert not bad, "hyperparameter moments differ: " + ", ".join(bad)
+
+
+# -- the tests ----------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def posterior():
+    return exact_posterior(ARRAYS, TinyModel())
+
+
+def test_full_sweep_matches_exact_posterior(posterior):
+    keys, _, _ = sample_chain(TinyModel(), FULL, 8000, seed=11)
+    check_against(keys, posterior, n_skills, min_power=MIN_POWER)
+
+
+def test_full_sweep_with_sampled_hyperparameters():
     model = TinyModel()
-    counts, _ = _sample_keys(model, FULL, 4000, seed=11)
-    probs = exact_posterior(ARRAYS, model)
-    _check(counts, probs)
-    # and the number of skills, the quantity a user sees
-    n = sum(counts.values())
-    for k in (1, 2, 3):
-        expected = sum(p for key, p in probs.items() if _n_skills(key) == k)
-        observed = sum(c for key, c in counts.items() if _n_skills(key) == k) / n
-        assert abs(observed - expected) < 4 * np.sqrt(expected * (1 - expected) / n) + 0.01
+    priors = HyperPriors()
+    probs, moments = exact_posterior_hyper(ARRAYS, model, priors)
+    overrides = {
+        "sample_hyper": HYPER,
+        "gamma_prior": priors.gamma,
+        "c_prior": priors.c,
+        "alpha_prior": priors.alpha,
+        "kappa_prior": priors.kappa,
+    }
+    keys, hyper, _ = sample_chain(model, (*FULL, "hyper"), 8000, seed=21, **overrides)
+    check_against(keys, probs, n_skills, min_power=MIN_POWER)
+    check_means(hyper, moments, ("gamma", "c", "alpha", "kappa"))
+
+
+def test_hyperparameter_updates_given_features_and_modes():
+    """eta and hyper alone: (F, z) stay fixed and the chain's (gamma, c, alpha, kappa) must
+    follow p(gamma, c | F) p(alpha, kappa | z, F), integrated by quadrature."""
+    model = TinyModel()
+    priors = HyperPriors()
+    data = make_ar_data([a[:, None] for a in ARRAYS], 1)
+    settings = _settings(
+        model,
+        ("eta", "hyper"),
+        init="unique_blocks",
+        sample_hyper=HYPER,
+        gamma_prior=priors.gamma,
+        c_prior=priors.c,
+        alpha_prior=priors.alpha,
+        kappa_prior=priors.kappa,
+    )
+    rng = np.random.default_rng(31)
+    state = init_state(data, settings, rng)
+    state.features[0, 1] = True  # demo 0 owns a skill it does not use: K_i differ
+    integrals = HyperIntegrals(priors, 2)
+    exact = {**integrals.log_features(state.features)[1]}
+    exact.update(integrals.log_modes(state.modes, state.features)[1])
+    samples = []
+    for it in range(BURN + 6000):
+        sweep(state, data, settings, rng)
+        if it >= BURN:
+            samples.append((state.gamma, state.c, state.alpha, state.kappa))
+    check_means(np.array(samples), exact, ("gamma", "c", "alpha", "kappa"))
 
 
 def test_modes_eta_theta_with_features_fixed():
@@ -121,50 +275,65 @@ def test_modes_eta_theta_with_features_fixed():
         cols = key[0] + key[1]
         return len(cols) == 3 and all(sum(c[i] for c in cols) >= 2 for i in (0, 1))
 
-    counts, start = _sample_keys(model, ("modes", "eta", "theta"), 2500, seed=12, wanted=wanted)
-    probs = exact_posterior(ARRAYS, model, lambda k: _feature_class(k) == _feature_class(start))
-    _check(counts, probs)
-
-
-@pytest.mark.slow
-def test_full_sweep_other_hyperparameters():
-    model = TinyModel(gamma=0.8, c=2.0, alpha=0.6, kappa=1.0)
-    counts, _ = _sample_keys(model, FULL, 8000, seed=13)
-    _check(counts, exact_posterior(ARRAYS, model))
+    keys, _, start = sample_chain(model, ("modes", "eta", "theta"), 3000, seed=12, wanted=wanted)
+    probs = exact_posterior(ARRAYS, model, lambda k: feature_class(k) == feature_class(start))
+    check_against(keys, probs, n_used)
 
 
 def test_shared_feature_flips():
     model = TinyModel()
     moves = ("shared_features", "modes", "eta", "theta")
-    counts, start = _sample_keys(model, moves, 4000, seed=14, init="unique_blocks")
-    assert _n_skills(start) == 3
-    probs = exact_posterior(ARRAYS, model, lambda k: _n_skills(k) == _n_skills(start))
-    _check(counts, probs)
+    keys, _, start = sample_chain(model, moves, 3000, seed=14, init="unique_blocks")
+    assert n_skills(start) == 3
+    probs = exact_posterior(ARRAYS, model, lambda k: n_skills(k) == n_skills(start))
+    check_against(keys, probs, n_owned)
 
 
-@pytest.mark.parametrize("proposal", ["prior", pytest.param("data", marks=pytest.mark.slow)])
-def test_unique_births_and_deaths(proposal):
+@pytest.mark.parametrize(
+    ("proposal", "window"),
+    [("prior", (15, 100)), ("data", (15, 100)), ("data", (1, 2))],
+    ids=["prior", "data-whole-demo", "data-window-shorter-than-demo"],
+)
+def test_unique_births_and_deaths(proposal, window):
+    """Births and deaths without flips. With ``birth_window = (1, 2)`` the data-driven
+    proposal's window (1 or 2 of the demo's 3 steps) is shorter than the demo, so the random
+    window's start and length enter the proposal."""
     model = TinyModel()
     moves = ("unique_features", "modes", "eta", "theta")
-    counts, start = _sample_keys(
-        model, moves, 4000 if proposal == "prior" else 6000, seed=15, birth_proposal=proposal
+    keys, _, start = sample_chain(
+        model, moves, 3000, seed=15, birth_proposal=proposal, birth_window=window
     )
-    probs = exact_posterior(ARRAYS, model, lambda k: _n_shared(k) == _n_shared(start))
-    _check(counts, probs)
+    probs = exact_posterior(ARRAYS, model, lambda k: n_shared(k) == n_shared(start))
+    check_against(keys, probs, n_skills)
 
 
-@pytest.mark.slow
-def test_split_merge_with_modes():
+def test_split_merge_alone():
+    """Split-merge with only the eta and theta redraws it needs: from one shared skill every
+    demo uses every skill it owns, and splits (a demo owns the halves it uses) and merges keep
+    it so."""
     model = TinyModel()
-    moves = ("split_merge", "modes", "eta", "theta")
-    counts, _ = _sample_keys(model, moves, 8000, seed=16, split_merge_trials=3)
-    _check(counts, exact_posterior(ARRAYS, model))
+    keys, _, start = sample_chain(model, ("split_merge", "eta", "theta"), 3000, seed=16)
+    assert owners_use_their_skills(start)
+    probs = exact_posterior(ARRAYS, model, owners_use_their_skills)
+    check_against(keys, probs, n_skills)
 
 
-@pytest.mark.slow
-def test_features_without_split_merge():
+def test_split_merge_with_modes(posterior):
+    keys, _, _ = sample_chain(
+        TinyModel(), ("split_merge", "modes", "eta", "theta"), 3000, seed=17, split_merge_trials=3
+    )
+    check_against(keys, posterior, n_skills)
+
+
+def test_features_without_split_merge(posterior):
     """Fox et al.'s original sampler (flips, births/deaths, FFBS) alone."""
-    model = TinyModel()
     moves = ("shared_features", "unique_features", "modes", "eta", "theta")
-    counts, _ = _sample_keys(model, moves, 6000, seed=17)
-    _check(counts, exact_posterior(ARRAYS, model))
+    keys, _, _ = sample_chain(TinyModel(), moves, 3000, seed=18)
+    check_against(keys, posterior, n_skills)
+
+
+@pytest.mark.slow
+def test_full_sweep_other_hyperparameters():
+    model = TinyModel(gamma=0.8, c=2.0, alpha=0.6, kappa=1.0)
+    keys, _, _ = sample_chain(model, FULL, 20000, seed=13)
+    check_against(keys, exact_posterior(ARRAYS, model), n_skills, min_power=0.99)

@@ -3,19 +3,27 @@
 Two ways to draw (state, data) from the joint distribution of the model:
 
 - marginal-conditional: forward sampling, state from the prior (written here, independently
-  of the sampler), then data given the state;
+  of the sampler, with scipy's inverse-Wishart for D > 1), then data given
+  the state;
 - successive-conditional: alternate "data given state" (:func:`sample_data_given_state`) and
   one sweep of the sampler given the data.
 
-If every move leaves the posterior invariant, both have the same marginals; the test compares
-the means of a few statistics (gamma, alpha, kappa, c, K+, the mean AR coefficient, the mean
-log innovation variance, the fraction of self transitions) with z-tests, the sampler's variance
-from batch means.
+If every move leaves the posterior invariant, both have the same marginals. The test compares
+
+- first and second moments of the hyperparameters (gamma, alpha, kappa, c and their squares),
+  of K+ and K+^2, of the AR parameters (mean A, mean A^2, mean A Sigma, mean A^2 / Sigma over
+  skills and entries: mean A is zero by symmetry, the others are not or test the coupling of A
+  and Sigma), of log Sigma and of the fraction of self transitions, with z-tests whose chain
+  variance comes from 50 batch means;
+- the whole K+ histogram with a chi-square on the difference of the two histograms (the
+  chain's covariance again from batch means, the forward one multinomial).
 
 The prior of the features is the sampler's: the two-parameter IBP restricted to matrices with
 K+ <= max_skills and no empty row. The gamma (and c) updates use the unrestricted IBP
 likelihood, so the joint the sweep leaves invariant is p(gamma, c) IBP(F | gamma, c) 1[F ok]:
 forward sampling therefore rejects (gamma, c, F) *jointly* and redraws all three.
+
+The default run is short (D = 1 and D = 2); the long runs are ``slow``.
 """
 
 from __future__ import annotations
@@ -31,8 +39,7 @@ from demoskill.segment.state import ChainState, compute_stats
 from demoskill.segment.synthetic import sample_data_given_state
 
 LENGTHS = (6, 6)  # rows per demo: 5 AR steps each after the conditioning row
-INITIAL = [np.array([[1.0]]), np.array([[-0.5]])]
-NU0, S0, KAPPA_A = 10.0, 4.0, 4.0  # E[sigma^2] = S0 / (nu0 - 2) = 0.5; a ~ N(0, sigma^2 / 4)
+NU0_EXTRA, S0_SCALE, K_PRECISION = 8.0, 4.0, 4.0  # nu0 = D + 8; E[Sigma] = S0 / (nu0 - D - 1)
 PRIORS = {
     "gamma_prior": (4.0, 2.0),
     "alpha_prior": (4.0, 2.0),
@@ -40,17 +47,24 @@ PRIORS = {
     "c_prior": (4.0, 4.0),
 }
 MAX_SKILLS = 4
+N_BATCHES = 50
+#: Family-wise level of all the checks of one run (Bonferroni).
+LEVEL = 0.002
 
 
-def _settings() -> SamplerSettings:
+def _prior(D: int) -> MNIWPrior:
+    return MNIWPrior(np.zeros((D, D)), K_PRECISION * np.eye(D), D + NU0_EXTRA, S0_SCALE * np.eye(D))
+
+
+def _settings(D: int, birth_proposal: str = "data") -> SamplerSettings:
     return SamplerSettings(
-        prior=MNIWPrior([[0.0]], [[KAPPA_A]], NU0, [[S0]]),
+        prior=_prior(D),
         order=1,
         moves=MOVES,
         sample_hyper=("gamma", "alpha", "kappa", "c"),
         max_skills=MAX_SKILLS,
         split_merge_trials=2,
-        birth_proposal="data",
+        birth_proposal=birth_proposal,
         **PRIORS,
     )
 
@@ -67,7 +81,24 @@ def _ibp(gamma: float, c: float, n_demos: int, rng: np.random.Generator) -> np.n
     return np.array(columns, dtype=bool).T.reshape(n_demos, len(columns))
 
 
-def forward_state(rng: np.random.Generator, lengths=LENGTHS) -> ChainState:
+def _theta_from_prior(K: int, D: int, rng: np.random.Generator):
+    """K draws of (A, Sigma): Sigma ~ IW(nu0, S0), A | Sigma ~ MN(0, Sigma, K^-1)."""
+    nu0 = D + NU0_EXTRA
+    A = np.empty((K, D, D))
+    Sigma = np.empty((K, D, D))
+    if D == 1:
+        s2 = S0_SCALE / 2 / rng.gamma(nu0 / 2, size=K)  # InvGamma(nu0/2, S0/2)
+        Sigma[:] = s2.reshape(K, 1, 1)
+        A[:] = rng.normal(0.0, np.sqrt(s2 / K_PRECISION)).reshape(K, 1, 1)
+    elif K:
+        Sigma[:] = stats.invwishart.rvs(nu0, S0_SCALE * np.eye(D), size=K, random_state=rng)
+        # matrix normal MN(0, Sigma, I / K_PRECISION): A = chol(Sigma) Z / sqrt(K_PRECISION)
+        Z = rng.standard_normal((K, D, D))
+        A[:] = np.linalg.cholesky(Sigma.reshape(K, D, D)) @ Z / np.sqrt(K_PRECISION)
+    return A, Sigma
+
+
+def forward_state(rng: np.random.Generator, lengths=LENGTHS, D: int = 1) -> ChainState:
     """One draw of every variable from the prior (the marginal-conditional simulator)."""
     n_demos = len(lengths)
     while True:
@@ -79,8 +110,7 @@ def forward_state(rng: np.random.Generator, lengths=LENGTHS) -> ChainState:
     alpha = rng.gamma(PRIORS["alpha_prior"][0], 1 / PRIORS["alpha_prior"][1])
     kappa = rng.gamma(PRIORS["kappa_prior"][0], 1 / PRIORS["kappa_prior"][1])
     K = F.shape[1]
-    sigma2 = S0 / 2 / rng.gamma(NU0 / 2, size=K)  # InvGamma(nu0/2, S0/2)
-    a = rng.normal(0.0, np.sqrt(sigma2 / KAPPA_A))
+    A, Sigma = _theta_from_prior(K, D, rng)
     eta, modes = [], []
     for i, rows in enumerate(lengths):
         weights = rng.gamma(alpha + kappa * np.eye(K))
@@ -95,8 +125,8 @@ def forward_state(rng: np.random.Generator, lengths=LENGTHS) -> ChainState:
     return ChainState(
         features=F,
         modes=modes,
-        A=a.reshape(K, 1, 1),
-        Sigma=sigma2.reshape(K, 1, 1),
+        A=A,
+        Sigma=Sigma,
         eta=eta,
         gamma=float(gamma),
         alpha=float(alpha),
@@ -105,59 +135,105 @@ def forward_state(rng: np.random.Generator, lengths=LENGTHS) -> ChainState:
     )
 
 
+NAMES = (
+    "gamma",
+    "alpha",
+    "kappa",
+    "c",
+    "gamma^2",
+    "alpha^2",
+    "kappa^2",
+    "c^2",
+    "K+",
+    "K+^2",
+    "mean A",
+    "mean A^2",
+    "mean A Sigma",
+    "mean A^2/Sigma",
+    "mean log Sigma",
+    "self-transitions",
+)
+
+
 def statistics(state: ChainState) -> np.ndarray:
+    """The statistics of NAMES; matrices enter entry by entry (A_ij with Sigma_ii)."""
+    hyper = np.array([state.gamma, state.alpha, state.kappa, state.c])
+    A = state.A
+    sigma_rows = np.diagonal(state.Sigma, axis1=1, axis2=2)[:, :, None]  # Sigma_ii for row i
     z = np.concatenate([np.r_[np.diff(m) == 0] for m in state.modes])
-    return np.array(
+    K = state.n_skills
+    return np.concatenate(
         [
-            state.gamma,
-            state.alpha,
-            state.kappa,
-            state.c,
-            state.n_skills,
-            float(np.mean(state.A)),
-            float(np.mean(np.log(state.Sigma[:, 0, 0]))),
-            float(np.mean(z)),
+            hyper,
+            hyper**2,
+            [K, K**2],
+            [
+                float(np.mean(A)),
+                float(np.mean(A**2)),
+                float(np.mean(A * sigma_rows)),
+                float(np.mean(A**2 / sigma_rows)),
+                float(np.mean(np.log(sigma_rows))),
+                float(np.mean(z)),
+            ],
         ]
     )
 
 
-NAMES = ("gamma", "alpha", "kappa", "c", "K+", "mean A", "mean log Sigma", "self-transitions")
-
-
-def _attach_data(state: ChainState, rng: np.random.Generator, lengths):
-    arrays = sample_data_given_state(state, lengths, rng, initial=INITIAL)
+def _attach_data(state: ChainState, rng: np.random.Generator, lengths, D: int):
+    initial = [np.ones((1, D)), -0.5 * np.ones((1, D))]
+    arrays = sample_data_given_state(state, lengths, rng, initial=initial)
     data = make_ar_data(arrays, 1)
     state.stats = compute_stats(state, data.Y, data.X)
     return data
 
 
-def _batch_means_se(x: np.ndarray, n_batches: int = 10) -> np.ndarray:
+def _batch_means(x: np.ndarray, n_batches: int = N_BATCHES) -> np.ndarray:
     usable = x[: x.shape[0] // n_batches * n_batches]
-    batches = usable.reshape(n_batches, -1, x.shape[1]).mean(axis=1)
-    return batches.std(axis=0, ddof=1) / np.sqrt(n_batches)
+    return usable.reshape(n_batches, -1, *x.shape[1:]).mean(axis=1)
 
 
-def geweke_z(n_forward: int, n_sweeps: int, seed: int, lengths=LENGTHS) -> np.ndarray:
+def k_histogram_test(forward_k: np.ndarray, chain_k: np.ndarray) -> tuple[float, int, float]:
+    """Chi-square of the difference of the K+ histograms: forward draws are independent
+    (multinomial covariance), the chain's covariance comes from batch means."""
+    values = np.arange(1, MAX_SKILLS + 1)
+    fwd = (forward_k[:, None] == values).astype(float)
+    chain = (chain_k[:, None] == values).astype(float)
+    p_fwd, p_chain = fwd.mean(axis=0), chain.mean(axis=0)
+    keep = (p_fwd > 0.005)[:-1]  # drop the last cell (the rows sum to one) and empty ones
+    d = (p_chain - p_fwd)[:-1][keep]
+    cov_fwd = (np.diag(p_fwd) - np.outer(p_fwd, p_fwd))[:-1, :-1][np.ix_(keep, keep)]
+    batches = _batch_means(chain)[:, :-1][:, keep]
+    cov_chain = np.atleast_2d(np.cov(batches, rowvar=False, ddof=1)) / N_BATCHES
+    total = cov_fwd / forward_k.size + cov_chain
+    statistic = float(d @ np.linalg.solve(total, d))
+    dof = int(keep.sum())
+    print(f"K+ histogram: forward {np.round(p_fwd, 4)} sampler {np.round(p_chain, 4)}")
+    return statistic, dof, float(stats.chi2.sf(statistic, dof))
+
+
+def geweke(n_forward: int, n_sweeps: int, seed: int, lengths=LENGTHS, D: int = 1) -> None:
     rng = np.random.default_rng(seed)
-    settings = _settings()
-    forward = np.array([statistics(forward_state(rng, lengths)) for _ in range(n_forward)])
-    state = forward_state(rng, lengths)
+    settings = _settings(D)
+    forward = np.array([statistics(forward_state(rng, lengths, D)) for _ in range(n_forward)])
+    state = forward_state(rng, lengths, D)
     chain = np.empty((n_sweeps, len(NAMES)))
     for it in range(n_sweeps):
-        data = _attach_data(state, rng, lengths)
+        data = _attach_data(state, rng, lengths, D)
         state = sweep(state, data, settings, rng)
         chain[it] = statistics(state)
     se_forward = forward.std(axis=0, ddof=1) / np.sqrt(n_forward)
-    se_chain = _batch_means_se(chain)
+    se_chain = _batch_means(chain).std(axis=0, ddof=1) / np.sqrt(N_BATCHES)
     z = (chain.mean(axis=0) - forward.mean(axis=0)) / np.sqrt(se_forward**2 + se_chain**2)
     for name, f, s, zi in zip(NAMES, forward.mean(axis=0), chain.mean(axis=0), z, strict=True):
-        print(f"{name:>18}: forward {f:8.4f}  sampler {s:8.4f}  z = {zi:6.2f}")
-    return z
-
-
-def _assert_all_close(z: np.ndarray) -> None:
-    # 8 statistics: |z| < 3.5 for each is a family-wise level of about 0.004
-    bad = [f"{n} (z = {v:.2f})" for n, v in zip(NAMES, z, strict=True) if abs(v) >= 3.5]
+        print(f"{name:>18}: forward {f:9.4f}  sampler {s:9.4f}  z = {zi:6.2f}")
+    k = NAMES.index("K+")
+    statistic, dof, p_value = k_histogram_test(forward[:, k], chain[:, k])
+    print(f"K+ histogram: chi2 = {statistic:.2f}, dof = {dof}, p = {p_value:.4f}")
+    n_checks = len(NAMES) + 1
+    z_crit = stats.norm.isf(LEVEL / (2 * n_checks))
+    bad = [f"{n} (z = {v:.2f})" for n, v in zip(NAMES, z, strict=True) if abs(v) >= z_crit]
+    if p_value < LEVEL / n_checks:
+        bad.append(f"K+ histogram (p = {p_value:.2g})")
     assert not bad, "Geweke test failed for " + ", ".join(bad)
 
 
@@ -170,17 +246,40 @@ def test_forward_ibp_matches_its_rate():
     assert stats.poisson(expected).pmf(0) == pytest.approx(np.mean(np.equal(draws, 0)), abs=0.01)
 
 
+def test_forward_theta_has_the_prior_moments():
+    # E[Sigma] = S0 / (nu0 - D - 1); E[A_ij^2 | Sigma] = Sigma_ii / K_PRECISION
+    rng = np.random.default_rng(6)
+    for D in (1, 2):
+        n = 20000
+        A, Sigma = _theta_from_prior(n, D, rng)
+        mean_sigma = S0_SCALE / (NU0_EXTRA - 1.0)
+        np.testing.assert_allclose(Sigma.mean(axis=0), mean_sigma * np.eye(D), atol=0.02)
+        # A_ij^2 / Sigma_ii is chi-square(1) / K_PRECISION: mean 1/K, sd sqrt(2)/K
+        ratio = A**2 / np.diagonal(Sigma, axis1=1, axis2=2)[:, :, None]
+        se = np.sqrt(2) / K_PRECISION / np.sqrt(n)
+        assert ratio.mean() == pytest.approx(1 / K_PRECISION, abs=4 * se)
+
+
 def test_geweke_full_sweep():
-    _assert_all_close(geweke_z(n_forward=20000, n_sweeps=5000, seed=2024))
+    geweke(n_forward=20000, n_sweeps=3000, seed=2024)
+
+
+def test_geweke_full_sweep_two_dimensions():
+    geweke(n_forward=5000, n_sweeps=1500, seed=2025, D=2)
 
 
 @pytest.mark.slow
 def test_geweke_full_sweep_long():
-    _assert_all_close(geweke_z(n_forward=20000, n_sweeps=40000, seed=7))
+    geweke(n_forward=40000, n_sweeps=40000, seed=7)
+
+
+@pytest.mark.slow
+def test_geweke_two_dimensions_long():
+    geweke(n_forward=20000, n_sweeps=20000, seed=9, D=2)
 
 
 @pytest.mark.slow
 def test_geweke_windowed_data_births():
     """Demos longer than the 15-step minimum window, so the data-driven birth proposal uses
     random windows (the tiny default demos always use the whole demo)."""
-    _assert_all_close(geweke_z(n_forward=4000, n_sweeps=6000, seed=8, lengths=(31, 26)))
+    geweke(n_forward=4000, n_sweeps=6000, seed=8, lengths=(31, 26))

@@ -24,8 +24,9 @@ death in a state (``p_b = 1`` when no death is possible),
     + \\log\\frac{p_0(\\theta^*)}{q(\\theta^*)} + \\log\\frac{p_d(F')}{p_b(F)},
 
 and the inverse ratio for a death. The data-driven ``q`` is the 50/50 mixture of ``p_0`` and
-the MNIW posterior given a random window of 15–100 steps of the demo; the window depends only
-on the demo's length, so each window defines a reversible move and their mixture is too.
+the MNIW posterior given a random window of the demo (``SamplerSettings.birth_window``, 15–100
+steps by default); the window depends only on the demo's length, so each window defines a
+reversible move and their mixture is too.
 """
 
 from __future__ import annotations
@@ -42,9 +43,6 @@ from demoskill.segment.state import ChainState
 if TYPE_CHECKING:
     from demoskill.segment.ardata import ARData
     from demoskill.segment.sampler import SamplerSettings
-
-#: Window lengths of the data-driven birth proposal (AR steps, inclusive).
-WINDOW_MIN, WINDOW_MAX = 15, 100
 
 
 def demo_log_likelihood(log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray) -> float:
@@ -105,7 +103,8 @@ def _proposal(data: ARData, settings: SamplerSettings, i: int, rng: np.random.Ge
             lambda: draw_theta(pa, None, rng),
         )
     T = int(data.lengths[i])
-    length = int(rng.integers(WINDOW_MIN, WINDOW_MAX + 1))
+    shortest, longest = settings.birth_window
+    length = int(rng.integers(shortest, longest + 1))
     length = min(length, T)
     start = int(rng.integers(0, T - length + 1))
     sl = slice(start, start + length)

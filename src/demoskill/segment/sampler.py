@@ -78,6 +78,9 @@ class SamplerSettings:
     birth_proposal : {"data", "prior"}
         Proposal of a newborn skill's ``theta``: the 50/50 prior / windowed-posterior mixture,
         or the prior.
+    birth_window : (int, int)
+        Shortest and longest window (AR steps, inclusive) of the data-driven birth proposal;
+        a window never exceeds its demo.
     max_skills : int or None
         Cap on ``K+``: births and splits beyond it are rejected (exact enumeration).
     init : {"unique_blocks", "one_shared"}
@@ -108,6 +111,7 @@ class SamplerSettings:
     moves: tuple[str, ...] = MOVES
     split_merge_trials: int = 5
     birth_proposal: str = "data"
+    birth_window: tuple[int, int] = (15, 100)
     max_skills: int | None = None
     init: str = "unique_blocks"
     init_blocks: int = 5
@@ -150,6 +154,16 @@ class SamplerSettings:
         if self.birth_proposal not in BIRTH_PROPOSALS:
             raise DemoskillError(
                 f"birth_proposal must be one of {BIRTH_PROPOSALS}; got {self.birth_proposal!r}"
+            )
+        window = tuple(self.birth_window)
+        if (
+            len(window) != 2
+            or not all(isinstance(w, int | np.integer) for w in window)
+            or not (1 <= window[0] <= window[1])
+        ):
+            raise DemoskillError(
+                f"birth_window must be two integers 1 <= shortest <= longest; got "
+                f"{self.birth_window!r}"
             )
         if self.init not in INITS:
             raise DemoskillError(f"init must be one of {INITS}; got {self.init!r}")

@@ -183,7 +183,7 @@ def _attach_data(state: ChainState, rng: np.random.Generator, lengths, D: int):
     initial = [np.ones((1, D)), -0.5 * np.ones((1, D))]
     arrays = sample_data_given_state(state, lengths, rng, initial=initial)
     data = make_ar_data(arrays, 1)
-    state.stats = compute_stats(state, data.Y, data.X)
+    state.stats = compute_stats(state, data)
     return data
 
 

@@ -32,7 +32,7 @@ def test_ar_log_likelihoods_match_numpy_and_scipy(rng: np.random.Generator) -> N
     Y = rng.standard_normal((40, 3))
     X = rng.standard_normal((40, 6))
     A, Sigma, L = _random_theta(rng, 4, 3, 6)
-    fast = kernels.ar_log_likelihoods(Y, X, A, L)
+    fast = kernels.ar_log_likelihoods(np.hstack([Y, X]), A, L)
     ref = kernels.ar_log_likelihoods_numpy(Y, X, A, L)
     np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-10)
     k = 2
@@ -147,7 +147,7 @@ def test_accumulate_stats_matches_numpy(rng: np.random.Generator) -> None:
     X = rng.standard_normal((30, 4))
     z = rng.integers(-1, 3, size=30)
     for fast, ref in zip(
-        kernels.accumulate_stats(Y, X, z, 3),
+        kernels.accumulate_stats(np.hstack([Y, X]), z, 3, Y.shape[1]),
         kernels.accumulate_stats_numpy(Y, X, z, 3),
         strict=True,
     ):

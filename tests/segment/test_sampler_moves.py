@@ -12,10 +12,16 @@ from scipy.special import gammaln
 from demoskill.exceptions import DemoskillError, SegmentationError
 from demoskill.segment import kernels
 from demoskill.segment.ardata import make_ar_data
-from demoskill.segment.densities import log_dirichlet_rows, log_ibp, log_modes_collapsed
-from demoskill.segment.hyper import _direction_summaries, _log_target_alpha_kappa
+from demoskill.segment.densities import (
+    log_dirichlet_rows,
+    log_gamma_density,
+    log_ibp,
+    log_modes_collapsed,
+)
+from demoskill.segment.hyper import log_target_alpha_kappa
 from demoskill.segment.metrics import hamming_distance
 from demoskill.segment.mniw import MNIWPrior
+from demoskill.segment.params import hyper_priors, update_parameters
 from demoskill.segment.sampler import (
     MOVES,
     REQUIRED_MOVES,
@@ -59,7 +65,7 @@ def _check_invariants(state, data, settings) -> None:
     assert state.A.shape == (K, data.n_dims, data.n_regressors)
     np.testing.assert_allclose(state.L_sigma @ state.L_sigma.transpose(0, 2, 1), state.Sigma,
                                atol=1e-8)  # fmt: skip
-    for mine, fresh in zip(state.stats, compute_stats(state, data.Y, data.X), strict=True):
+    for mine, fresh in zip(state.stats, compute_stats(state, data), strict=True):
         np.testing.assert_allclose(mine, fresh, atol=1e-8)
     if settings.max_skills is not None:
         assert K <= settings.max_skills
@@ -93,27 +99,25 @@ def test_labelled_ibp_sums_to_one() -> None:
     assert total == pytest.approx(1.0, abs=1e-12)
 
 
-def test_vectorised_dirichlet_target_matches_rowwise(rng: np.random.Generator) -> None:
+def test_compiled_dirichlet_target_matches_rowwise(rng: np.random.Generator) -> None:
     arrays = _two_skill_data(rng)
     data = make_ar_data(arrays, 1)
     settings = _settings(arrays, init="unique_blocks")
     state = init_state(data, settings, rng)
     state.features[:, :3] = True
-    from demoskill.segment.params import sample_eta
-
-    sample_eta(state, rng)
+    update_parameters(state, settings, rng, theta=False, hyper=False)
     alpha, kappa = 0.7, 4.0
-    rowwise = 0.0
+    rowwise = log_gamma_density(alpha, *settings.alpha_prior)
+    rowwise += log_gamma_density(kappa, *settings.kappa_prior)
+    summaries = np.zeros((state.n_demos, 3))
     for i in range(state.n_demos):
         a = state.active(i)
         block = state.eta[i][np.ix_(a, a)]
-        rowwise += log_dirichlet_rows(block / block.sum(axis=1, keepdims=True), alpha, kappa)
-    prior_terms = _log_target_alpha_kappa(_direction_summaries(state), alpha, kappa, settings)
-    from demoskill.segment.densities import log_gamma_density
-
-    rowwise += log_gamma_density(alpha, *settings.alpha_prior)
-    rowwise += log_gamma_density(kappa, *settings.kappa_prior)
-    assert prior_terms == pytest.approx(rowwise, abs=1e-9)
+        directions = block / block.sum(axis=1, keepdims=True)
+        rowwise += log_dirichlet_rows(directions, alpha, kappa)
+        summaries[i] = a.size, np.log(directions).sum(), np.trace(np.log(directions))
+    target = log_target_alpha_kappa(summaries, alpha, kappa, hyper_priors(settings))
+    assert target == pytest.approx(rowwise, abs=1e-9)
 
 
 # -- moves -------------------------------------------------------------------------------------

@@ -3,7 +3,8 @@
 For AR order ``r`` the steps ``t = r .. T_i - 1`` of demo ``i`` (0-based) are modelled:
 ``Y_i[t - r] = y_t`` and ``X_i[t - r] = [y_{t-1}; ...; y_{t-r}]`` (Fox et al. 2009). The first
 ``r`` rows are conditioning only. Everything is also kept concatenated over demos (``Y``,
-``X``, ``offsets``) for the numba kernels.
+``X``, ``offsets``) for the numba kernels, with the design matrix ``[Y X]`` built once (every
+sweep's likelihood matrix and sufficient statistics are products with it).
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ class ARData:
         Per demo ``(T_i - r, D)`` outputs and ``(T_i - r, D r)`` regressors.
     Y, X : ndarray
         The same concatenated over demos: ``(n_steps, D)``, ``(n_steps, D r)``.
+    design : ndarray, shape (n_steps, D + D r)
+        ``[Y X]``, C-contiguous.
     offsets : ndarray of int, shape (N + 1,)
         Demo ``i`` is rows ``offsets[i]:offsets[i + 1]`` of ``Y`` and ``X``.
     n_rows : tuple of int
@@ -41,6 +44,7 @@ class ARData:
     X: np.ndarray
     offsets: np.ndarray
     n_rows: tuple[int, ...]
+    design: np.ndarray
 
     @property
     def n_demos(self) -> int:
@@ -102,12 +106,15 @@ def make_ar_data(arrays: Sequence[np.ndarray], order: int) -> ARData:
             np.ascontiguousarray(np.hstack([a[order - j : T - j] for j in range(1, order + 1)]))
         )
     offsets = np.concatenate([[0], np.cumsum([y.shape[0] for y in Ys])]).astype(np.int64)
+    Y = np.ascontiguousarray(np.concatenate(Ys, axis=0))
+    X = np.ascontiguousarray(np.concatenate(Xs, axis=0))
     return ARData(
         order=order,
         Ys=Ys,
         Xs=Xs,
-        Y=np.ascontiguousarray(np.concatenate(Ys, axis=0)),
-        X=np.ascontiguousarray(np.concatenate(Xs, axis=0)),
+        Y=Y,
+        X=X,
         offsets=offsets,
         n_rows=tuple(int(a.shape[0]) for a in data),
+        design=np.ascontiguousarray(np.hstack([Y, X])),
     )

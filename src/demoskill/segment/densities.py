@@ -19,12 +19,16 @@
       -\\log K_i + \\sum_j \\Big[\\log\\Gamma(K_i\\alpha + \\kappa) -
       \\log\\Gamma(K_i\\alpha + \\kappa + n_{j\\cdot}) + \\sum_k \\log\\frac{\\Gamma(\\beta_{jk} +
       n_{jk})}{\\Gamma(\\beta_{jk})}\\Big], \\quad \\beta_{jk} = \\alpha + \\kappa[j = k].
+
+:func:`log_ibp_counts` and :func:`log_gamma_pdf` are the compiled forms the per-sweep kernels
+call (:func:`log_ibp` and :func:`log_gamma_density` are their references).
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from scipy.special import gammaln
 
@@ -44,6 +48,30 @@ def log_ibp(features: np.ndarray, gamma: float, c: float) -> float:
         return -math.inf
     beta = gammaln(m) + gammaln(N - m + c) - gammaln(N + c)
     return float(K * math.log(gamma * c) - gamma * harmonic_c(N, c) + beta.sum())
+
+
+@numba.njit(cache=True, nogil=True)
+def log_ibp_counts(m: np.ndarray, n_demos: int, gamma: float, c: float) -> float:
+    """:func:`log_ibp` from the owner counts ``m`` (K,) of the columns (compiled)."""
+    K = m.shape[0]
+    harmonic = 0.0
+    for i in range(n_demos):
+        harmonic += c / (c + i)
+    out = K * math.log(gamma * c) - gamma * harmonic
+    lg_nc = math.lgamma(n_demos + c)
+    for k in range(K):
+        if m[k] <= 0:
+            return -math.inf
+        out += math.lgamma(m[k]) + math.lgamma(n_demos - m[k] + c) - lg_nc
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def log_gamma_pdf(x: float, shape: float, rate: float) -> float:
+    """:func:`log_gamma_density` (compiled)."""
+    if x <= 0:
+        return -math.inf
+    return shape * math.log(rate) - math.lgamma(shape) + (shape - 1) * math.log(x) - rate * x
 
 
 def log_gamma_density(x: float, shape: float, rate: float) -> float:

@@ -109,7 +109,8 @@ def _proposal(data: ARData, settings: SamplerSettings, i: int, rng: np.random.Ge
     start = int(rng.integers(0, T - length + 1))
     sl = slice(start, start + length)
     z = np.zeros(length, dtype=np.int64)
-    Sxx, Syx, Syy, n = kernels.accumulate_stats(data.Ys[i][sl], data.Xs[i][sl], z, 1)
+    rows = data.design[data.demo_slice(i)][sl]
+    Sxx, Syx, Syy, n = kernels.accumulate_stats(rows, z, 1, data.n_dims)
     window = (Sxx[0], Syx[0], Syy[0], float(n[0]))
     post_args = kernels.mniw_posterior(*window, pa.K, pa.MK, pa.MKM, pa.S0, pa.nu0)
 
@@ -166,7 +167,7 @@ def _try_birth(state, data, settings, rng, log_lik, i, unique, p_birth, lam, log
     A, Sigma, L = draw()
     K = state.n_skills
     sl = data.demo_slice(i)
-    new_col = kernels.ar_log_likelihoods(data.Ys[i], data.Xs[i], A[None], L[None])
+    new_col = kernels.ar_log_likelihoods(data.design[sl], A[None], L[None])
     rows = np.concatenate([log_lik[sl], new_col], axis=1)
     eta_i = np.empty((K + 1, K + 1))
     eta_i[:K, :K] = state.eta[i]
@@ -187,7 +188,7 @@ def _try_birth(state, data, settings, rng, log_lik, i, unique, p_birth, lam, log
         for d in range(state.n_demos)
     ]
     state.append_skill(owners, A, Sigma, etas)
-    full_col = kernels.ar_log_likelihoods(data.Y, data.X, A[None], L[None])
+    full_col = kernels.ar_log_likelihoods(data.design, A[None], L[None])
     return np.concatenate([log_lik, full_col], axis=1)
 
 

@@ -77,36 +77,45 @@ def _block_log_densities(W: np.ndarray, logdet: np.ndarray, D: int) -> np.ndarra
     return out
 
 
-def ar_log_likelihoods(
-    Y: np.ndarray, X: np.ndarray, A: np.ndarray, L_sigma: np.ndarray
-) -> np.ndarray:
-    r"""``out[t, k] = log N(Y[t]; A[k] X[t], L_k L_kᵀ)``.
+#: Rows per block of the likelihood matrix: bounds the whitened residuals kept in memory.
+ROW_BLOCK = 8192
+
+
+def ar_log_likelihoods(design: np.ndarray, A: np.ndarray, L_sigma: np.ndarray) -> np.ndarray:
+    r"""``out[t, k] = log N(y_t; A_k x_t, L_k L_kᵀ)`` from the design matrix ``[Y X]``.
 
     Whitened residuals of all skills come from one matrix product,
     :math:`w_{tk} = L_k^{-1}(y_t - A_k x_t) = [L_k^{-1}, -L_k^{-1}A_k]\,[y_t; x_t]`, and
-    :math:`\log N = -\tfrac{D}{2}\log 2\pi - \log|L_k| - \tfrac12 \|w_{tk}\|^2`.
+    :math:`\log N = -\tfrac{D}{2}\log 2\pi - \log|L_k| - \tfrac12 \|w_{tk}\|^2`; the product
+    runs over blocks of :data:`ROW_BLOCK` rows so memory stays linear in ``T K``.
 
     Parameters
     ----------
-    Y : (T, D), X : (T, D r), A : (K, D, D r), L_sigma : (K, D, D) lower Cholesky factors.
+    design : (T, D + D r) the rows ``[y_t, x_t]`` (``ARData.design``). A : (K, D, D r).
+    L_sigma : (K, D, D) lower Cholesky factors of the innovation covariances.
 
     Returns
     -------
     ndarray, shape (T, K)
     """
-    D = Y.shape[1]
-    if A.shape[0] == 0:
-        return np.zeros((Y.shape[0], 0))
+    T = design.shape[0]
+    K, D = A.shape[0], A.shape[1]
+    if K == 0:
+        return np.zeros((T, 0))
     B, logdet = _whitening_maps(np.ascontiguousarray(A), np.ascontiguousarray(L_sigma))
-    # one product with the stacked [Y X] is ~6x faster than two with the halves of B
-    W = np.hstack([Y, X]) @ B
-    return _block_log_densities(W, logdet, D)
+    if T <= ROW_BLOCK:
+        return _block_log_densities(design @ B, logdet, D)
+    out = np.empty((T, K))
+    for start in range(0, T, ROW_BLOCK):
+        rows = slice(start, min(start + ROW_BLOCK, T))
+        out[rows] = _block_log_densities(design[rows] @ B, logdet, D)
+    return out
 
 
 def ar_log_likelihoods_numpy(
     Y: np.ndarray, X: np.ndarray, A: np.ndarray, L_sigma: np.ndarray
 ) -> np.ndarray:
-    """NumPy reference of :func:`ar_log_likelihoods`."""
+    """NumPy reference of :func:`ar_log_likelihoods` (from ``Y`` and ``X``, skill by skill)."""
     from scipy.linalg import solve_triangular
 
     out = np.empty((Y.shape[0], A.shape[0]))
@@ -444,33 +453,40 @@ def backward_sample_numpy(alpha: np.ndarray, trans: np.ndarray, u: np.ndarray) -
 # -- sufficient statistics -------------------------------------------------------------------
 @_jit
 def accumulate_stats(
-    Y: np.ndarray, X: np.ndarray, z: np.ndarray, K: int
+    design: np.ndarray, z: np.ndarray, K: int, D: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per-skill ``Σ x xᵀ`` (K, Dr, Dr), ``Σ y xᵀ`` (K, D, Dr), ``Σ y yᵀ`` (K, D, D), ``n`` (K,).
 
-    Steps with ``z[t] < 0`` are skipped.
+    The rows of ``design = [Y X]`` are grouped by skill (a counting sort; steps with
+    ``z[t] < 0`` are skipped) and each group's Gram matrix :math:`W_k^T W_k` is one BLAS
+    product, whose blocks are the three sums.
     """
-    T, D = Y.shape
-    Dr = X.shape[1]
+    T, W = design.shape
+    n = np.zeros(K)
+    for t in range(T):
+        if z[t] >= 0:
+            n[z[t]] += 1.0
+    start = np.zeros(K + 1, dtype=np.int64)
+    for k in range(K):
+        start[k + 1] = start[k] + int(n[k])
+    fill = start[:K].copy()
+    grouped = np.empty((start[K], W))
+    for t in range(T):
+        k = z[t]
+        if k >= 0:
+            grouped[fill[k]] = design[t]
+            fill[k] += 1
+    Dr = W - D
     Sxx = np.zeros((K, Dr, Dr))
     Syx = np.zeros((K, D, Dr))
     Syy = np.zeros((K, D, D))
-    n = np.zeros(K)
-    for t in range(T):
-        k = z[t]
-        if k < 0:
-            continue
-        n[k] += 1.0
-        for a in range(Dr):
-            xa = X[t, a]
-            for b in range(Dr):
-                Sxx[k, a, b] += xa * X[t, b]
-        for a in range(D):
-            ya = Y[t, a]
-            for b in range(Dr):
-                Syx[k, a, b] += ya * X[t, b]
-            for b in range(D):
-                Syy[k, a, b] += ya * Y[t, b]
+    for k in range(K):
+        if start[k + 1] > start[k]:
+            rows = grouped[start[k] : start[k + 1]]
+            G = np.dot(rows.T, rows)
+            Syy[k] = G[:D, :D]
+            Syx[k] = G[:D, D:]
+            Sxx[k] = G[D:, D:]
     return Sxx, Syx, Syy, n
 
 

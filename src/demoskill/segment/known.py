@@ -52,9 +52,9 @@ import numpy as np
 from demoskill.exceptions import SegmentationError
 from demoskill.segment import kernels
 from demoskill.segment.modes import sample_modes
-from demoskill.segment.params import draw_theta, sample_eta
+from demoskill.segment.params import draw_theta, refresh_eta, update_parameters
 from demoskill.segment.result import compact_labels, padded_modes
-from demoskill.segment.state import ChainState, compute_stats, prior_eta
+from demoskill.segment.state import ChainState, compute_stats
 
 if TYPE_CHECKING:
     from demoskill.segment.ardata import ARData
@@ -147,25 +147,6 @@ def known_skills_from_library(library: Any) -> KnownSkills:
 
 
 # -- the moves ----------------------------------------------------------------------------------
-def sample_known_theta(
-    state: ChainState, settings: SamplerSettings, rng: np.random.Generator
-) -> None:
-    """Draw every known skill's ``(A, Sigma)`` given library plus new statistics."""
-    known = settings.known
-    pa = settings.prior.arrays
-    Sxx, Syx, Syy, n = state.stats
-    for k in range(state.n_known):
-        total = (
-            known.Sxx[k] + Sxx[k],
-            known.Syx[k] + Syx[k],
-            known.Syy[k] + Syy[k],
-            float(known.n[k] + n[k]),
-        )
-        A, Sigma, L = draw_theta(pa, total, rng)
-        state.A[k], state.Sigma[k], state.L_sigma[k] = A, Sigma, L
-    state.theta_version += 1
-
-
 def sample_known_features(
     state: ChainState,
     data: ARData,
@@ -230,7 +211,7 @@ def init_known_state(
         )
     for i in range(N):
         z = np.zeros(int(data.lengths[i]), dtype=np.int64)
-        whole = kernels.accumulate_stats(data.Ys[i], data.Xs[i], z, 1)
+        whole = kernels.accumulate_stats(data.design[data.demo_slice(i)], z, 1, D)
         A[Kn + i], Sigma[Kn + i], _ = draw_theta(pa, tuple(s[0] for s in whole), rng)
     features = np.zeros((N, K), dtype=bool)
     features[np.arange(N), Kn + np.arange(N)] = True
@@ -239,14 +220,15 @@ def init_known_state(
         modes=[np.full(int(T), Kn + i, dtype=np.int64) for i, T in enumerate(data.lengths)],
         A=A,
         Sigma=Sigma,
-        eta=[prior_eta(K, settings.alpha, settings.kappa, rng) for _ in range(N)],
+        eta=[np.ones((K, K)) for _ in range(N)],
         gamma=float(settings.gamma),
         alpha=float(settings.alpha),
         kappa=float(settings.kappa),
         c=float(settings.c),
         n_known=Kn,
     )
-    log_lik = kernels.ar_log_likelihoods(data.Y, data.X, state.A, state.L_sigma)
+    refresh_eta(state, rng)
+    log_lik = kernels.ar_log_likelihoods(data.design, state.A, state.L_sigma)
     for i in range(N):
         candidates = _initial_known(log_lik[data.demo_slice(i)], Kn)
         state.features[i, :Kn] = candidates
@@ -255,8 +237,9 @@ def init_known_state(
     keep[:Kn] = True
     state.keep_skills(keep)
     sample_modes(state, data, rng, log_lik[:, keep])
-    state.stats = compute_stats(state, data.Y, data.X)
-    sample_eta(state, rng)
+    state.stats = compute_stats(state, data)
+    update_parameters(state, settings, rng, theta=False, hyper=False)
+    refresh_eta(state, rng)
     return state
 
 

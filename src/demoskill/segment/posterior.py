@@ -60,7 +60,7 @@ def log_posterior(state: ChainState, data: ARData, settings: SamplerSettings) ->
         lp += log_modes_collapsed(
             state.modes[i], state.active(i), state.n_skills, state.alpha, state.kappa
         )
-    Sxx, Syx, Syy, n = compute_stats(state, data.Y, data.X)
+    Sxx, Syx, Syy, n = compute_stats(state, data)
     for k in range(state.n_skills):
         if k < nk:
             lib = (known.Sxx[k], known.Syx[k], known.Syy[k], float(known.n[k]))

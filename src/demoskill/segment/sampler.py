@@ -7,10 +7,14 @@ in :attr:`SamplerSettings.moves`:
 2. ``unique_features``: a reversible-jump birth or death per demo;
 3. ``modes``: FFBS of every demo's mode sequence;
 4. ``split_merge``: sequentially-allocated split-merge trials (collapsed);
-5. ``eta``: transition weights (Dirichlet directions, prior scale);
+5. ``eta``: transition weights (the Dirichlet directions here; the scales and auxiliary
+   entries, which carry no data, at the start of the sweep: :mod:`demoskill.segment.params`);
 6. ``theta``: AR parameters from their MNIW posterior;
 7. ``hyper``: ``gamma`` (Gibbs), ``alpha``, ``kappa``, ``c`` (Metropolis);
 8. skills no demo owns are dropped (always).
+
+Moves 5-7 are one compiled kernel call fed by random numbers drawn before it
+(:func:`demoskill.segment.params.update_parameters`).
 
 The per-skill log-likelihood matrix is computed once per sweep and shared by moves 1–3.
 """
@@ -28,15 +32,10 @@ from demoskill.exceptions import DemoskillError
 from demoskill.segment import kernels
 from demoskill.segment.ardata import ARData
 from demoskill.segment.features import sample_shared_features, sample_unique_features
-from demoskill.segment.hyper import sample_hyper
-from demoskill.segment.known import (
-    init_known_state,
-    sample_known_features,
-    sample_known_theta,
-)
+from demoskill.segment.known import init_known_state, sample_known_features
 from demoskill.segment.mniw import MNIWPrior
 from demoskill.segment.modes import sample_modes
-from demoskill.segment.params import sample_eta, sample_theta_all
+from demoskill.segment.params import refresh_eta, update_parameters
 from demoskill.segment.splitmerge import split_merge
 from demoskill.segment.state import ChainState, compute_stats
 
@@ -215,7 +214,7 @@ def skill_log_likelihoods(state: ChainState, data: ARData) -> np.ndarray:
     cached = state.cache.get("log_lik")
     if cached is not None and cached[0] is data and cached[1] == state.theta_version:
         return cached[2]
-    log_lik = kernels.ar_log_likelihoods(data.Y, data.X, state.A, state.L_sigma)
+    log_lik = kernels.ar_log_likelihoods(data.design, state.A, state.L_sigma)
     state.cache["log_lik"] = (data, state.theta_version, log_lik)
     return log_lik
 
@@ -270,9 +269,9 @@ def init_state(data: ARData, settings: SamplerSettings, rng: np.random.Generator
         kappa=float(settings.kappa),
         c=float(settings.c),
     )
-    state.stats = compute_stats(state, data.Y, data.X)
-    sample_eta(state, rng)
-    sample_theta_all(state, settings.prior, rng)
+    state.stats = compute_stats(state, data)
+    update_parameters(state, settings, rng, hyper=False)
+    refresh_eta(state, rng)
     return state
 
 
@@ -290,6 +289,8 @@ def sweep(
 ) -> ChainState:
     """One sweep of the moves in ``settings.moves`` (mutates and returns ``state``)."""
     moves = settings.moves
+    if "eta" in moves:
+        refresh_eta(state, rng)
     if {"shared_features", "unique_features", "modes"} & set(moves):
         log_lik = skill_log_likelihoods(state, data)
         demo_ll = None
@@ -301,17 +302,13 @@ def sweep(
             log_lik = sample_unique_features(state, data, settings, rng, log_lik, demo_ll)
         if "modes" in moves:
             sample_modes(state, data, rng, log_lik)
-        state.stats = compute_stats(state, data.Y, data.X)
+        state.stats = compute_stats(state, data)
     if "split_merge" in moves:
         split_merge(state, data, settings, rng)
-    if "eta" in moves:
-        sample_eta(state, rng)
-    if "theta" in moves:
-        sample_theta_all(state, settings.prior, rng)
-        if state.n_known:
-            sample_known_theta(state, settings, rng)
-    if "hyper" in moves:
-        sample_hyper(state, settings, rng)
+    if {"eta", "theta", "hyper"} & set(moves):
+        update_parameters(
+            state, settings, rng, eta="eta" in moves, theta="theta" in moves, hyper="hyper" in moves
+        )
     owned = state.features.any(axis=0)
     owned[: state.n_known] = True
     state.keep_skills(owned)

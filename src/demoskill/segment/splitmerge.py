@@ -37,7 +37,7 @@ import numpy as np
 from demoskill.segment import kernels
 from demoskill.segment.densities import log_ibp
 from demoskill.segment.mniw import MNIWPrior
-from demoskill.segment.state import ChainState, prior_eta
+from demoskill.segment.state import ChainState
 
 if TYPE_CHECKING:
     from demoskill.segment.ardata import ARData
@@ -174,10 +174,9 @@ def _split(state, data, rng, consts, k, r1, r2, z_all) -> bool:
     if not (log_a >= 0 or rng.random() < math.exp(log_a)):
         return False
     owners_b = new_F[:, K].copy()
-    etas = []
-    for _ in range(state.n_demos):
-        fresh = prior_eta(K + 1, state.alpha, state.kappa, rng)
-        etas.append((fresh[K, :K], fresh[:K, K], float(fresh[K, K])))
+    # placeholders: the eta move that must follow (REQUIRED_MOVES) redraws the owned blocks
+    # and the next sweep's refresh the auxiliary entries
+    etas = [(np.ones(K), np.ones(K), 1.0)] * state.n_demos
     state.append_skill(owners_b, state.A[k].copy(), state.Sigma[k].copy(), etas)
     state.features[:, k] = new_F[:, k]
     state.modes = new_modes

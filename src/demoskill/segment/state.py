@@ -9,7 +9,8 @@ Transition weights: ``eta[i]`` is a ``(K, K)`` array of the unnormalised weights
 :math:`\\eta^{(i)}_{jk}` of demo ``i`` for *every* skill. Only the block of the skills the
 demo owns is used (row-normalised it is the transition matrix :math:`\\pi^{(i)}`); the other
 entries are auxiliary draws from the prior :math:`\\text{Gamma}(\\alpha + \\kappa[j = k], 1)`,
-refreshed every sweep, which the feature flips and births use when they switch a skill on.
+refreshed at the start of every sweep (:func:`demoskill.segment.params.refresh_eta`), which the
+feature flips use when they switch a skill on.
 
 Known skills (a skill library, later): the first ``n_known`` columns may be held fixed by the
 moves; today ``n_known`` is always 0.
@@ -18,11 +19,15 @@ moves; today ``n_known`` is always 0.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from demoskill.exceptions import SegmentationError
 from demoskill.segment import kernels
+
+if TYPE_CHECKING:
+    from demoskill.segment.ardata import ARData
 
 
 @dataclass(eq=False)
@@ -164,24 +169,12 @@ class ChainState:
             self.stats = tuple(s[keep] for s in self.stats)  # type: ignore[assignment]
 
 
-def prior_eta(K: int, alpha: float, kappa: float, rng: np.random.Generator) -> np.ndarray:
-    """``(K, K)`` independent prior draws :math:`\\text{Gamma}(\\alpha + \\kappa[j=k], 1)`."""
-    shape = np.full((K, K), alpha)
-    shape[np.diag_indices(K)] += kappa
-    return _positive(rng.gamma(shape))
-
-
-def _positive(x: np.ndarray) -> np.ndarray:
-    # a Gamma draw with a tiny shape can underflow to exactly 0; keep logs finite
-    return np.maximum(x, np.finfo(float).tiny)
-
-
 def compute_stats(
-    state: ChainState, Y: np.ndarray, X: np.ndarray
+    state: ChainState, data: ARData
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Sufficient statistics of every skill from the concatenated modes."""
     z = np.concatenate(state.modes).astype(np.int64)
-    return kernels.accumulate_stats(Y, X, z, state.n_skills)
+    return kernels.accumulate_stats(data.design, z, state.n_skills, data.n_dims)
 
 
 def transition_counts(z: np.ndarray, active: np.ndarray, K: int) -> np.ndarray:

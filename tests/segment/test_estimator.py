@@ -53,7 +53,12 @@ def test_fit_returns_one_label_per_row(rng: np.random.Generator) -> None:
     assert len(seg.chains) == 2 and 0 <= seg.best_chain < 2
     lps = [c.log_posterior for c in seg.chains]
     assert seg.best_chain == int(np.argmax(lps))
-    assert all(c.log_likelihood_trace.shape == (15,) for c in seg.chains)
+    # recorded after sweeps 10 and 15 (trace_every = 10, and the last)
+    assert all(c.log_likelihood_trace.shape == (2,) for c in seg.chains)
+    assert all(c.n_skills_trace.shape == (15,) for c in seg.chains)
+    assert all(
+        c.log_likelihood_trace[-1] == pytest.approx(c.log_likelihood, abs=1e-9) for c in seg.chains
+    )
     other = model.segmentation(chain=1 - seg.best_chain)
     assert other.best_chain == seg.best_chain
     # channels a, b are no pose: every channel scaled as in the paper

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
 from scipy import stats
@@ -38,108 +36,6 @@ def test_ar_log_likelihoods_match_numpy_and_scipy(rng: np.random.Generator) -> N
     k = 2
     direct = stats.multivariate_normal(np.zeros(3), Sigma[k]).logpdf(Y - X @ A[k].T)
     np.testing.assert_allclose(fast[:, k], direct, atol=1e-10)
-
-
-def test_forward_filter_matches_numpy(rng: np.random.Generator) -> None:
-    log_lik, _, trans = _random_hmm(rng, 30, 4)
-    alpha, log_norm = kernels.forward_filter(log_lik, trans)
-    alpha_ref, log_norm_ref = kernels.forward_filter_numpy(log_lik, trans)
-    np.testing.assert_allclose(alpha, alpha_ref, atol=1e-10)
-    np.testing.assert_allclose(log_norm, log_norm_ref, atol=1e-10)
-
-
-def test_forward_total_equals_sum_over_all_paths(rng: np.random.Generator) -> None:
-    T, K = 5, 3
-    log_lik, _, trans = _random_hmm(rng, T, K)
-    total = -np.inf
-    for path in itertools.product(range(K), repeat=T):
-        lp = -np.log(K) + log_lik[0, path[0]]
-        for t in range(1, T):
-            lp += np.log(trans[path[t - 1], path[t]]) + log_lik[t, path[t]]
-        total = np.logaddexp(total, lp)
-    _, log_norm = kernels.forward_filter(log_lik, trans)
-    assert log_norm.sum() == pytest.approx(total, abs=1e-10)
-
-
-def test_forward_log_likelihood_on_active_subset(rng: np.random.Generator) -> None:
-    log_lik, eta, _ = _random_hmm(rng, 50, 6)
-    active = np.array([0, 2, 5], dtype=np.int64)
-    fast = kernels.forward_log_likelihood(log_lik, eta, active)
-    ref = kernels.forward_log_likelihood_numpy(log_lik, eta, active)
-    assert fast == pytest.approx(ref, abs=1e-10)
-    lik, shift = kernels.scaled_likelihoods(log_lik)
-    scaled = kernels.forward_log_likelihood_scaled(lik, shift, log_lik, eta, active)
-    assert scaled == pytest.approx(ref, abs=1e-10)
-
-
-def test_scaled_forward_survives_underflow(rng: np.random.Generator) -> None:
-    # an unowned skill dominates by 2000 nats: exp(-2000) underflows; the fallback must not
-    log_lik, eta, _ = _random_hmm(rng, 20, 4)
-    log_lik[:, 3] = log_lik[:, :3].max() + 2000.0
-    active = np.array([0, 1, 2], dtype=np.int64)
-    lik, shift = kernels.scaled_likelihoods(log_lik)
-    scaled = kernels.forward_log_likelihood_scaled(lik, shift, log_lik, eta, active)
-    ref = kernels.forward_log_likelihood_numpy(log_lik, eta, active)
-    assert np.isfinite(scaled)
-    assert scaled == pytest.approx(ref, abs=1e-10)
-
-
-def test_shared_flips_match_numpy(rng: np.random.Generator) -> None:
-    # log_lik of scale 1 so that some flips are accepted and some rejected
-    accepted = rejected = 0
-    for _ in range(20):
-        K = 7
-        log_lik = rng.standard_normal((40, K))
-        eta = rng.gamma(1.0, size=(K, K))
-        owned = rng.random(K) < 0.5
-        owned[0] = True
-        m_other = rng.integers(0, 3, size=K).astype(float)
-        log_u = np.log(rng.random(K))
-        lik, shift = kernels.scaled_likelihoods(log_lik)
-        fast_owned, ref_owned = owned.copy(), owned.copy()
-        fast = kernels.shared_flips(lik, shift, log_lik, eta, fast_owned, m_other, 4.0, log_u, 1)
-        ref = kernels.shared_flips_numpy(log_lik, eta, ref_owned, m_other, 4.0, log_u, 1)
-        np.testing.assert_array_equal(fast_owned, ref_owned)
-        assert fast == pytest.approx(ref, abs=1e-10)
-        assert fast_owned.any() and fast_owned[0] == owned[0]  # skill 0 below `first`
-        assert np.all(fast_owned[m_other == 0] == owned[m_other == 0])
-        changed = fast_owned != owned
-        accepted += int(changed.sum())
-        rejected += int(((m_other > 0) & ~changed)[1:].sum())
-    assert accepted > 0 and rejected > 0
-
-
-def test_backward_sample_matches_numpy(rng: np.random.Generator) -> None:
-    log_lik, _, trans = _random_hmm(rng, 60, 4)
-    alpha, _ = kernels.forward_filter(log_lik, trans)
-    for _ in range(5):
-        u = rng.random(60)
-        np.testing.assert_array_equal(
-            kernels.backward_sample(alpha, trans, u), kernels.backward_sample_numpy(alpha, trans, u)
-        )
-
-
-def test_ffbs_frequencies_match_exact_posterior(rng: np.random.Generator) -> None:
-    T, K = 4, 2
-    log_lik, _, trans = _random_hmm(rng, T, K)
-    log_lik *= 0.3
-    paths = list(itertools.product(range(K), repeat=T))
-    logp = []
-    for path in paths:
-        lp = -np.log(K) + log_lik[0, path[0]]
-        for t in range(1, T):
-            lp += np.log(trans[path[t - 1], path[t]]) + log_lik[t, path[t]]
-        logp.append(lp)
-    exact = np.exp(np.array(logp) - np.logaddexp.reduce(logp))
-    alpha, _ = kernels.forward_filter(log_lik, trans)
-    n = 20000
-    index = {p: i for i, p in enumerate(paths)}
-    counts = np.zeros(len(paths))
-    u = rng.random((n, T))
-    for s in range(n):
-        counts[index[tuple(kernels.backward_sample(alpha, trans, u[s]))]] += 1
-    chi2 = stats.chisquare(counts, n * exact)
-    assert chi2.pvalue > 1e-3
 
 
 def test_accumulate_stats_matches_numpy(rng: np.random.Generator) -> None:

@@ -10,7 +10,7 @@ import pytest
 from scipy.special import gammaln
 
 from demoskill.exceptions import DemoskillError, SegmentationError
-from demoskill.segment import kernels
+from demoskill.segment import forward, kernels
 from demoskill.segment.ardata import make_ar_data
 from demoskill.segment.densities import (
     log_dirichlet_rows,
@@ -213,7 +213,7 @@ def test_log_likelihood_is_the_forward_sum(rng: np.random.Generator) -> None:
     state = init_state(data, settings, rng)
     ll = kernels.ar_log_likelihoods_numpy(data.Y, data.X, state.A, state.L_sigma)
     expected = sum(
-        kernels.forward_log_likelihood_numpy(ll[data.demo_slice(i)], state.eta[i], state.active(i))
+        forward.forward_log_likelihood_numpy(ll[data.demo_slice(i)], state.eta[i], state.active(i))
         for i in range(data.n_demos)
     )
     assert log_likelihood(state, data) == pytest.approx(expected, abs=1e-8)

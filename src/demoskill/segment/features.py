@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from demoskill.segment import kernels
+from demoskill.segment import forward, kernels
 from demoskill.segment.params import draw_theta
 from demoskill.segment.state import ChainState
 
@@ -47,7 +47,7 @@ if TYPE_CHECKING:
 
 def demo_log_likelihood(log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray) -> float:
     """:math:`\\log p(y^{(i)} | F_i, \\theta, \\eta^{(i)})` (forward algorithm)."""
-    return float(kernels.forward_log_likelihood(log_lik, eta, active.astype(np.int64)))
+    return float(forward.forward_log_likelihood(log_lik, eta, active.astype(np.int64)))
 
 
 def sample_shared_features(
@@ -56,29 +56,27 @@ def sample_shared_features(
     settings: SamplerSettings,
     rng: np.random.Generator,
     log_lik: np.ndarray,
-) -> np.ndarray:
-    r"""One MH flip per (demo, skill owned by another demo); demos in random order.
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""One MH flip per (demo, skill owned by another demo); demos in random order, every
+    flip of every demo in one kernel call (:func:`forward.shared_flips`).
 
-    Returns each demo's final :math:`\log p(y^{(i)} | F_i, \theta, \eta^{(i)})`.
+    Returns
+    -------
+    demo_ll : (N,)
+        Each demo's final :math:`\log p(y^{(i)} | F_i, \theta, \eta^{(i)})`.
+    messages : (n_steps, K + 1)
+        Each demo's filtered marginals under its final features (for FFBS).
     """
-    N = state.n_demos
-    F = state.features
-    denom = N + state.c - 1.0
-    lik, shift = kernels.scaled_likelihoods(log_lik)
-    demo_ll = np.empty(N)
-    for i in rng.permutation(N):
-        sl = data.demo_slice(i)
-        rows, lik_i, shift_i = log_lik[sl], lik[sl], shift[sl]
-        m_other = (F.sum(axis=0) - F[i]).astype(float)
-        log_u = np.log1p(-rng.random(F.shape[1]))  # log of uniforms on (0, 1]
-        owned = np.ascontiguousarray(F[i])
-        # every flip in one kernel call; it never removes the demo's last skill
-        ll = kernels.shared_flips(
-            lik_i, shift_i, rows, state.eta[i], owned, m_other, denom, log_u, state.n_known
-        )
-        F[i] = owned
-        demo_ll[i] = ll
-    return demo_ll
+    N, K = state.features.shape
+    lik, shift = forward.scaled_likelihoods(log_lik)
+    order = rng.permutation(N)
+    log_u = np.log1p(-rng.random((N, K)))  # logs of uniforms on (0, 1]
+    messages = np.empty((log_lik.shape[0], K + 1))
+    demo_ll = forward.shared_flips(
+        lik, shift, log_lik, data.offsets, np.stack(state.eta), state.features, order, log_u,
+        N + state.c - 1.0, state.n_known, messages,
+    )  # fmt: skip
+    return demo_ll, messages
 
 
 def _birth_probability(state: ChainState, i: int, unique: np.ndarray) -> float:
@@ -136,13 +134,16 @@ def sample_unique_features(
     rng: np.random.Generator,
     log_lik: np.ndarray,
     demo_ll: np.ndarray | None = None,
-) -> np.ndarray:
-    """One reversible-jump birth or death per demo; returns the updated ``log_lik``.
+) -> tuple[np.ndarray, np.ndarray]:
+    """One reversible-jump birth or death per demo.
 
-    ``demo_ll`` are the demos' current log-likelihoods if known (from the flips).
+    ``demo_ll`` are the demos' current log-likelihoods if known (from the flips). Returns the
+    updated ``log_lik`` and which demos' features changed.
     """
     N = state.n_demos
+    changed = np.zeros(N, dtype=bool)
     for i in range(N):
+        before = state.n_skills, int(state.features[i].sum())
         unique = _unique_skills(state, i)
         p_birth = _birth_probability(state, i, unique)
         lam = state.gamma * state.c / (state.c + N - 1.0)
@@ -158,7 +159,8 @@ def sample_unique_features(
                                  log_q, draw, ll)  # fmt: skip
         else:
             log_lik = _try_death(state, data, settings, rng, log_lik, i, unique, lam, log_q, ll)
-    return log_lik
+        changed[i] = (state.n_skills, int(state.features[i].sum())) != before
+    return log_lik, changed
 
 
 def _try_birth(state, data, settings, rng, log_lik, i, unique, p_birth, lam, log_q, draw, ll):

@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from demoskill.exceptions import SegmentationError
-from demoskill.segment import kernels
+from demoskill.segment import forward, kernels
 from demoskill.segment.modes import sample_modes
 from demoskill.segment.params import draw_theta, refresh_eta, update_parameters
 from demoskill.segment.result import compact_labels, padded_modes
@@ -164,13 +164,14 @@ def sample_known_features(
     F = state.features
     N = state.n_demos
     denom = known.n_library_demos + N + state.c - 1.0
-    lik, shift = kernels.scaled_likelihoods(log_lik)
+    lik, shift = forward.scaled_likelihoods(log_lik)
+    no_messages = np.empty((0, 0))
     for i in rng.permutation(N):
         sl = data.demo_slice(i)
         rows, lik_i, shift_i = log_lik[sl], lik[sl], shift[sl]
         eta = state.eta[i]
-        ll = kernels.forward_log_likelihood_scaled(
-            lik_i, shift_i, rows, eta, state.active(i).astype(np.int64)
+        ll = forward.forward_scaled(
+            lik_i, shift_i, rows, eta, state.active(i).astype(np.int64), no_messages
         )
         for k in rng.permutation(state.n_known):
             owned = bool(F[i, k])
@@ -179,8 +180,8 @@ def sample_known_features(
             m = float(known.demo_counts[k] + F[:, k].sum() - F[i, k])
             log_odds = float(np.log(m) - np.log(denom - m))
             F[i, k] = not owned
-            ll_new = kernels.forward_log_likelihood_scaled(
-                lik_i, shift_i, rows, eta, np.flatnonzero(F[i])
+            ll_new = forward.forward_scaled(
+                lik_i, shift_i, rows, eta, np.flatnonzero(F[i]), no_messages
             )
             log_a = (-log_odds if owned else log_odds) + ll_new - ll
             if log_a >= 0 or rng.random() < np.exp(log_a):

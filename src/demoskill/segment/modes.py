@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from demoskill.segment import kernels
+from demoskill.segment import forward
 from demoskill.segment.state import ChainState
 
 if TYPE_CHECKING:
@@ -20,14 +20,26 @@ if TYPE_CHECKING:
 
 
 def sample_modes(
-    state: ChainState, data: ARData, rng: np.random.Generator, log_lik: np.ndarray
+    state: ChainState,
+    data: ARData,
+    rng: np.random.Generator,
+    log_lik: np.ndarray,
+    messages: np.ndarray | None = None,
+    valid: np.ndarray | None = None,
 ) -> None:
-    """Redraw every demo's mode sequence in place."""
+    """Redraw every demo's mode sequence in place.
+
+    ``messages`` (n_steps, >= K_i) are filtered marginals already computed under the demo's
+    current features and ``eta`` (by the shared-feature flips) for the demos where ``valid``
+    is true: those need only the backward draw.
+    """
+    u = rng.random(log_lik.shape[0])
     for i in range(state.n_demos):
+        sl = data.demo_slice(i)
         active = state.active(i).astype(np.int64)
-        trans = kernels.transition_matrix(state.eta[i], active)
-        alpha, _ = kernels.forward_filter(
-            np.ascontiguousarray(log_lik[data.demo_slice(i)][:, active]), trans
-        )
-        u = rng.random(alpha.shape[0])
-        state.modes[i] = active[kernels.backward_sample(alpha, trans, u)]
+        trans = forward.transition_matrix(state.eta[i], active)
+        if messages is not None and valid is not None and valid[i]:
+            alpha = messages[sl]
+        else:
+            alpha, _ = forward.forward_filter(np.ascontiguousarray(log_lik[sl][:, active]), trans)
+        state.modes[i] = active[forward.backward_sample(alpha, trans, u[sl])]

@@ -100,6 +100,9 @@ class ChainSummary:
 
     ``log_likelihood`` is :math:`\\log p(y \\mid F, \\theta, \\eta)` of the final state and
     ``log_posterior`` its collapsed log posterior (:mod:`demoskill.segment.posterior`).
+    ``log_likelihood_trace`` holds that likelihood after every ``settings["trace_every"]``-th
+    sweep and after the last (``sampler.trace_sweeps``); ``n_skills_trace`` ``K+`` after every
+    sweep.
     """
 
     seed: int

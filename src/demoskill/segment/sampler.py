@@ -29,7 +29,7 @@ import numpy as np
 
 from demoskill._random import SeedLike, as_generator
 from demoskill.exceptions import DemoskillError
-from demoskill.segment import kernels
+from demoskill.segment import forward, kernels
 from demoskill.segment.ardata import ARData
 from demoskill.segment.features import sample_shared_features, sample_unique_features
 from demoskill.segment.known import init_known_state, sample_known_features
@@ -94,6 +94,10 @@ class SamplerSettings:
     known : KnownSkills or None
         Library skills used as the first ``n_known`` fixed features
         (:mod:`demoskill.segment.known`); ``None`` for none.
+    trace_every : int
+        :func:`run_chain` records :math:`\\log p(y \\mid F, \\theta, \\eta)` after every
+        ``trace_every``-th sweep and after the last (a forward pass per demo each time; only
+        the final value selects chains).
     """
 
     prior: MNIWPrior
@@ -117,6 +121,7 @@ class SamplerSettings:
     hyper_step: float = 0.3
     hyper_mh_steps: int = 3
     known: Any = None
+    trace_every: int = 10
 
     def validate(self) -> None:
         """Raise :class:`DemoskillError` naming the first bad setting."""
@@ -166,6 +171,12 @@ class SamplerSettings:
             )
         if self.init not in INITS:
             raise DemoskillError(f"init must be one of {INITS}; got {self.init!r}")
+        if isinstance(self.trace_every, bool) or not (
+            isinstance(self.trace_every, int | np.integer) and self.trace_every >= 1
+        ):
+            raise DemoskillError(
+                f"trace_every must be a positive integer; got {self.trace_every!r}"
+            )
         if int(self.split_merge_trials) < 0:
             raise DemoskillError(
                 f"split_merge_trials must be >= 0; got {self.split_merge_trials!r}"
@@ -195,7 +206,12 @@ class SamplerSettings:
 
 @dataclass(frozen=True, eq=False)
 class ChainResult:
-    """A finished chain: its final state and per-sweep traces."""
+    """A finished chain: its final state and traces.
+
+    ``n_skills_trace[s]`` is ``K+`` after sweep ``s``; ``log_likelihood_trace[j]`` is
+    :func:`log_likelihood` after sweep ``trace_sweeps[j]`` (every ``trace_every``-th sweep and
+    the last, 1-based).
+    """
 
     state: ChainState
     log_likelihood_trace: np.ndarray
@@ -227,7 +243,7 @@ def log_likelihood(state: ChainState, data: ARData) -> float:
     log_lik = skill_log_likelihoods(state, data)
     return float(
         sum(
-            kernels.forward_log_likelihood(
+            forward.forward_log_likelihood(
                 log_lik[data.demo_slice(i)], state.eta[i], state.active(i).astype(np.int64)
             )
             for i in range(state.n_demos)
@@ -293,15 +309,18 @@ def sweep(
         refresh_eta(state, rng)
     if {"shared_features", "unique_features", "modes"} & set(moves):
         log_lik = skill_log_likelihoods(state, data)
-        demo_ll = None
+        demo_ll, messages, valid = None, None, None
         if "shared_features" in moves:
             if state.n_known:
                 sample_known_features(state, data, settings, rng, log_lik)
-            demo_ll = sample_shared_features(state, data, settings, rng, log_lik)
+            demo_ll, messages = sample_shared_features(state, data, settings, rng, log_lik)
+            valid = np.ones(state.n_demos, dtype=bool)
         if "unique_features" in moves:
-            log_lik = sample_unique_features(state, data, settings, rng, log_lik, demo_ll)
+            log_lik, changed = sample_unique_features(state, data, settings, rng, log_lik, demo_ll)
+            if valid is not None:
+                valid &= ~changed
         if "modes" in moves:
-            sample_modes(state, data, rng, log_lik)
+            sample_modes(state, data, rng, log_lik, messages, valid)
         state.stats = compute_stats(state, data)
     if "split_merge" in moves:
         split_merge(state, data, settings, rng)
@@ -334,17 +353,29 @@ def run_chain(
     Returns
     -------
     ChainResult
-        Final state, ``log_likelihood`` (:func:`log_likelihood`) and ``K+`` after each sweep.
+        Final state, ``log_likelihood`` (:func:`log_likelihood`) every
+        ``settings.trace_every`` sweeps and at the last (:func:`trace_sweeps`), and ``K+``
+        after each sweep.
     """
     settings.validate()
     rng = as_generator(seed)
     state = init_state(data, settings, rng)
-    ll_trace = np.empty(int(iters))
+    recorded = set(trace_sweeps(int(iters), settings.trace_every).tolist())
+    ll_trace = []
     k_trace = np.empty(int(iters), dtype=np.int64)
     for it in range(int(iters)):
         sweep(state, data, settings, rng)
-        ll_trace[it] = log_likelihood(state, data)
+        if it + 1 in recorded:
+            ll_trace.append(log_likelihood(state, data))
         k_trace[it] = state.n_skills
         if callback is not None:
             callback(it, state)
-    return ChainResult(state, ll_trace, k_trace)
+    return ChainResult(state, np.array(ll_trace), k_trace)
+
+
+def trace_sweeps(iters: int, every: int) -> np.ndarray:
+    """The sweeps (1-based) after which :func:`run_chain` records the log likelihood."""
+    sweeps = np.arange(every, iters + 1, every)
+    if iters >= 1 and (sweeps.size == 0 or sweeps[-1] != iters):
+        sweeps = np.append(sweeps, iters)
+    return sweeps.astype(np.int64)

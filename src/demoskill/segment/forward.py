@@ -1,0 +1,541 @@
+"""Forward passes of a demo's HMM over the skills it owns, and the backward draw of FFBS.
+
+Every pass is the normalised forward recursion with a uniform initial distribution,
+
+.. math::
+
+    \\hat\\alpha_1 \\propto \\tfrac{1}{K_i} p(y_1|k), \\quad
+    \\hat\\alpha_t(k) \\propto \\textstyle\\sum_j \\hat\\alpha_{t-1}(j) P_{jk}\\, p(y_t|k),
+    \\quad \\log p(y_{1:T}) = \\sum_t \\log c_t,
+
+with :math:`P` the row-normalised block of the demo's transition weights ``eta`` over its
+skills (Fox et al. 2009). The kernels:
+
+- :func:`forward_filter`, :func:`forward_log_likelihood`: the recursion in log-sum-exp form from
+  the log densities (one exponential per step and skill);
+- :func:`scaled_likelihoods` once per sweep, then :func:`forward_scaled`: the densities
+  exponentiated once against the row maximum over all skills, so a pass multiplies, keeps the
+  running product of the normalisers and takes a logarithm only when it would underflow (a
+  step where the demo's skills all underflow is redone from the log densities);
+- :func:`forward_candidates`: the passes of many feature sets that each differ from the demo's
+  by one skill (the shared-feature flips), all in one sweep over the steps;
+- :func:`shared_flips`: every shared-feature flip of every demo, the flips of a demo batched
+  (exact: after an accepted flip the remaining candidates are recomputed from the new set);
+  it leaves each demo's filtered marginals for FFBS;
+- :func:`backward_sample`: the backward draw of forward-filtering backward-sampling.
+
+Random numbers come in drawn by NumPy; the ``*_numpy`` functions are the references the tests
+compare against.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+_jit = numba.njit(cache=True, nogil=True)
+#: Reassociation and contraction only (no assumptions about infinities or NaN), so that the
+#: loops over flip candidates vectorise.
+_jit_vector = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "arcp", "nsz"})
+
+#: A step whose scaled total falls below this is redone from the log densities.
+_UNDERFLOW = 1e-280
+#: The running product of normalisers is folded into the log sum below this.
+_FOLD = 1e-250
+
+
+# -- log-sum-exp recursions ---------------------------------------------------------------------
+@_jit
+def forward_filter(log_lik: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The recursion from log densities ``(T, K)`` and a row-stochastic ``trans`` (K, K).
+
+    Returns
+    -------
+    alpha : (T, K) filtered marginals :math:`p(z_t | y_{1:t})`.
+    log_norm : (T,) the log normalisers :math:`\\log c_t`.
+    """
+    T, K = log_lik.shape
+    alpha = np.empty((T, K))
+    log_norm = np.empty(T)
+    lik = np.empty(K)
+    for t in range(T):
+        m = log_lik[t, 0]
+        for k in range(1, K):
+            if log_lik[t, k] > m:
+                m = log_lik[t, k]
+        for k in range(K):
+            lik[k] = math.exp(log_lik[t, k] - m)
+        total = 0.0
+        for k in range(K):
+            if t == 0:
+                pred = 1.0 / K
+            else:
+                pred = 0.0
+                for j in range(K):
+                    pred += alpha[t - 1, j] * trans[j, k]
+            alpha[t, k] = pred * lik[k]
+            total += alpha[t, k]
+        for k in range(K):
+            alpha[t, k] /= total
+        log_norm[t] = math.log(total) + m
+    return alpha, log_norm
+
+
+def forward_filter_numpy(log_lik: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """NumPy reference of :func:`forward_filter` (log-sum-exp recursion, then normalised)."""
+    from scipy.special import logsumexp
+
+    T, K = log_lik.shape
+    log_trans = np.log(trans)
+    log_alpha = np.empty((T, K))  # unnormalised log p(y_{1:t}, z_t)
+    log_alpha[0] = -np.log(K) + log_lik[0]
+    for t in range(1, T):
+        log_alpha[t] = logsumexp(log_alpha[t - 1][:, None] + log_trans, axis=0) + log_lik[t]
+    log_evidence = logsumexp(log_alpha, axis=1)
+    alpha = np.exp(log_alpha - log_evidence[:, None])
+    log_norm = np.diff(np.concatenate([[0.0], log_evidence]))
+    return alpha, log_norm
+
+
+@_jit
+def transition_matrix(eta: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """Row-normalised ``η[active][:, active]``: the demo's transition matrix π."""
+    Ka = active.shape[0]
+    P = np.empty((Ka, Ka))
+    for a in range(Ka):
+        s = 0.0
+        for b in range(Ka):
+            P[a, b] = eta[active[a], active[b]]
+            s += P[a, b]
+        for b in range(Ka):
+            P[a, b] /= s
+    return P
+
+
+@_jit
+def forward_log_likelihood(log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray) -> float:
+    """:math:`\\log p(y^{(i)} | F, \\theta, \\eta)` over the active skills, z marginalised.
+
+    Parameters
+    ----------
+    log_lik : (T, K) the demo's rows of the likelihood matrix (all skills).
+    eta : (K, K) the demo's transition weights. active : (K_i,) skill indices.
+    """
+    T = log_lik.shape[0]
+    Ka = active.shape[0]
+    P = transition_matrix(eta, active)
+    prev = np.empty(Ka)
+    cur = np.empty(Ka)
+    total_log = 0.0
+    for t in range(T):
+        m = log_lik[t, active[0]]
+        for a in range(1, Ka):
+            v = log_lik[t, active[a]]
+            if v > m:
+                m = v
+        total = 0.0
+        for b in range(Ka):
+            if t == 0:
+                pred = 1.0 / Ka
+            else:
+                pred = 0.0
+                for a in range(Ka):
+                    pred += prev[a] * P[a, b]
+            cur[b] = pred * math.exp(log_lik[t, active[b]] - m)
+            total += cur[b]
+        for b in range(Ka):
+            prev[b] = cur[b] / total
+        total_log += math.log(total) + m
+    return total_log
+
+
+def forward_log_likelihood_numpy(log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray) -> float:
+    """NumPy reference of :func:`forward_log_likelihood`."""
+    sub = eta[np.ix_(active, active)]
+    trans = sub / sub.sum(axis=1, keepdims=True)
+    _, log_norm = forward_filter_numpy(log_lik[:, active], trans)
+    return float(log_norm.sum())
+
+
+# -- scaled recursions --------------------------------------------------------------------------
+@_jit
+def scaled_likelihoods(log_lik: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``lik[t, k] = exp(log_lik[t, k] - shift[t])`` with ``shift[t] = max_k log_lik[t, k]``."""
+    T, K = log_lik.shape
+    lik = np.empty((T, K))
+    shift = np.empty(T)
+    for t in range(T):
+        m = -np.inf
+        for k in range(K):
+            if log_lik[t, k] > m:
+                m = log_lik[t, k]
+        shift[t] = m
+        for k in range(K):
+            lik[t, k] = math.exp(log_lik[t, k] - m)
+    return lik, shift
+
+
+@_jit
+def forward_scaled(
+    lik: np.ndarray,
+    shift: np.ndarray,
+    log_lik: np.ndarray,
+    eta: np.ndarray,
+    active: np.ndarray,
+    messages: np.ndarray,
+) -> float:
+    """:func:`forward_log_likelihood` from :func:`scaled_likelihoods` of the demo's rows.
+
+    One reciprocal and no logarithm per step: the normalisers' running product is folded
+    into the log sum only when it nears underflow. If ``messages`` has rows, the filtered
+    marginals go to ``messages[:, :K_i]`` (for FFBS).
+    """
+    T = lik.shape[0]
+    Ka = active.shape[0]
+    P = transition_matrix(eta, active)
+    store = messages.shape[0] > 0
+    prev = np.empty(Ka)
+    pred = np.empty(Ka)
+    post = np.empty(Ka)
+    log_sum = 0.0
+    product = 1.0
+    for t in range(T):
+        log_sum += shift[t]
+        if t == 0:
+            for b in range(Ka):
+                pred[b] = 1.0 / Ka
+        else:
+            for b in range(Ka):
+                pred[b] = 0.0
+            for a in range(Ka):
+                pa = prev[a]
+                for b in range(Ka):
+                    pred[b] += pa * P[a, b]
+        total = 0.0
+        for b in range(Ka):
+            post[b] = pred[b] * lik[t, active[b]]
+            total += post[b]
+        if total > _UNDERFLOW:
+            product *= total
+            if product < _FOLD:
+                log_sum += math.log(product)
+                product = 1.0
+        else:  # the demo's skills all underflow against the row maximum: own shift
+            m = log_lik[t, active[0]]
+            for a in range(1, Ka):
+                m = max(m, log_lik[t, active[a]])
+            total = 0.0
+            for b in range(Ka):
+                post[b] = pred[b] * math.exp(log_lik[t, active[b]] - m)
+                total += post[b]
+            log_sum += m - shift[t] + math.log(total)
+        inv = 1.0 / total
+        for b in range(Ka):
+            prev[b] = post[b] * inv
+        if store:
+            for b in range(Ka):
+                messages[t, b] = prev[b]
+    return log_sum + math.log(product)
+
+
+@_jit_vector
+def forward_candidates(
+    lik: np.ndarray,
+    shift: np.ndarray,
+    log_lik: np.ndarray,
+    eta: np.ndarray,
+    owned: np.ndarray,
+    candidates: np.ndarray,
+) -> np.ndarray:
+    """:func:`forward_scaled` of every feature set ``owned`` with ``candidates[c]`` toggled.
+
+    All sets live on the owned skills ``O`` plus one slot for an added skill, so the
+    prediction of every candidate is a product with the same block ``η[O, O]`` (the loops
+    over candidates are innermost and vectorise) plus the added skill's row and column.
+
+    Returns
+    -------
+    ndarray, shape (C,)
+        :math:`\\log p(y | F')` of each candidate.
+    """
+    T = lik.shape[0]
+    C = candidates.shape[0]
+    O = np.flatnonzero(owned)
+    Ka = O.shape[0]
+    pos = np.full(owned.shape[0], -1, dtype=np.int64)
+    for a in range(Ka):
+        pos[O[a]] = a
+    H = np.empty((Ka, Ka))
+    for a in range(Ka):
+        for b in range(Ka):
+            H[a, b] = eta[O[a], O[b]]
+    # per candidate: which owned skills remain, the added skill's weights, row normalisers
+    mask = np.ones((Ka + 1, C))
+    into = np.zeros((Ka, C))  # η[a, k]: owned a -> added k
+    out_of = np.zeros((Ka, C))  # η[k, a]
+    self_k = np.zeros(C)
+    inv_rows = np.zeros((Ka + 1, C))
+    size = np.zeros(C)
+    for c in range(C):
+        k = candidates[c]
+        if owned[k]:
+            mask[pos[k], c] = 0.0
+            mask[Ka, c] = 0.0
+        else:
+            for a in range(Ka):
+                into[a, c] = eta[O[a], k]
+                out_of[a, c] = eta[k, O[a]]
+            self_k[c] = eta[k, k]
+        for a in range(Ka):
+            if mask[a, c] > 0:
+                s = into[a, c]
+                for b in range(Ka):
+                    s += H[a, b] * mask[b, c]
+                inv_rows[a, c] = 1.0 / s
+        if mask[Ka, c] > 0:
+            s = self_k[c]
+            for b in range(Ka):
+                s += out_of[b, c]
+            inv_rows[Ka, c] = 1.0 / s
+        for a in range(Ka + 1):
+            size[c] += mask[a, c]
+    q = np.zeros((Ka + 1, C))  # filtered marginals over the row normalisers
+    pred = np.empty((Ka + 1, C))
+    post = np.empty((Ka + 1, C))
+    lik_k = np.empty(C)
+    total = np.empty(C)
+    log_sum = np.zeros(C)
+    product = np.ones(C)
+    for t in range(T):
+        if t == 0:
+            for b in range(Ka + 1):
+                for c in range(C):
+                    pred[b, c] = mask[b, c] / size[c]
+        else:
+            for b in range(Ka + 1):
+                for c in range(C):
+                    pred[b, c] = 0.0
+            for a in range(Ka):
+                for b in range(Ka):
+                    h = H[a, b]
+                    for c in range(C):
+                        pred[b, c] += q[a, c] * h
+            for a in range(Ka):
+                for c in range(C):
+                    pred[Ka, c] += q[a, c] * into[a, c]
+                    pred[a, c] += q[Ka, c] * out_of[a, c]
+            for c in range(C):
+                pred[Ka, c] += q[Ka, c] * self_k[c]
+        for c in range(C):
+            lik_k[c] = lik[t, candidates[c]] * mask[Ka, c]
+            total[c] = 0.0
+        for b in range(Ka):
+            row = lik[t, O[b]]
+            for c in range(C):
+                v = pred[b, c] * row * mask[b, c]
+                post[b, c] = v
+                total[c] += v
+        for c in range(C):
+            v = pred[Ka, c] * lik_k[c]
+            post[Ka, c] = v
+            total[c] += v
+        for c in range(C):
+            if total[c] > _UNDERFLOW:
+                product[c] *= total[c]
+                if product[c] < _FOLD:
+                    log_sum[c] += math.log(product[c])
+                    product[c] = 1.0
+            else:
+                total[c], m = _rescue(post, pred, mask, log_lik, t, O, candidates[c], c)
+                log_sum[c] += m - shift[t] + math.log(total[c])
+            total[c] = 1.0 / total[c]
+        for b in range(Ka + 1):
+            for c in range(C):
+                q[b, c] = post[b, c] * total[c] * inv_rows[b, c]
+    out = np.empty(C)
+    shift_sum = 0.0
+    for t in range(T):
+        shift_sum += shift[t]
+    for c in range(C):
+        out[c] = shift_sum + log_sum[c] + math.log(product[c])
+    return out
+
+
+@_jit
+def _rescue(post, pred, mask, log_lik, t, O, k, c) -> tuple[float, float]:
+    """Step ``t`` of candidate ``c`` redone from the log densities with its own shift ``m``
+    (its skills all underflow against the row maximum): rewrites ``post[:, c]``, returns the
+    new total and ``m``."""
+    Ka = O.shape[0]
+    m = -np.inf
+    for b in range(Ka):
+        if mask[b, c] > 0:
+            m = max(m, log_lik[t, O[b]])
+    if mask[Ka, c] > 0:
+        m = max(m, log_lik[t, k])
+    total = 0.0
+    for b in range(Ka):
+        v = pred[b, c] * math.exp(log_lik[t, O[b]] - m) if mask[b, c] > 0 else 0.0
+        post[b, c] = v
+        total += v
+    v = pred[Ka, c] * math.exp(log_lik[t, k] - m) if mask[Ka, c] > 0 else 0.0
+    post[Ka, c] = v
+    return total + v, m
+
+
+# -- the shared-feature flips -------------------------------------------------------------------
+@_jit
+def shared_flips(
+    lik: np.ndarray,
+    shift: np.ndarray,
+    log_lik: np.ndarray,
+    offsets: np.ndarray,
+    eta: np.ndarray,
+    features: np.ndarray,
+    order: np.ndarray,
+    log_u: np.ndarray,
+    denom: float,
+    first: int,
+    messages: np.ndarray,
+) -> np.ndarray:
+    r"""Every shared-feature MH flip of every demo; edits ``features`` (N, K) in place.
+
+    Demos in ``order``; for demo ``i`` each skill ``k >= first`` owned by ``m = m_{-i,k} > 0``
+    other demos is proposed in skill order (never the demo's last skill), :math:`f_{ik} \to
+    1 - f_{ik}`, and accepted when :math:`\log u_{ik} < \pm\log\frac{\text{denom} - m}{m} +
+    \Delta \log p(y^{(i)} | F, \theta, \eta)` (``+`` for 1 -> 0). The candidates' passes
+    are batched (:func:`forward_candidates`); after an accepted flip the later candidates are
+    recomputed from the new set, so the result is that of flipping one at a time.
+
+    Parameters
+    ----------
+    lik, shift, log_lik : :func:`scaled_likelihoods` and the log densities, all rows.
+    offsets : (N + 1,) demo ``i`` is rows ``offsets[i]:offsets[i + 1]``.
+    eta : (N, K, K) transition weights. log_u : (N, K) logs of uniforms on (0, 1].
+    denom : ``N + c - 1``. first : skills below it are never flipped (known skills).
+    messages : (n_rows, >= max K_i) receives each demo's filtered marginals under its final
+        features (columns in skill order).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Each demo's :math:`\log p(y^{(i)} | F_i, \theta, \eta^{(i)})` under its final features.
+    """
+    N, K = features.shape
+    owners = np.zeros(K)
+    for i in range(N):
+        for k in range(K):
+            owners[k] += features[i, k]
+    demo_ll = np.empty(N)
+    for i in order:
+        r0, r1 = offsets[i], offsets[i + 1]
+        rows, scaled, sh, msg = log_lik[r0:r1], lik[r0:r1], shift[r0:r1], messages[r0:r1]
+        owned = features[i].copy()
+        m_other = owners - owned
+        candidates = np.array([k for k in range(first, K) if m_other[k] > 0], dtype=np.int64)
+        ll = forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg)
+        n = int(owned.sum())
+        start = 0
+        changed = False
+        while start < candidates.shape[0]:
+            batch = np.array(
+                [k for k in candidates[start:] if not (owned[k] and n == 1)], dtype=np.int64
+            )
+            if batch.shape[0] == 0:
+                break
+            lls = forward_candidates(scaled, sh, rows, eta[i], owned, batch)
+            hit = -1
+            for b in range(batch.shape[0]):
+                k = batch[b]
+                log_prior = math.log((denom - m_other[k]) / m_other[k])
+                log_a = (log_prior if owned[k] else -log_prior) + lls[b] - ll
+                if log_u[i, k] < log_a:
+                    n += -1 if owned[k] else 1
+                    owned[k] = not owned[k]
+                    ll = lls[b]
+                    hit = k
+                    changed = True
+                    break
+            if hit < 0:
+                break
+            start = int(np.searchsorted(candidates, hit)) + 1
+        if changed:
+            ll = forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg)
+        for k in range(K):
+            owners[k] += owned[k] - features[i, k]
+            features[i, k] = owned[k]
+        demo_ll[i] = ll
+    return demo_ll
+
+
+def shared_flips_numpy(log_lik, offsets, eta, features, order, log_u, denom, first) -> np.ndarray:
+    """NumPy reference of :func:`shared_flips`: one candidate at a time, log-sum-exp passes
+    (no messages)."""
+    N, K = features.shape
+    demo_ll = np.empty(N)
+    for i in order:
+        rows = log_lik[offsets[i] : offsets[i + 1]]
+        owned = features[i].copy()
+        m_other = features.sum(axis=0) - owned
+        ll = forward_log_likelihood_numpy(rows, eta[i], np.flatnonzero(owned))
+        for k in range(first, K):
+            m = m_other[k]
+            if m <= 0 or (owned[k] and owned.sum() == 1):
+                continue
+            was = bool(owned[k])
+            owned[k] = not was
+            ll_new = forward_log_likelihood_numpy(rows, eta[i], np.flatnonzero(owned))
+            log_prior = np.log((denom - m) / m)
+            if log_u[i, k] < (log_prior if was else -log_prior) + ll_new - ll:
+                ll = ll_new
+            else:
+                owned[k] = was
+        features[i] = owned
+        demo_ll[i] = ll
+    return demo_ll
+
+
+# -- backward sampling -------------------------------------------------------------------------
+@_jit
+def backward_sample(alpha: np.ndarray, trans: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Draw :math:`z_{1:T} \\sim p(z | y)` backwards from the filtered marginals.
+
+    :math:`z_T \\sim \\hat\\alpha_T`, then :math:`p(z_t = j | z_{t+1}, y_{1:t}) \\propto
+    \\hat\\alpha_t(j) P_{j z_{t+1}}`. ``alpha`` is (T, K) (extra columns are ignored: only the
+    first ``K = trans.shape[0]`` are read); ``u`` are ``T`` uniforms in [0, 1); a draw is the
+    first index whose cumulative weight exceeds ``u_t`` times the total.
+    """
+    T = alpha.shape[0]
+    K = trans.shape[0]
+    z = np.empty(T, dtype=np.int64)
+    w = np.empty(K)
+    for t in range(T - 1, -1, -1):
+        total = 0.0
+        for j in range(K):
+            w[j] = alpha[t, j] if t == T - 1 else alpha[t, j] * trans[j, z[t + 1]]
+            total += w[j]
+        target = u[t] * total
+        acc = 0.0
+        pick = K - 1
+        for j in range(K):
+            acc += w[j]
+            if acc > target:
+                pick = j
+                break
+        z[t] = pick
+    return z
+
+
+def backward_sample_numpy(alpha: np.ndarray, trans: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """NumPy reference of :func:`backward_sample`."""
+    T = alpha.shape[0]
+    K = trans.shape[0]
+    alpha = alpha[:, :K]
+    z = np.empty(T, dtype=np.int64)
+    for t in range(T - 1, -1, -1):
+        w = alpha[t] if t == T - 1 else alpha[t] * trans[:, z[t + 1]]
+        c = np.cumsum(w)
+        z[t] = min(int(np.searchsorted(c, u[t] * c[-1], side="right")), K - 1)
+    return z

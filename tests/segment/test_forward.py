@@ -1,0 +1,166 @@
+"""The forward passes and the backward draw agree with their NumPy references and brute force."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from demoskill.segment import forward
+
+
+def _random_hmm(rng: np.random.Generator, T: int, K: int, scale: float = 3.0):
+    log_lik = scale * rng.standard_normal((T, K))
+    eta = rng.gamma(1.0, size=(K + 2, K + 2))
+    trans = eta[:K, :K] / eta[:K, :K].sum(axis=1, keepdims=True)
+    return log_lik, eta, trans
+
+
+def _no_messages() -> np.ndarray:
+    return np.empty((0, 0))
+
+
+def test_forward_filter_matches_numpy(rng: np.random.Generator) -> None:
+    log_lik, _, trans = _random_hmm(rng, 30, 4)
+    alpha, log_norm = forward.forward_filter(log_lik, trans)
+    alpha_ref, log_norm_ref = forward.forward_filter_numpy(log_lik, trans)
+    np.testing.assert_allclose(alpha, alpha_ref, atol=1e-10)
+    np.testing.assert_allclose(log_norm, log_norm_ref, atol=1e-10)
+
+
+def test_forward_total_equals_sum_over_all_paths(rng: np.random.Generator) -> None:
+    T, K = 5, 3
+    log_lik, _, trans = _random_hmm(rng, T, K)
+    total = -np.inf
+    for path in itertools.product(range(K), repeat=T):
+        lp = -np.log(K) + log_lik[0, path[0]]
+        for t in range(1, T):
+            lp += np.log(trans[path[t - 1], path[t]]) + log_lik[t, path[t]]
+        total = np.logaddexp(total, lp)
+    _, log_norm = forward.forward_filter(log_lik, trans)
+    assert log_norm.sum() == pytest.approx(total, abs=1e-10)
+
+
+def test_forward_passes_on_an_active_subset(rng: np.random.Generator) -> None:
+    # 3000 steps of small densities: the scaled pass folds its running product many times
+    log_lik, eta, _ = _random_hmm(rng, 3000, 6)
+    log_lik -= 5.0
+    active = np.array([0, 2, 5], dtype=np.int64)
+    ref = forward.forward_log_likelihood_numpy(log_lik, eta, active)
+    assert forward.forward_log_likelihood(log_lik, eta, active) == pytest.approx(ref, abs=1e-8)
+    lik, shift = forward.scaled_likelihoods(log_lik)
+    messages = np.full((3000, 7), np.nan)
+    scaled = forward.forward_scaled(lik, shift, log_lik, eta, active, messages)
+    assert scaled == pytest.approx(ref, abs=1e-8)
+    trans = forward.transition_matrix(eta, active)
+    alpha, _ = forward.forward_filter(np.ascontiguousarray(log_lik[:, active]), trans)
+    np.testing.assert_allclose(messages[:, :3], alpha, atol=1e-12)
+    assert np.isnan(messages[:, 3:]).all()
+
+
+def test_scaled_passes_survive_underflow(rng: np.random.Generator) -> None:
+    # an unowned skill dominates by 2000 nats: exp(-2000) underflows; the fallback must not
+    log_lik, eta, _ = _random_hmm(rng, 20, 4)
+    log_lik[:, 3] = log_lik[:, :3].max() + 2000.0
+    active = np.array([0, 1, 2], dtype=np.int64)
+    lik, shift = forward.scaled_likelihoods(log_lik)
+    scaled = forward.forward_scaled(lik, shift, log_lik, eta, active, _no_messages())
+    ref = forward.forward_log_likelihood_numpy(log_lik, eta, active)
+    assert np.isfinite(scaled)
+    assert scaled == pytest.approx(ref, abs=1e-10)
+    owned = np.array([True, True, False, False, False, False])
+    candidates = np.array([1, 2], dtype=np.int64)
+    fast = forward.forward_candidates(lik, shift, log_lik, eta, owned, candidates)
+    for value, k in zip(fast, candidates, strict=True):
+        trial = owned.copy()
+        trial[k] = not trial[k]
+        exact = forward.forward_log_likelihood_numpy(log_lik, eta, np.flatnonzero(trial))
+        assert value == pytest.approx(exact, abs=1e-10)
+
+
+def test_flip_candidates_match_one_pass_each(rng: np.random.Generator) -> None:
+    K = 9
+    log_lik, eta, _ = _random_hmm(rng, 300, K, scale=2.0)
+    eta = eta[:K, :K]
+    owned = rng.random(K) < 0.5
+    owned[:2] = True, False
+    candidates = np.arange(K, dtype=np.int64)
+    lik, shift = forward.scaled_likelihoods(log_lik)
+    fast = forward.forward_candidates(lik, shift, log_lik, eta, owned, candidates)
+    for value, k in zip(fast, candidates, strict=True):
+        trial = owned.copy()
+        trial[k] = not trial[k]
+        if trial.any():
+            exact = forward.forward_log_likelihood_numpy(log_lik, eta, np.flatnonzero(trial))
+            assert value == pytest.approx(exact, abs=1e-9)
+
+
+def test_shared_flips_match_numpy(rng: np.random.Generator) -> None:
+    # log densities of scale 1 so that some flips are accepted and some rejected
+    accepted = rejected = 0
+    for _ in range(10):
+        N, K = 4, 7
+        lengths = rng.integers(20, 40, size=N)
+        offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+        log_lik = rng.standard_normal((offsets[-1], K))
+        eta = rng.gamma(1.0, size=(N, K, K))
+        features = rng.random((N, K)) < 0.5
+        features[:, 0] = True
+        order = rng.permutation(N)
+        log_u = np.log(rng.random((N, K)))
+        lik, shift = forward.scaled_likelihoods(log_lik)
+        fast_f, ref_f = features.copy(), features.copy()
+        messages = np.empty((offsets[-1], K + 1))
+        fast = forward.shared_flips(
+            lik, shift, log_lik, offsets, eta, fast_f, order, log_u, N + 0.5, 1, messages
+        )
+        ref = forward.shared_flips_numpy(log_lik, offsets, eta, ref_f, order, log_u, N + 0.5, 1)
+        np.testing.assert_array_equal(fast_f, ref_f)
+        np.testing.assert_allclose(fast, ref, atol=1e-9)
+        assert fast_f.any(axis=1).all() and fast_f[:, 0].all()  # skill 0 below `first`
+        for i in range(N):
+            rows = slice(offsets[i], offsets[i + 1])
+            active = np.flatnonzero(fast_f[i])
+            trans = forward.transition_matrix(eta[i], active)
+            alpha, _ = forward.forward_filter(np.ascontiguousarray(log_lik[rows][:, active]), trans)
+            np.testing.assert_allclose(messages[rows, : active.size], alpha, atol=1e-10)
+        changed = fast_f != features
+        accepted += int(changed[:, 1:].sum())
+        rejected += int((~changed[:, 1:]).sum())
+    assert accepted > 0 and rejected > 0
+
+
+def test_backward_sample_matches_numpy(rng: np.random.Generator) -> None:
+    log_lik, _, trans = _random_hmm(rng, 60, 4)
+    alpha, _ = forward.forward_filter(log_lik, trans)
+    wide = np.hstack([alpha, np.full((60, 2), np.nan)])  # columns beyond K are never read
+    for _ in range(5):
+        u = rng.random(60)
+        expected = forward.backward_sample_numpy(alpha, trans, u)
+        np.testing.assert_array_equal(forward.backward_sample(alpha, trans, u), expected)
+        np.testing.assert_array_equal(forward.backward_sample(wide, trans, u), expected)
+
+
+def test_ffbs_frequencies_match_exact_posterior(rng: np.random.Generator) -> None:
+    T, K = 4, 2
+    log_lik, _, trans = _random_hmm(rng, T, K)
+    log_lik *= 0.3
+    paths = list(itertools.product(range(K), repeat=T))
+    logp = []
+    for path in paths:
+        lp = -np.log(K) + log_lik[0, path[0]]
+        for t in range(1, T):
+            lp += np.log(trans[path[t - 1], path[t]]) + log_lik[t, path[t]]
+        logp.append(lp)
+    exact = np.exp(np.array(logp) - np.logaddexp.reduce(logp))
+    alpha, _ = forward.forward_filter(log_lik, trans)
+    n = 20000
+    index = {p: i for i, p in enumerate(paths)}
+    counts = np.zeros(len(paths))
+    u = rng.random((n, T))
+    for s in range(n):
+        counts[index[tuple(forward.backward_sample(alpha, trans, u[s]))]] += 1
+    chi2 = stats.chisquare(counts, n * exact)
+    assert chi2.pvalue > 1e-3

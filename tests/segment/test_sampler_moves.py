@@ -203,7 +203,11 @@ def test_sampler_finds_two_skills(rng: np.random.Generator) -> None:
     result = run_chain(data, settings, 11, 60)
     truth = [np.array([(t // 20 + i) % 2 for t in range(1, 120)]) for i in range(3)]
     assert hamming_distance(truth, result.state.modes) < 0.1
-    assert result.log_likelihood_trace[-1] > result.log_likelihood_trace[0]
+    # recorded every trace_every = 10 sweeps; the chain's start (same seed) fits worse
+    assert result.log_likelihood_trace.shape == (6,)
+    assert result.log_likelihood_trace[-1] == pytest.approx(log_likelihood(result.state, data))
+    start = init_state(data, settings, np.random.default_rng(11))
+    assert result.log_likelihood_trace[-1] > log_likelihood(start, data) + 10
 
 
 def test_log_likelihood_is_the_forward_sum(rng: np.random.Generator) -> None:

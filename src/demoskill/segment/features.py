@@ -26,23 +26,33 @@ death in a state (``p_b = 1`` when no death is possible),
 and the inverse ratio for a death. The data-driven ``q`` is the 50/50 mixture of ``p_0`` and
 the MNIW posterior given a random window of the demo (``SamplerSettings.birth_window``, 15–100
 steps by default); the window depends only on the demo's length, so each window defines a
-reversible move and their mixture is too.
+reversible move and their mixture is too. A birth's transition weights are prior draws: from
+and to the demo's skills and to itself (they enter its likelihood); the other demos' weights
+of the new skill are auxiliary, redrawn by the eta move's refresh before any use
+(``REQUIRED_MOVES``).
+
+Every birth and death of a sweep is one kernel call (:func:`births_and_deaths`, reference
+:func:`births_and_deaths_numpy`) fed by the random numbers of :func:`draw_birth_randoms`; it
+leaves each demo's filtered marginals under its new features for FFBS.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
+import numba
 import numpy as np
 
 from demoskill.segment import forward, kernels
-from demoskill.segment.params import draw_theta
 from demoskill.segment.state import ChainState
 
 if TYPE_CHECKING:
     from demoskill.segment.ardata import ARData
     from demoskill.segment.sampler import SamplerSettings
+
+_jit = numba.njit(cache=True, nogil=True)
+_TINY = np.finfo(float).tiny
 
 
 def demo_log_likelihood(log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray) -> float:
@@ -50,6 +60,7 @@ def demo_log_likelihood(log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray
     return float(forward.forward_log_likelihood(log_lik, eta, active.astype(np.int64)))
 
 
+# -- shared features ----------------------------------------------------------------------------
 def sample_shared_features(
     state: ChainState,
     data: ARData,
@@ -79,52 +90,316 @@ def sample_shared_features(
     return demo_ll, messages
 
 
-def _birth_probability(state: ChainState, i: int, unique: np.ndarray) -> float:
-    death_possible = unique.size >= 1 and state.features[i].sum() >= 2
-    return 0.5 if death_possible else 1.0
+# -- unique features: births and deaths ---------------------------------------------------------
+class BirthRandoms(NamedTuple):
+    """The random numbers of one :func:`births_and_deaths` call, per demo ``i``.
+
+    ``move[i] < p_birth`` chooses a birth; the data-driven window is rows ``start[i]`` to
+    ``start[i] + length[i]`` of the demo; ``mixture[i] >= 0.5`` draws the newborn's
+    ``theta`` from the window posterior (else the prior) with the Bartlett numbers ``chi2[i]``,
+    ``normals[i]``; ``fresh_off`` holds ``2 K_i`` Gamma(alpha) weights per demo (from the new
+    skill to the demo's skills, then to it) and ``fresh_diag[i]`` its Gamma(alpha + kappa)
+    self weight; ``death[i]`` picks the unique skill a death removes; ``accept[i]`` decides.
+    """
+
+    move: np.ndarray
+    start: np.ndarray
+    length: np.ndarray
+    mixture: np.ndarray
+    chi2: np.ndarray
+    normals: np.ndarray
+    fresh_off: np.ndarray
+    fresh_diag: np.ndarray
+    death: np.ndarray
+    accept: np.ndarray
 
 
-def _unique_skills(state: ChainState, i: int) -> np.ndarray:
-    F = state.features
-    only_i = F[i] & (F.sum(axis=0) == 1)
-    only_i[: state.n_known] = False
-    return np.flatnonzero(only_i)
-
-
-def _proposal(data: ARData, settings: SamplerSettings, i: int, rng: np.random.Generator):
-    """The birth proposal for demo ``i``: ``(log q(A, L_sigma), sample())``."""
-    pa = settings.prior.arrays
-    prior_args = (pa.M, pa.chol_K, pa.chol_S0, pa.nu0)
-    if settings.birth_proposal == "prior":
-        return (
-            lambda A, L: kernels.mniw_log_density(*prior_args, A, L),
-            lambda: draw_theta(pa, None, rng),
-        )
-    T = int(data.lengths[i])
+def draw_birth_randoms(
+    state: ChainState, data: ARData, settings: SamplerSettings, rng: np.random.Generator
+) -> BirthRandoms:
+    """The random numbers of :func:`births_and_deaths`, in the order of the fields."""
+    N = state.n_demos
+    T = data.lengths.astype(np.int64)
+    D, Dr = settings.prior.n_dims, settings.prior.n_regressors
+    move = rng.random(N)
     shortest, longest = settings.birth_window
-    length = int(rng.integers(shortest, longest + 1))
-    length = min(length, T)
-    start = int(rng.integers(0, T - length + 1))
-    sl = slice(start, start + length)
-    z = np.zeros(length, dtype=np.int64)
-    rows = data.design[data.demo_slice(i)][sl]
-    Sxx, Syx, Syy, n = kernels.accumulate_stats(rows, z, 1, data.n_dims)
-    window = (Sxx[0], Syx[0], Syy[0], float(n[0]))
-    post_args = kernels.mniw_posterior(*window, pa.K, pa.MK, pa.MKM, pa.S0, pa.nu0)
+    length = np.minimum(rng.integers(shortest, longest + 1, size=N), T)
+    start = rng.integers(0, T - length + 1)
+    mixture = rng.random(N)
+    window = (mixture >= 0.5) & (settings.birth_proposal == "data")
+    nu = settings.prior.nu0 + np.where(window, length, 0)
+    chi2 = rng.chisquare(np.subtract.outer(nu, np.arange(D)))
+    normals = rng.standard_normal((N, D * (D - 1) // 2 + D * Dr))
+    owned = state.features.sum(axis=1)
+    fresh_off = rng.standard_gamma(state.alpha, size=int(2 * owned.sum()))
+    fresh_diag = rng.standard_gamma(state.alpha + state.kappa, size=N)
+    return BirthRandoms(
+        move, start.astype(np.int64), length.astype(np.int64), mixture, chi2, normals,
+        fresh_off, fresh_diag, rng.random(N), rng.random(N),
+    )  # fmt: skip
 
-    def log_q(A: np.ndarray, L: np.ndarray) -> float:
-        return float(
-            np.logaddexp(
-                kernels.mniw_log_density(*prior_args, A, L),
-                kernels.mniw_log_density(*post_args, A, L),
+
+class BirthOutcome(NamedTuple):
+    """What :func:`births_and_deaths` did per demo: ``kind[i]`` is 0 (nothing), 1 (a birth:
+    its ``A``, ``Sigma``, ``L_sigma`` and the weights ``eta_out[i, :K_i]`` from it to the demo's
+    skills, ``eta_in[i, :K_i]`` to it, ``eta_self[i]``) or 2 (the death of skill
+    ``killed[i]``, already cleared from the features)."""
+
+    kind: np.ndarray
+    killed: np.ndarray
+    A: np.ndarray
+    Sigma: np.ndarray
+    L_sigma: np.ndarray
+    eta_out: np.ndarray
+    eta_in: np.ndarray
+    eta_self: np.ndarray
+
+
+@_jit
+def _log_add_half(a: float, b: float) -> float:
+    """``log(exp(a) / 2 + exp(b) / 2)``."""
+    m = max(a, b)
+    return m + math.log(0.5 * math.exp(a - m) + 0.5 * math.exp(b - m))
+
+
+@_jit
+def births_and_deaths(
+    log_lik, design, offsets, features, eta, A, L_sigma, demo_ll, n_known, lam, max_skills,
+    data_proposal, prior, r, messages,
+):  # fmt: skip
+    """One reversible-jump birth or death per demo, in demo order (module docstring).
+
+    Parameters
+    ----------
+    log_lik : (n_steps, K) log densities. design : ``[Y X]`` rows. offsets : (N + 1,).
+    features : (N, K) bool, deaths are cleared in place. eta : (N, K, K). A, L_sigma : (K, ...).
+    demo_ll : (N,) each demo's current log likelihood (NaN: computed here); updated in place.
+    lam : the birth rate :math:`\\gamma c / (c + N - 1)`. max_skills : cap on ``K+`` (< 0:
+        none). data_proposal : the windowed mixture (else the prior).
+    prior : ``(M, chol_K, chol_S0, nu0, K, MK, MKM, S0)``. r : :class:`BirthRandoms`.
+    messages : (n_steps, >= K + 1) receives the filtered marginals of every demo whose
+        likelihood is computed here (the base pass, or an accepted move's).
+
+    Returns
+    -------
+    tuple
+        The fields of :class:`BirthOutcome`.
+    """
+    N, K = features.shape
+    D, Dr = A.shape[1], A.shape[2]
+    M, chol_K, chol_S0, nu0, K_prior, MK, MKM, S0 = prior
+    per_skill = D * (D - 1) // 2
+    kind = np.zeros(N, dtype=np.int64)
+    killed = np.full(N, -1, dtype=np.int64)
+    new_A = np.zeros((N, D, Dr))
+    new_Sigma = np.zeros((N, D, D))
+    new_L = np.zeros((N, D, D))
+    max_owned = 1
+    for i in range(N):
+        max_owned = max(max_owned, int(features[i].sum()))
+    eta_out = np.zeros((N, max_owned))
+    eta_in = np.zeros((N, max_owned))
+    eta_self = np.zeros(N)
+    owners = np.zeros(K, dtype=np.int64)
+    for i in range(N):
+        for k in range(K):
+            owners[k] += features[i, k]
+    live = 0
+    for k in range(K):
+        live += owners[k] > 0
+    fresh = 0
+    for i in range(N):
+        r0, r1 = offsets[i], offsets[i + 1]
+        rows = log_lik[r0:r1]
+        owned = np.flatnonzero(features[i])
+        Ka = owned.shape[0]
+        unique = np.array([k for k in owned if k >= n_known and owners[k] == 1], dtype=np.int64)
+        n_u = unique.shape[0]
+        p_birth = 0.5 if (n_u >= 1 and Ka >= 2) else 1.0
+        ll = demo_ll[i]
+        if not np.isfinite(ll):
+            P = forward.transition_matrix(eta[i], owned)
+            alpha, log_norm = forward.forward_filter(_columns(rows, owned), P)
+            ll = log_norm.sum()
+            messages[r0:r1, :Ka] = alpha
+            demo_ll[i] = ll
+        # the proposal: the prior, or the 50/50 mixture with a window's posterior
+        Mw, LKw, LSw, nuw = M, chol_K, chol_S0, nu0
+        if data_proposal:
+            window = design[r0 + r.start[i] : r0 + r.start[i] + r.length[i]]
+            G = np.dot(window.T, window)
+            Mw, LKw, LSw, nuw = kernels.mniw_posterior(
+                G[D:, D:].copy(), G[:D, D:].copy(), G[:D, :D].copy(), float(r.length[i]),
+                K_prior, MK, MKM, S0, nu0,
+            )  # fmt: skip
+        if r.move[i] < p_birth:
+            take = fresh
+            fresh += 2 * Ka
+            if max_skills >= 0 and live >= max_skills:
+                continue
+            lower = r.normals[i, :per_skill].copy()
+            Z = r.normals[i, per_skill:].copy().reshape(D, Dr)
+            if data_proposal and r.mixture[i] >= 0.5:
+                A_new, S_new, L_new = kernels.mniw_draw(Mw, LKw, LSw, r.chi2[i], lower, Z)
+            else:
+                A_new, S_new, L_new = kernels.mniw_draw(M, chol_K, chol_S0, r.chi2[i], lower, Z)
+            columns = np.empty((r1 - r0, Ka + 1))
+            columns[:, :Ka] = _columns(rows, owned)
+            columns[:, Ka] = kernels.skill_log_densities(design[r0:r1], A_new, L_new)
+            W = np.empty((Ka + 1, Ka + 1))
+            for a in range(Ka):
+                for b in range(Ka):
+                    W[a, b] = eta[i, owned[a], owned[b]]
+                W[Ka, a] = max(r.fresh_off[take + a], _TINY)
+                W[a, Ka] = max(r.fresh_off[take + Ka + a], _TINY)
+            W[Ka, Ka] = max(r.fresh_diag[i], _TINY)
+            P = W / W.sum(axis=1).reshape(Ka + 1, 1)
+            alpha, log_norm = forward.forward_filter(columns, P)
+            ll_new = log_norm.sum()
+            lp0 = kernels.mniw_log_density(M, chol_K, chol_S0, nu0, A_new, L_new)
+            log_q = lp0
+            if data_proposal:
+                lpw = kernels.mniw_log_density(Mw, LKw, LSw, nuw, A_new, L_new)
+                log_q = _log_add_half(lp0, lpw)
+            # the reverse death is chosen with probability 1/2 (possible after a birth)
+            log_a = ll_new - ll + math.log(lam / (n_u + 1)) + lp0 - log_q + math.log(0.5 / p_birth)
+            if math.log(r.accept[i]) < log_a:
+                kind[i] = 1
+                new_A[i], new_Sigma[i], new_L[i] = A_new, S_new, L_new
+                eta_out[i, :Ka] = W[Ka, :Ka]
+                eta_in[i, :Ka] = W[:Ka, Ka]
+                eta_self[i] = W[Ka, Ka]
+                messages[r0:r1, : Ka + 1] = alpha
+                demo_ll[i] = ll_new
+                live += 1
+        else:
+            fresh += 2 * Ka
+            k = unique[min(int(r.death[i] * n_u), n_u - 1)]
+            remaining = np.array([j for j in owned if j != k], dtype=np.int64)
+            P = forward.transition_matrix(eta[i], remaining)
+            alpha, log_norm = forward.forward_filter(_columns(rows, remaining), P)
+            ll_new = log_norm.sum()
+            lp0 = kernels.mniw_log_density(M, chol_K, chol_S0, nu0, A[k], L_sigma[k])
+            log_q = lp0
+            if data_proposal:
+                lpw = kernels.mniw_log_density(Mw, LKw, LSw, nuw, A[k], L_sigma[k])
+                log_q = _log_add_half(lp0, lpw)
+            # the reverse birth: chosen with p_b of the smaller state, one of n_u newborns
+            p_after = 0.5 if (n_u - 1 >= 1 and Ka - 1 >= 2) else 1.0
+            log_a = ll_new - ll - math.log(lam / n_u) + log_q - lp0 + math.log(p_after / 0.5)
+            if math.log(r.accept[i]) < log_a:
+                kind[i] = 2
+                killed[i] = k
+                features[i, k] = False
+                owners[k] -= 1
+                live -= 1
+                messages[r0:r1, : Ka - 1] = alpha
+                demo_ll[i] = ll_new
+    return kind, killed, new_A, new_Sigma, new_L, eta_out, eta_in, eta_self
+
+
+@_jit
+def _columns(rows: np.ndarray, active: np.ndarray) -> np.ndarray:
+    out = np.empty((rows.shape[0], active.shape[0]))
+    for t in range(rows.shape[0]):
+        for a in range(active.shape[0]):
+            out[t, a] = rows[t, active[a]]
+    return out
+
+
+def births_and_deaths_numpy(
+    log_lik, design, offsets, features, eta, A, L_sigma, demo_ll, n_known, lam, max_skills,
+    data_proposal, prior, r, messages,
+):  # fmt: skip
+    """NumPy reference of :func:`births_and_deaths` (``mniw`` and log-sum-exp passes)."""
+    from demoskill.segment.mniw import MNIWPrior, SufficientStats, log_density, posterior
+
+    N = features.shape[0]
+    D, Dr = A.shape[1], A.shape[2]
+    M, _, _, nu0, K_prior, _, _, S0 = prior
+    base = MNIWPrior(M, K_prior, nu0, S0)
+    per_skill = D * (D - 1) // 2
+    out_kind, killed = np.zeros(N, dtype=np.int64), np.full(N, -1, dtype=np.int64)
+    new_A, new_Sigma, new_L = np.zeros((N, D, Dr)), np.zeros((N, D, D)), np.zeros((N, D, D))
+    width = max(1, int(features.sum(axis=1).max()))
+    eta_out, eta_in, eta_self = np.zeros((N, width)), np.zeros((N, width)), np.zeros(N)
+    live = int(features.any(axis=0).sum())
+    fresh = 0
+
+    def draw(post: MNIWPrior, i: int):
+        B = np.zeros((D, D))
+        B[np.diag_indices(D)] = np.sqrt(r.chi2[i])
+        B[np.tril_indices(D, -1)] = r.normals[i, :per_skill]
+        G = np.linalg.solve(B, np.linalg.cholesky(post.S0).T).T
+        Sigma = G @ G.T
+        L = np.linalg.cholesky(Sigma)
+        Z = r.normals[i, per_skill:].reshape(D, Dr)
+        return post.M + L @ np.linalg.solve(np.linalg.cholesky(post.K).T, Z.T).T, Sigma, L
+
+    for i in range(N):
+        rows = log_lik[offsets[i] : offsets[i + 1]]
+        owned = np.flatnonzero(features[i])
+        Ka = owned.size
+        owners = features.sum(axis=0)
+        unique = np.array([k for k in owned if k >= n_known and owners[k] == 1], dtype=int)
+        n_u = unique.size
+        p_birth = 0.5 if (n_u >= 1 and Ka >= 2) else 1.0
+        if not np.isfinite(demo_ll[i]):
+            demo_ll[i] = forward.forward_log_likelihood_numpy(rows, eta[i], owned)
+        ll = demo_ll[i]
+        rows_design = design[offsets[i] : offsets[i + 1]]
+        window = rows_design[r.start[i] : r.start[i] + r.length[i]]
+        stats = SufficientStats.from_data(window[:, :D], window[:, D:])
+        post = posterior(base, stats)
+
+        def log_q(A_k, Sigma_k, post=post) -> float:
+            lp0 = log_density(base, A_k, Sigma_k)
+            if not data_proposal:
+                return lp0
+            return float(np.logaddexp(lp0, log_density(post, A_k, Sigma_k)) + np.log(0.5))
+
+        if r.move[i] < p_birth:
+            take = fresh
+            fresh += 2 * Ka
+            if max_skills >= 0 and live >= max_skills:
+                continue
+            use_window = data_proposal and r.mixture[i] >= 0.5
+            A_new, S_new, L_new = draw(post if use_window else base, i)
+            column = kernels.ar_log_likelihoods_numpy(
+                rows_design[:, :D], rows_design[:, D:], A_new[None], L_new[None]
             )
-            + math.log(0.5)
-        )
-
-    def draw() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return draw_theta(pa, None if rng.random() < 0.5 else window, rng)
-
-    return log_q, draw
+            W = np.empty((Ka + 1, Ka + 1))
+            W[:Ka, :Ka] = eta[i][np.ix_(owned, owned)]
+            W[Ka, :Ka] = np.maximum(r.fresh_off[take : take + Ka], _TINY)
+            W[:Ka, Ka] = np.maximum(r.fresh_off[take + Ka : take + 2 * Ka], _TINY)
+            W[Ka, Ka] = max(r.fresh_diag[i], _TINY)
+            both = np.hstack([rows[:, owned], column])
+            ll_new = forward.forward_log_likelihood_numpy(both, W, np.arange(Ka + 1))
+            lp0 = log_density(base, A_new, S_new)
+            log_a = ll_new - ll + np.log(lam / (n_u + 1)) + lp0 - log_q(A_new, S_new)
+            log_a += np.log(0.5 / p_birth)
+            if np.log(r.accept[i]) < log_a:
+                out_kind[i] = 1
+                new_A[i], new_Sigma[i], new_L[i] = A_new, S_new, L_new
+                eta_out[i, :Ka], eta_in[i, :Ka], eta_self[i] = W[Ka, :Ka], W[:Ka, Ka], W[Ka, Ka]
+                demo_ll[i] = ll_new
+                live += 1
+        else:
+            fresh += 2 * Ka
+            k = unique[min(int(r.death[i] * n_u), n_u - 1)]
+            remaining = owned[owned != k]
+            ll_new = forward.forward_log_likelihood_numpy(rows, eta[i], remaining)
+            Sigma_k = L_sigma[k] @ L_sigma[k].T
+            lp0 = log_density(base, A[k], Sigma_k)
+            p_after = 0.5 if (n_u - 1 >= 1 and Ka - 1 >= 2) else 1.0
+            log_a = ll_new - ll - np.log(lam / n_u) + log_q(A[k], Sigma_k) - lp0
+            log_a += np.log(p_after / 0.5)
+            if np.log(r.accept[i]) < log_a:
+                out_kind[i], killed[i] = 2, k
+                features[i, k] = False
+                demo_ll[i] = ll_new
+                live -= 1
+    return out_kind, killed, new_A, new_Sigma, new_L, eta_out, eta_in, eta_self
 
 
 def sample_unique_features(
@@ -134,95 +409,47 @@ def sample_unique_features(
     rng: np.random.Generator,
     log_lik: np.ndarray,
     demo_ll: np.ndarray | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """One reversible-jump birth or death per demo.
+    messages: np.ndarray | None = None,
+    kernel=births_and_deaths,
+) -> np.ndarray:
+    """One reversible-jump birth or death per demo, all in one kernel call.
 
-    ``demo_ll`` are the demos' current log-likelihoods if known (from the flips). Returns the
-    updated ``log_lik`` and which demos' features changed.
+    ``demo_ll`` and ``messages`` are the demos' current log likelihoods and filtered marginals
+    if known (from the flips). Returns the filtered marginals of every demo under its new
+    features (for FFBS). ``kernel`` is :func:`births_and_deaths` or its NumPy reference.
     """
-    N = state.n_demos
-    changed = np.zeros(N, dtype=bool)
-    for i in range(N):
-        before = state.n_skills, int(state.features[i].sum())
-        unique = _unique_skills(state, i)
-        p_birth = _birth_probability(state, i, unique)
-        lam = state.gamma * state.c / (state.c + N - 1.0)
-        log_q, draw = _proposal(data, settings, i, rng)
-        rows = log_lik[data.demo_slice(i)]
-        active = state.active(i)
-        if demo_ll is None:
-            ll = demo_log_likelihood(rows, state.eta[i], active)
-        else:
-            ll = float(demo_ll[i])
-        if rng.random() < p_birth:
-            log_lik = _try_birth(state, data, settings, rng, log_lik, i, unique, p_birth, lam,
-                                 log_q, draw, ll)  # fmt: skip
-        else:
-            log_lik = _try_death(state, data, settings, rng, log_lik, i, unique, lam, log_q, ll)
-        changed[i] = (state.n_skills, int(state.features[i].sum())) != before
-    return log_lik, changed
-
-
-def _try_birth(state, data, settings, rng, log_lik, i, unique, p_birth, lam, log_q, draw, ll):
-    if settings.max_skills is not None and state.n_skills >= settings.max_skills:
-        return log_lik
-    A, Sigma, L = draw()
-    K = state.n_skills
-    sl = data.demo_slice(i)
-    new_col = kernels.ar_log_likelihoods(data.design[sl], A[None], L[None])
-    rows = np.concatenate([log_lik[sl], new_col], axis=1)
-    eta_i = np.empty((K + 1, K + 1))
-    eta_i[:K, :K] = state.eta[i]
-    fresh = _fresh_eta_entries(K, state.alpha, state.kappa, rng)
-    eta_i[K, :K], eta_i[:K, K], eta_i[K, K] = fresh
-    active = np.append(state.active(i), K)
-    ll_new = demo_log_likelihood(rows, eta_i, active)
+    N, K = state.features.shape
+    randoms = draw_birth_randoms(state, data, settings, rng)
+    if demo_ll is None or messages is None:
+        demo_ll = np.full(N, np.nan)
+        messages = np.empty((log_lik.shape[0], K + 1))
     pa = settings.prior.arrays
-    log_prop = kernels.mniw_log_density(pa.M, pa.chol_K, pa.chol_S0, pa.nu0, A, L) - log_q(A, L)
-    # the reverse death is chosen with probability 1/2 (a death is possible after a birth)
-    log_a = ll_new - ll + math.log(lam / (unique.size + 1)) + log_prop + math.log(0.5 / p_birth)
-    if not (log_a >= 0 or rng.random() < math.exp(log_a)):
-        return log_lik
-    owners = np.zeros(state.n_demos, dtype=bool)
-    owners[i] = True
-    etas = [
-        fresh if d == i else _fresh_eta_entries(K, state.alpha, state.kappa, rng)
-        for d in range(state.n_demos)
-    ]
-    state.append_skill(owners, A, Sigma, etas)
-    full_col = kernels.ar_log_likelihoods(data.design, A[None], L[None])
-    return np.concatenate([log_lik, full_col], axis=1)
-
-
-def _try_death(state, data, settings, rng, log_lik, i, unique, lam, log_q, ll):
-    if unique.size == 0 or state.features[i].sum() < 2:
-        return log_lik
-    k = int(unique[rng.integers(unique.size)])
-    F_i = state.features[i].copy()
-    F_i[k] = False
-    rows = log_lik[data.demo_slice(i)]
-    ll_new = demo_log_likelihood(rows, state.eta[i], np.flatnonzero(F_i))
-    pa = settings.prior.arrays
-    A, L = state.A[k], state.L_sigma[k]
-    log_prop = log_q(A, L) - kernels.mniw_log_density(pa.M, pa.chol_K, pa.chol_S0, pa.nu0, A, L)
-    # reverse birth: chosen with p_b of the smaller state, new skill one of n - 1 + 1 = n
-    death_possible_after = (unique.size - 1) >= 1 and F_i.sum() >= 2
-    p_birth_after = 0.5 if death_possible_after else 1.0
-    log_a = ll_new - ll - math.log(lam / unique.size) + log_prop + math.log(p_birth_after / 0.5)
-    if not (log_a >= 0 or rng.random() < math.exp(log_a)):
-        return log_lik
-    keep = np.ones(state.n_skills, dtype=bool)
-    keep[k] = False
-    state.keep_skills(keep)
-    return log_lik[:, keep]
-
-
-def _fresh_eta_entries(
-    K: int, alpha: float, kappa: float, rng: np.random.Generator
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """Prior weights for a new skill: to the K old ones, from them, and to itself."""
-    tiny = np.finfo(float).tiny
-    row = np.maximum(rng.gamma(alpha, size=K), tiny)
-    col = np.maximum(rng.gamma(alpha, size=K), tiny)
-    diag = max(float(rng.gamma(alpha + kappa)), tiny)
-    return row, col, diag
+    prior = (pa.M, pa.chol_K, pa.chol_S0, pa.nu0, pa.K, pa.MK, pa.MKM, pa.S0)
+    lam = state.gamma * state.c / (state.c + N - 1.0)
+    cap = -1 if settings.max_skills is None else int(settings.max_skills)
+    outcome = BirthOutcome(
+        *kernel(
+            log_lik, data.design, data.offsets, state.features, np.stack(state.eta), state.A,
+            state.L_sigma, demo_ll, state.n_known, lam, cap, settings.birth_proposal == "data",
+            prior, randoms, messages,
+        )
+    )  # fmt: skip
+    for i in np.flatnonzero(outcome.kind == 1):
+        owned = state.active(i)
+        K_now = state.n_skills
+        weights = []
+        for d in range(N):
+            row, col, own = np.ones(K_now), np.ones(K_now), 1.0
+            if d == i:
+                row[owned] = outcome.eta_out[i, : owned.size]
+                col[owned] = outcome.eta_in[i, : owned.size]
+                own = float(outcome.eta_self[i])
+            weights.append((row, col, own))
+        owners = np.zeros(N, dtype=bool)
+        owners[i] = True
+        state.append_skill(owners, outcome.A[i], outcome.Sigma[i], weights)
+    if np.any(outcome.kind == 2):
+        keep = state.features.any(axis=0)
+        keep[: state.n_known] = True
+        state.keep_skills(keep)
+    return messages

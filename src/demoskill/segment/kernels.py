@@ -108,6 +108,40 @@ def ar_log_likelihoods(design: np.ndarray, A: np.ndarray, L_sigma: np.ndarray) -
     return out
 
 
+@_jit
+def skill_log_densities(design: np.ndarray, A: np.ndarray, L_sigma: np.ndarray) -> np.ndarray:
+    """``(T,)``: :math:`\\log N(y_t; A x_t, L L^T)` of one skill ``(A, L_sigma)`` for the rows
+    of ``design = [Y X]`` (the births' new column)."""
+    T = design.shape[0]
+    D, Dr = A.shape
+    Linv = np.zeros((D, D))
+    logdet = 0.0
+    for d in range(D):
+        logdet += math.log(L_sigma[d, d])
+    for c in range(D):
+        for d in range(D):
+            acc = 1.0 if d == c else 0.0
+            for j in range(d):
+                acc -= L_sigma[d, j] * Linv[j, c]
+            Linv[d, c] = acc / L_sigma[d, d]
+    out = np.empty(T)
+    r = np.empty(D)
+    for t in range(T):
+        for d in range(D):
+            acc = design[t, d]
+            for j in range(Dr):
+                acc -= A[d, j] * design[t, D + j]
+            r[d] = acc
+        quad = 0.0
+        for d in range(D):
+            w = 0.0
+            for j in range(d + 1):
+                w += Linv[d, j] * r[j]
+            quad += w * w
+        out[t] = -0.5 * D * _LOG_2PI - logdet - 0.5 * quad
+    return out
+
+
 def ar_log_likelihoods_numpy(
     Y: np.ndarray, X: np.ndarray, A: np.ndarray, L_sigma: np.ndarray
 ) -> np.ndarray:

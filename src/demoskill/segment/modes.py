@@ -25,20 +25,19 @@ def sample_modes(
     rng: np.random.Generator,
     log_lik: np.ndarray,
     messages: np.ndarray | None = None,
-    valid: np.ndarray | None = None,
 ) -> None:
     """Redraw every demo's mode sequence in place.
 
-    ``messages`` (n_steps, >= K_i) are filtered marginals already computed under the demo's
-    current features and ``eta`` (by the shared-feature flips) for the demos where ``valid``
-    is true: those need only the backward draw.
+    ``messages`` (n_steps, >= K_i), if given, are every demo's filtered marginals under its
+    current features and ``eta`` (left by the feature moves): then only the backward draws
+    remain; else the forward passes run here from ``log_lik``.
     """
     u = rng.random(log_lik.shape[0])
     for i in range(state.n_demos):
         sl = data.demo_slice(i)
         active = state.active(i).astype(np.int64)
         trans = forward.transition_matrix(state.eta[i], active)
-        if messages is not None and valid is not None and valid[i]:
+        if messages is not None:
             alpha = messages[sl]
         else:
             alpha, _ = forward.forward_filter(np.ascontiguousarray(log_lik[sl][:, active]), trans)

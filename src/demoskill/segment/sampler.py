@@ -42,11 +42,12 @@ from demoskill.segment.state import ChainState, compute_stats
 MOVES = ("shared_features", "unique_features", "modes", "split_merge", "eta", "theta", "hyper")
 #: Moves that leave other variables stale and need these moves in the same sweep: the feature
 #: moves sum the modes out (a switched-off skill may still be in use until FFBS redraws the
-#: modes); split-merge integrates ``theta`` and ``eta`` out, so both must be redrawn given the
-#: new features and modes before any move conditions on them.
+#: modes); births leave the other demos' auxiliary weights of a newborn to the eta move;
+#: split-merge integrates ``theta`` and ``eta`` out, so both must be redrawn given the new
+#: features and modes before any move conditions on them.
 REQUIRED_MOVES = {
     "shared_features": ("modes",),
-    "unique_features": ("modes",),
+    "unique_features": ("modes", "eta"),
     "split_merge": ("eta", "theta"),
 }
 HYPERPARAMETERS = ("gamma", "alpha", "kappa", "c")
@@ -309,18 +310,17 @@ def sweep(
         refresh_eta(state, rng)
     if {"shared_features", "unique_features", "modes"} & set(moves):
         log_lik = skill_log_likelihoods(state, data)
-        demo_ll, messages, valid = None, None, None
+        demo_ll, messages = None, None
         if "shared_features" in moves:
             if state.n_known:
                 sample_known_features(state, data, settings, rng, log_lik)
             demo_ll, messages = sample_shared_features(state, data, settings, rng, log_lik)
-            valid = np.ones(state.n_demos, dtype=bool)
         if "unique_features" in moves:
-            log_lik, changed = sample_unique_features(state, data, settings, rng, log_lik, demo_ll)
-            if valid is not None:
-                valid &= ~changed
+            messages = sample_unique_features(
+                state, data, settings, rng, log_lik, demo_ll, messages
+            )
         if "modes" in moves:
-            sample_modes(state, data, rng, log_lik, messages, valid)
+            sample_modes(state, data, rng, log_lik, messages)
         state.stats = compute_stats(state, data)
     if "split_merge" in moves:
         split_merge(state, data, settings, rng)

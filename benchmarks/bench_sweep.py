@@ -55,6 +55,7 @@ DEFAULT_BASELINE = "c62ad5f"
 #: Rows of the table: a label and the names in ``demoskill.segment.sampler`` whose calls it
 #: times (the first that exists in a version is wrapped).
 MOVES = (
+    ("eta refresh (sweep start)", ("refresh_eta",)),
     ("log-likelihood matrix", ("skill_log_likelihoods",)),
     ("known-skill flips", ("sample_known_features",)),
     ("shared flips", ("sample_shared_features",)),
@@ -62,10 +63,10 @@ MOVES = (
     ("FFBS", ("sample_modes",)),
     ("statistics", ("compute_stats",)),
     ("split-merge", ("split_merge",)),
+    ("eta, theta, hyper (one kernel)", ("update_parameters",)),
     ("eta", ("sample_eta",)),
     ("theta", ("sample_theta_all",)),
     ("hyperparameters", ("sample_hyper",)),
-    ("eta, theta, hyper (one kernel)", ("update_parameters",)),
     ("log-likelihood trace", ("log_likelihood",)),
 )
 
@@ -120,46 +121,61 @@ def _trace_every(settings) -> int:
 
 
 def floor_ms(state, data, repeats: int = 20) -> float:
-    """CPU ms of the log-likelihood matrix and the forward passes of one sweep."""
+    """CPU ms of the log-likelihood matrix and the forward passes of one sweep: per demo one
+    for its skills, one per shared-feature flip candidate, FFBS and one birth, with the
+    version's kernels."""
+    import importlib.util
+
     from demoskill.segment import kernels
 
+    new = importlib.util.find_spec("demoskill.segment.forward") is not None
+    if new:
+        from demoskill.segment import forward as fw
+    else:
+        fw = kernels
     F = state.features
     K = F.shape[1]
-    flip_sets = []
+    candidates = []
     for i in range(state.n_demos):
-        owned = F[i]
-        others = F.sum(axis=0) - owned
-        sets = [np.flatnonzero(owned)]
-        for k in np.flatnonzero(others > 0):
-            trial = owned.copy()
-            trial[k] = not trial[k]
-            if trial.any():
-                sets.append(np.flatnonzero(trial))
-        flip_sets.append(sets)
+        others = F.sum(axis=0) - F[i]
+        cand = [k for k in np.flatnonzero(others > 0) if not (F[i, k] and F[i].sum() == 1)]
+        candidates.append(np.array(cand, dtype=np.int64))
     birth_eta = [np.ones((K + 1, K + 1)) for _ in range(state.n_demos)]
     best = np.inf
     for _ in range(repeats):
         start = _cpu()
-        if hasattr(kernels, "design_log_likelihoods"):
-            log_lik = kernels.design_log_likelihoods(data.design, state.A, state.L_sigma)
+        if new:
+            log_lik = kernels.ar_log_likelihoods(data.design, state.A, state.L_sigma)
         else:
             log_lik = kernels.ar_log_likelihoods(data.Y, data.X, state.A, state.L_sigma)
-        lik, shift = kernels.scaled_likelihoods(log_lik)
+        lik, shift = fw.scaled_likelihoods(log_lik)
         for i in range(state.n_demos):
             sl = data.demo_slice(i)
             rows, lik_i, shift_i = log_lik[sl], lik[sl], shift[sl]
             eta = state.eta[i]
-            if hasattr(kernels, "forward_candidates"):
-                kernels.forward_candidates(lik_i, shift_i, rows, eta, flip_sets[i])
+            active = np.flatnonzero(F[i])
+            trans = fw.transition_matrix(eta, active)
+            if new:
+                messages = np.empty((rows.shape[0], K + 1))
+                none = np.empty((0, 0))
+                fw.forward_scaled(lik_i, shift_i, rows, eta, active, messages)
+                for k in candidates[i]:
+                    trial = F[i].copy()
+                    trial[k] = not trial[k]
+                    fw.forward_scaled(lik_i, shift_i, rows, eta, np.flatnonzero(trial), none)
+                fw.backward_sample(messages, trans, np.full(rows.shape[0], 0.5))
             else:
-                for active in flip_sets[i]:
-                    kernels.forward_log_likelihood_scaled(lik_i, shift_i, rows, eta, active)
-            active = flip_sets[i][0]
-            trans = kernels.transition_matrix(eta, active)
-            alpha, _ = kernels.forward_filter(np.ascontiguousarray(rows[:, active]), trans)
-            kernels.backward_sample(alpha, trans, np.full(alpha.shape[0], 0.5))
+                fw.forward_log_likelihood_scaled(lik_i, shift_i, rows, eta, active)
+                for k in candidates[i]:
+                    trial = F[i].copy()
+                    trial[k] = not trial[k]
+                    fw.forward_log_likelihood_scaled(
+                        lik_i, shift_i, rows, eta, np.flatnonzero(trial)
+                    )
+                alpha, _ = fw.forward_filter(np.ascontiguousarray(rows[:, active]), trans)
+                fw.backward_sample(alpha, trans, np.full(alpha.shape[0], 0.5))
             with_new = np.concatenate([rows, rows[:, :1]], axis=1)
-            kernels.forward_log_likelihood(with_new, birth_eta[i], np.append(active, K))
+            fw.forward_log_likelihood(with_new, birth_eta[i], np.append(active, K))
         best = min(best, _cpu() - start)
     return 1e3 * best
 

@@ -70,31 +70,6 @@ def test_scaled_passes_survive_underflow(rng: np.random.Generator) -> None:
     ref = forward.forward_log_likelihood_numpy(log_lik, eta, active)
     assert np.isfinite(scaled)
     assert scaled == pytest.approx(ref, abs=1e-10)
-    owned = np.array([True, True, False, False, False, False])
-    candidates = np.array([1, 2], dtype=np.int64)
-    fast = forward.forward_candidates(lik, shift, log_lik, eta, owned, candidates)
-    for value, k in zip(fast, candidates, strict=True):
-        trial = owned.copy()
-        trial[k] = not trial[k]
-        exact = forward.forward_log_likelihood_numpy(log_lik, eta, np.flatnonzero(trial))
-        assert value == pytest.approx(exact, abs=1e-10)
-
-
-def test_flip_candidates_match_one_pass_each(rng: np.random.Generator) -> None:
-    K = 9
-    log_lik, eta, _ = _random_hmm(rng, 300, K, scale=2.0)
-    eta = eta[:K, :K]
-    owned = rng.random(K) < 0.5
-    owned[:2] = True, False
-    candidates = np.arange(K, dtype=np.int64)
-    lik, shift = forward.scaled_likelihoods(log_lik)
-    fast = forward.forward_candidates(lik, shift, log_lik, eta, owned, candidates)
-    for value, k in zip(fast, candidates, strict=True):
-        trial = owned.copy()
-        trial[k] = not trial[k]
-        if trial.any():
-            exact = forward.forward_log_likelihood_numpy(log_lik, eta, np.flatnonzero(trial))
-            assert value == pytest.approx(exact, abs=1e-9)
 
 
 def test_shared_flips_match_numpy(rng: np.random.Generator) -> None:

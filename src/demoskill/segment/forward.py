@@ -17,11 +17,10 @@ skills (Fox et al. 2009). The kernels:
   exponentiated once against the row maximum over all skills, so a pass multiplies, keeps the
   running product of the normalisers and takes a logarithm only when it would underflow (a
   step where the demo's skills all underflow is redone from the log densities);
-- :func:`forward_candidates`: the passes of many feature sets that each differ from the demo's
-  by one skill (the shared-feature flips), all in one sweep over the steps;
-- :func:`shared_flips`: every shared-feature flip of every demo, the flips of a demo batched
-  (exact: after an accepted flip the remaining candidates are recomputed from the new set);
-  it leaves each demo's filtered marginals for FFBS;
+- :func:`shared_flips`: every shared-feature flip of every demo in one call, one scaled pass
+  per candidate; it leaves each demo's filtered marginals for FFBS. (Passes of all of a
+  demo's candidates in one sweep over the steps, recomputed after an accept, were measured
+  slower on mocap6: docs/segmentation.md, "Speed".)
 - :func:`backward_sample`: the backward draw of forward-filtering backward-sampling.
 
 Random numbers come in drawn by NumPy; the ``*_numpy`` functions are the references the tests
@@ -36,10 +35,6 @@ import numba
 import numpy as np
 
 _jit = numba.njit(cache=True, nogil=True)
-#: Reassociation and contraction only (no assumptions about infinities or NaN), so that the
-#: loops over flip candidates vectorise.
-_jit_vector = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "arcp", "nsz"})
-
 #: A step whose scaled total falls below this is redone from the log densities.
 _UNDERFLOW = 1e-280
 #: The running product of normalisers is folded into the log sum below this.
@@ -240,151 +235,6 @@ def forward_scaled(
     return log_sum + math.log(product)
 
 
-@_jit_vector
-def forward_candidates(
-    lik: np.ndarray,
-    shift: np.ndarray,
-    log_lik: np.ndarray,
-    eta: np.ndarray,
-    owned: np.ndarray,
-    candidates: np.ndarray,
-) -> np.ndarray:
-    """:func:`forward_scaled` of every feature set ``owned`` with ``candidates[c]`` toggled.
-
-    All sets live on the owned skills ``O`` plus one slot for an added skill, so the
-    prediction of every candidate is a product with the same block ``η[O, O]`` (the loops
-    over candidates are innermost and vectorise) plus the added skill's row and column.
-
-    Returns
-    -------
-    ndarray, shape (C,)
-        :math:`\\log p(y | F')` of each candidate.
-    """
-    T = lik.shape[0]
-    C = candidates.shape[0]
-    O = np.flatnonzero(owned)
-    Ka = O.shape[0]
-    pos = np.full(owned.shape[0], -1, dtype=np.int64)
-    for a in range(Ka):
-        pos[O[a]] = a
-    H = np.empty((Ka, Ka))
-    for a in range(Ka):
-        for b in range(Ka):
-            H[a, b] = eta[O[a], O[b]]
-    # per candidate: which owned skills remain, the added skill's weights, row normalisers
-    mask = np.ones((Ka + 1, C))
-    into = np.zeros((Ka, C))  # η[a, k]: owned a -> added k
-    out_of = np.zeros((Ka, C))  # η[k, a]
-    self_k = np.zeros(C)
-    inv_rows = np.zeros((Ka + 1, C))
-    size = np.zeros(C)
-    for c in range(C):
-        k = candidates[c]
-        if owned[k]:
-            mask[pos[k], c] = 0.0
-            mask[Ka, c] = 0.0
-        else:
-            for a in range(Ka):
-                into[a, c] = eta[O[a], k]
-                out_of[a, c] = eta[k, O[a]]
-            self_k[c] = eta[k, k]
-        for a in range(Ka):
-            if mask[a, c] > 0:
-                s = into[a, c]
-                for b in range(Ka):
-                    s += H[a, b] * mask[b, c]
-                inv_rows[a, c] = 1.0 / s
-        if mask[Ka, c] > 0:
-            s = self_k[c]
-            for b in range(Ka):
-                s += out_of[b, c]
-            inv_rows[Ka, c] = 1.0 / s
-        for a in range(Ka + 1):
-            size[c] += mask[a, c]
-    q = np.zeros((Ka + 1, C))  # filtered marginals over the row normalisers
-    pred = np.empty((Ka + 1, C))
-    post = np.empty((Ka + 1, C))
-    lik_k = np.empty(C)
-    total = np.empty(C)
-    log_sum = np.zeros(C)
-    product = np.ones(C)
-    for t in range(T):
-        if t == 0:
-            for b in range(Ka + 1):
-                for c in range(C):
-                    pred[b, c] = mask[b, c] / size[c]
-        else:
-            for b in range(Ka + 1):
-                for c in range(C):
-                    pred[b, c] = 0.0
-            for a in range(Ka):
-                for b in range(Ka):
-                    h = H[a, b]
-                    for c in range(C):
-                        pred[b, c] += q[a, c] * h
-            for a in range(Ka):
-                for c in range(C):
-                    pred[Ka, c] += q[a, c] * into[a, c]
-                    pred[a, c] += q[Ka, c] * out_of[a, c]
-            for c in range(C):
-                pred[Ka, c] += q[Ka, c] * self_k[c]
-        for c in range(C):
-            lik_k[c] = lik[t, candidates[c]] * mask[Ka, c]
-            total[c] = 0.0
-        for b in range(Ka):
-            row = lik[t, O[b]]
-            for c in range(C):
-                v = pred[b, c] * row * mask[b, c]
-                post[b, c] = v
-                total[c] += v
-        for c in range(C):
-            v = pred[Ka, c] * lik_k[c]
-            post[Ka, c] = v
-            total[c] += v
-        for c in range(C):
-            if total[c] > _UNDERFLOW:
-                product[c] *= total[c]
-                if product[c] < _FOLD:
-                    log_sum[c] += math.log(product[c])
-                    product[c] = 1.0
-            else:
-                total[c], m = _rescue(post, pred, mask, log_lik, t, O, candidates[c], c)
-                log_sum[c] += m - shift[t] + math.log(total[c])
-            total[c] = 1.0 / total[c]
-        for b in range(Ka + 1):
-            for c in range(C):
-                q[b, c] = post[b, c] * total[c] * inv_rows[b, c]
-    out = np.empty(C)
-    shift_sum = 0.0
-    for t in range(T):
-        shift_sum += shift[t]
-    for c in range(C):
-        out[c] = shift_sum + log_sum[c] + math.log(product[c])
-    return out
-
-
-@_jit
-def _rescue(post, pred, mask, log_lik, t, O, k, c) -> tuple[float, float]:
-    """Step ``t`` of candidate ``c`` redone from the log densities with its own shift ``m``
-    (its skills all underflow against the row maximum): rewrites ``post[:, c]``, returns the
-    new total and ``m``."""
-    Ka = O.shape[0]
-    m = -np.inf
-    for b in range(Ka):
-        if mask[b, c] > 0:
-            m = max(m, log_lik[t, O[b]])
-    if mask[Ka, c] > 0:
-        m = max(m, log_lik[t, k])
-    total = 0.0
-    for b in range(Ka):
-        v = pred[b, c] * math.exp(log_lik[t, O[b]] - m) if mask[b, c] > 0 else 0.0
-        post[b, c] = v
-        total += v
-    v = pred[Ka, c] * math.exp(log_lik[t, k] - m) if mask[Ka, c] > 0 else 0.0
-    post[Ka, c] = v
-    return total + v, m
-
-
 # -- the shared-feature flips -------------------------------------------------------------------
 @_jit
 def shared_flips(
@@ -405,9 +255,8 @@ def shared_flips(
     Demos in ``order``; for demo ``i`` each skill ``k >= first`` owned by ``m = m_{-i,k} > 0``
     other demos is proposed in skill order (never the demo's last skill), :math:`f_{ik} \to
     1 - f_{ik}`, and accepted when :math:`\log u_{ik} < \pm\log\frac{\text{denom} - m}{m} +
-    \Delta \log p(y^{(i)} | F, \theta, \eta)` (``+`` for 1 -> 0). The candidates' passes
-    are batched (:func:`forward_candidates`); after an accepted flip the later candidates are
-    recomputed from the new set, so the result is that of flipping one at a time.
+    \Delta \log p(y^{(i)} | F, \theta, \eta)` (``+`` for 1 -> 0), each candidate's
+    likelihood by one :func:`forward_scaled` pass.
 
     Parameters
     ----------
@@ -416,7 +265,7 @@ def shared_flips(
     eta : (N, K, K) transition weights. log_u : (N, K) logs of uniforms on (0, 1].
     denom : ``N + c - 1``. first : skills below it are never flipped (known skills).
     messages : (n_rows, >= max K_i) receives each demo's filtered marginals under its final
-        features (columns in skill order).
+        features (columns in skill order): the first pass's, or one more pass after a flip.
 
     Returns
     -------
@@ -428,41 +277,31 @@ def shared_flips(
     for i in range(N):
         for k in range(K):
             owners[k] += features[i, k]
+    no_messages = np.empty((0, 0))
     demo_ll = np.empty(N)
     for i in order:
         r0, r1 = offsets[i], offsets[i + 1]
         rows, scaled, sh, msg = log_lik[r0:r1], lik[r0:r1], shift[r0:r1], messages[r0:r1]
         owned = features[i].copy()
-        m_other = owners - owned
-        candidates = np.array([k for k in range(first, K) if m_other[k] > 0], dtype=np.int64)
         ll = forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg)
         n = int(owned.sum())
-        start = 0
         changed = False
-        while start < candidates.shape[0]:
-            batch = np.array(
-                [k for k in candidates[start:] if not (owned[k] and n == 1)], dtype=np.int64
-            )
-            if batch.shape[0] == 0:
-                break
-            lls = forward_candidates(scaled, sh, rows, eta[i], owned, batch)
-            hit = -1
-            for b in range(batch.shape[0]):
-                k = batch[b]
-                log_prior = math.log((denom - m_other[k]) / m_other[k])
-                log_a = (log_prior if owned[k] else -log_prior) + lls[b] - ll
-                if log_u[i, k] < log_a:
-                    n += -1 if owned[k] else 1
-                    owned[k] = not owned[k]
-                    ll = lls[b]
-                    hit = k
-                    changed = True
-                    break
-            if hit < 0:
-                break
-            start = int(np.searchsorted(candidates, hit)) + 1
+        for k in range(first, K):
+            m = owners[k] - owned[k]
+            if m <= 0 or (owned[k] and n == 1):
+                continue
+            was = owned[k]
+            owned[k] = not was
+            ll_new = forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), no_messages)
+            log_prior = math.log((denom - m) / m)
+            if log_u[i, k] < (log_prior if was else -log_prior) + ll_new - ll:
+                ll = ll_new
+                n += -1 if was else 1
+                changed = True
+            else:
+                owned[k] = was
         if changed:
-            ll = forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg)
+            forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg)
         for k in range(K):
             owners[k] += owned[k] - features[i, k]
             features[i, k] = owned[k]

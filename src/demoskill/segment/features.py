@@ -61,23 +61,29 @@ def demo_log_likelihood(log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray
 
 
 # -- shared features ----------------------------------------------------------------------------
+class FlipResult(NamedTuple):
+    """What the shared-feature flips leave for the births and FFBS.
+
+    ``demo_ll`` (N,): each demo's final :math:`\\log p(y^{(i)} | F_i, \\theta, \\eta^{(i)})`;
+    ``messages`` (n_steps, K + 1): its filtered marginals under its final features; ``lik``,
+    ``shift``: :func:`forward.scaled_likelihoods` of the log densities.
+    """
+
+    demo_ll: np.ndarray
+    messages: np.ndarray
+    lik: np.ndarray
+    shift: np.ndarray
+
+
 def sample_shared_features(
     state: ChainState,
     data: ARData,
     settings: SamplerSettings,
     rng: np.random.Generator,
     log_lik: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    r"""One MH flip per (demo, skill owned by another demo); demos in random order, every
-    flip of every demo in one kernel call (:func:`forward.shared_flips`).
-
-    Returns
-    -------
-    demo_ll : (N,)
-        Each demo's final :math:`\log p(y^{(i)} | F_i, \theta, \eta^{(i)})`.
-    messages : (n_steps, K + 1)
-        Each demo's filtered marginals under its final features (for FFBS).
-    """
+) -> FlipResult:
+    """One MH flip per (demo, skill owned by another demo); demos in random order, every
+    flip of every demo in one kernel call (:func:`forward.shared_flips`)."""
     N, K = state.features.shape
     lik, shift = forward.scaled_likelihoods(log_lik)
     order = rng.permutation(N)
@@ -87,7 +93,7 @@ def sample_shared_features(
         lik, shift, log_lik, data.offsets, np.stack(state.eta), state.features, order, log_u,
         N + state.c - 1.0, state.n_known, messages,
     )  # fmt: skip
-    return demo_ll, messages
+    return FlipResult(demo_ll, messages, lik, shift)
 
 
 # -- unique features: births and deaths ---------------------------------------------------------
@@ -164,14 +170,16 @@ def _log_add_half(a: float, b: float) -> float:
 
 @_jit
 def births_and_deaths(
-    log_lik, design, offsets, features, eta, A, L_sigma, demo_ll, n_known, lam, max_skills,
-    data_proposal, prior, r, messages,
+    lik, shift, log_lik, design, offsets, features, eta, A, L_sigma, demo_ll, n_known, lam,
+    max_skills, data_proposal, prior, r, messages,
 ):  # fmt: skip
     """One reversible-jump birth or death per demo, in demo order (module docstring).
 
     Parameters
     ----------
-    log_lik : (n_steps, K) log densities. design : ``[Y X]`` rows. offsets : (N + 1,).
+    lik, shift, log_lik : :func:`forward.scaled_likelihoods` and the log densities (n_steps,
+        K); every pass is a :func:`forward.forward_scaled`, a birth's against the larger of
+        the row's shift and the newborn's density. design : ``[Y X]`` rows. offsets : (N + 1,).
     features : (N, K) bool, deaths are cleared in place. eta : (N, K, K). A, L_sigma : (K, ...).
     demo_ll : (N,) each demo's current log likelihood (NaN: computed here); updated in place.
     lam : the birth rate :math:`\\gamma c / (c + N - 1)`. max_skills : cap on ``K+`` (< 0:
@@ -210,7 +218,7 @@ def births_and_deaths(
     fresh = 0
     for i in range(N):
         r0, r1 = offsets[i], offsets[i + 1]
-        rows = log_lik[r0:r1]
+        rows, scaled, sh = log_lik[r0:r1], lik[r0:r1], shift[r0:r1]
         owned = np.flatnonzero(features[i])
         Ka = owned.shape[0]
         unique = np.array([k for k in owned if k >= n_known and owners[k] == 1], dtype=np.int64)
@@ -218,10 +226,7 @@ def births_and_deaths(
         p_birth = 0.5 if (n_u >= 1 and Ka >= 2) else 1.0
         ll = demo_ll[i]
         if not np.isfinite(ll):
-            P = forward.transition_matrix(eta[i], owned)
-            alpha, log_norm = forward.forward_filter(_columns(rows, owned), P)
-            ll = log_norm.sum()
-            messages[r0:r1, :Ka] = alpha
+            ll = forward.forward_scaled(scaled, sh, rows, eta[i], owned, messages[r0:r1])
             demo_ll[i] = ll
         # the proposal: the prior, or the 50/50 mixture with a window's posterior
         Mw, LKw, LSw, nuw = M, chol_K, chol_S0, nu0
@@ -243,9 +248,8 @@ def births_and_deaths(
                 A_new, S_new, L_new = kernels.mniw_draw(Mw, LKw, LSw, r.chi2[i], lower, Z)
             else:
                 A_new, S_new, L_new = kernels.mniw_draw(M, chol_K, chol_S0, r.chi2[i], lower, Z)
-            columns = np.empty((r1 - r0, Ka + 1))
-            columns[:, :Ka] = _columns(rows, owned)
-            columns[:, Ka] = kernels.skill_log_densities(design[r0:r1], A_new, L_new)
+            new = kernels.skill_log_densities(design[r0:r1], A_new, L_new)
+            logs, lik_b, shift_b = _with_newborn(rows, scaled, sh, owned, new)
             W = np.empty((Ka + 1, Ka + 1))
             for a in range(Ka):
                 for b in range(Ka):
@@ -253,9 +257,8 @@ def births_and_deaths(
                 W[Ka, a] = max(r.fresh_off[take + a], _TINY)
                 W[a, Ka] = max(r.fresh_off[take + Ka + a], _TINY)
             W[Ka, Ka] = max(r.fresh_diag[i], _TINY)
-            P = W / W.sum(axis=1).reshape(Ka + 1, 1)
-            alpha, log_norm = forward.forward_filter(columns, P)
-            ll_new = log_norm.sum()
+            alpha = np.empty((r1 - r0, Ka + 1))
+            ll_new = forward.forward_scaled(lik_b, shift_b, logs, W, np.arange(Ka + 1), alpha)
             lp0 = kernels.mniw_log_density(M, chol_K, chol_S0, nu0, A_new, L_new)
             log_q = lp0
             if data_proposal:
@@ -276,9 +279,8 @@ def births_and_deaths(
             fresh += 2 * Ka
             k = unique[min(int(r.death[i] * n_u), n_u - 1)]
             remaining = np.array([j for j in owned if j != k], dtype=np.int64)
-            P = forward.transition_matrix(eta[i], remaining)
-            alpha, log_norm = forward.forward_filter(_columns(rows, remaining), P)
-            ll_new = log_norm.sum()
+            alpha = np.empty((r1 - r0, Ka - 1))
+            ll_new = forward.forward_scaled(scaled, sh, rows, eta[i], remaining, alpha)
             lp0 = kernels.mniw_log_density(M, chol_K, chol_S0, nu0, A[k], L_sigma[k])
             log_q = lp0
             if data_proposal:
@@ -299,17 +301,27 @@ def births_and_deaths(
 
 
 @_jit
-def _columns(rows: np.ndarray, active: np.ndarray) -> np.ndarray:
-    out = np.empty((rows.shape[0], active.shape[0]))
-    for t in range(rows.shape[0]):
-        for a in range(active.shape[0]):
-            out[t, a] = rows[t, active[a]]
-    return out
+def _with_newborn(rows, scaled, shift, owned, new):
+    """The demo's densities of its skills and a newborn's, as log values and scaled against
+    ``max(shift_t, new_t)`` (one exponential per step for the old columns)."""
+    T, Ka = rows.shape[0], owned.shape[0]
+    logs = np.empty((T, Ka + 1))
+    lik = np.empty((T, Ka + 1))
+    m = np.empty(T)
+    for t in range(T):
+        m[t] = max(shift[t], new[t])
+        factor = math.exp(shift[t] - m[t])
+        for a in range(Ka):
+            logs[t, a] = rows[t, owned[a]]
+            lik[t, a] = scaled[t, owned[a]] * factor
+        logs[t, Ka] = new[t]
+        lik[t, Ka] = math.exp(new[t] - m[t])
+    return logs, lik, m
 
 
 def births_and_deaths_numpy(
-    log_lik, design, offsets, features, eta, A, L_sigma, demo_ll, n_known, lam, max_skills,
-    data_proposal, prior, r, messages,
+    lik, shift, log_lik, design, offsets, features, eta, A, L_sigma, demo_ll, n_known, lam,
+    max_skills, data_proposal, prior, r, messages,
 ):  # fmt: skip
     """NumPy reference of :func:`births_and_deaths` (``mniw`` and log-sum-exp passes)."""
     from demoskill.segment.mniw import MNIWPrior, SufficientStats, log_density, posterior
@@ -408,30 +420,33 @@ def sample_unique_features(
     settings: SamplerSettings,
     rng: np.random.Generator,
     log_lik: np.ndarray,
-    demo_ll: np.ndarray | None = None,
-    messages: np.ndarray | None = None,
+    flips: FlipResult | None = None,
     kernel=births_and_deaths,
 ) -> np.ndarray:
     """One reversible-jump birth or death per demo, all in one kernel call.
 
-    ``demo_ll`` and ``messages`` are the demos' current log likelihoods and filtered marginals
-    if known (from the flips). Returns the filtered marginals of every demo under its new
-    features (for FFBS). ``kernel`` is :func:`births_and_deaths` or its NumPy reference.
+    ``flips`` is what :func:`sample_shared_features` left (the demos' log likelihoods,
+    filtered marginals and scaled densities), if it ran. Returns the filtered marginals of
+    every demo under its new features (for FFBS). ``kernel`` is :func:`births_and_deaths` or
+    its NumPy reference.
     """
     N, K = state.features.shape
     randoms = draw_birth_randoms(state, data, settings, rng)
-    if demo_ll is None or messages is None:
+    if flips is None:
+        lik, shift = forward.scaled_likelihoods(log_lik)
         demo_ll = np.full(N, np.nan)
         messages = np.empty((log_lik.shape[0], K + 1))
+    else:
+        demo_ll, messages, lik, shift = flips
     pa = settings.prior.arrays
     prior = (pa.M, pa.chol_K, pa.chol_S0, pa.nu0, pa.K, pa.MK, pa.MKM, pa.S0)
     lam = state.gamma * state.c / (state.c + N - 1.0)
     cap = -1 if settings.max_skills is None else int(settings.max_skills)
     outcome = BirthOutcome(
         *kernel(
-            log_lik, data.design, data.offsets, state.features, np.stack(state.eta), state.A,
-            state.L_sigma, demo_ll, state.n_known, lam, cap, settings.birth_proposal == "data",
-            prior, randoms, messages,
+            lik, shift, log_lik, data.design, data.offsets, state.features, np.stack(state.eta),
+            state.A, state.L_sigma, demo_ll, state.n_known, lam, cap,
+            settings.birth_proposal == "data", prior, randoms, messages,
         )
     )  # fmt: skip
     for i in np.flatnonzero(outcome.kind == 1):

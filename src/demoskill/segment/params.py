@@ -66,11 +66,15 @@ def refresh_eta(state: ChainState, rng: np.random.Generator) -> None:
         return
     F = state.features
     eta = np.stack(state.eta)
-    shape = np.full((K, K), state.alpha)
-    shape[np.diag_indices(K)] += state.kappa
-    aux = rng.standard_gamma(np.broadcast_to(shape, (N, K, K)))
-    owned_rows = F.sum(axis=1) * state.alpha + state.kappa
-    scales = rng.standard_gamma(np.broadcast_to(owned_rows[:, None], (N, K)))
+    # scalar shapes take NumPy's fast path: off-diagonal and diagonal apart, the scales by the
+    # number of owned skills (demos with the same number share one call)
+    aux = rng.standard_gamma(state.alpha, size=(N, K, K))
+    aux[:, np.arange(K), np.arange(K)] = rng.standard_gamma(state.alpha + state.kappa, (N, K))
+    n_owned = F.sum(axis=1)
+    scales = np.empty((N, K))
+    for n in np.unique(n_owned):
+        rows = n_owned == n
+        scales[rows] = rng.standard_gamma(n * state.alpha + state.kappa, (int(rows.sum()), K))
     owned = F[:, :, None] & F[:, None, :]
     row_sums = np.where(owned, eta, 0.0).sum(axis=2, keepdims=True)
     directions = eta / np.where(row_sums > 0, row_sums, 1.0)

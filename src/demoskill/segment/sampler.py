@@ -310,15 +310,14 @@ def sweep(
         refresh_eta(state, rng)
     if {"shared_features", "unique_features", "modes"} & set(moves):
         log_lik = skill_log_likelihoods(state, data)
-        demo_ll, messages = None, None
+        flips, messages = None, None
         if "shared_features" in moves:
             if state.n_known:
                 sample_known_features(state, data, settings, rng, log_lik)
-            demo_ll, messages = sample_shared_features(state, data, settings, rng, log_lik)
+            flips = sample_shared_features(state, data, settings, rng, log_lik)
+            messages = flips.messages
         if "unique_features" in moves:
-            messages = sample_unique_features(
-                state, data, settings, rng, log_lik, demo_ll, messages
-            )
+            messages = sample_unique_features(state, data, settings, rng, log_lik, flips)
         if "modes" in moves:
             sample_modes(state, data, rng, log_lik, messages)
         state.stats = compute_stats(state, data)

@@ -24,18 +24,26 @@ the split allocation,
 
 the merge's :math:`q` being that of the split which would recreate the current state (zero,
 and the merge rejected, when a demo's ownership is not what that split could produce). The
-accepted state's :math:`\\theta` and :math:`\\eta` are redrawn by the sweep's next steps.
+accepted state's :math:`\\theta` and :math:`\\eta` are redrawn by the sweep's next steps
+(``REQUIRED_MOVES``).
+
+All trials of a sweep are one kernel call (:func:`split_merge_trials`) on copies of the
+features, modes and statistics with room for the new skills; a merged skill's column is
+emptied and dropped afterwards. Random numbers (:class:`SplitMergeRandoms`) are drawn before
+it; :func:`split_merge_numpy` is the reference, the same trials on the chain state one at a
+time.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
+import numba
 import numpy as np
 
 from demoskill.segment import kernels
-from demoskill.segment.densities import log_ibp
+from demoskill.segment.densities import log_ibp, log_ibp_counts
 from demoskill.segment.mniw import MNIWPrior
 from demoskill.segment.state import ChainState
 
@@ -87,22 +95,321 @@ def _log_modes(state: ChainState, demos, features, modes) -> float:
     )
 
 
+class SplitMergeRandoms(NamedTuple):
+    """The random numbers of one sweep's split-merge trials, per trial ``t``: the two anchor
+    rows ``anchors[t]`` (distinct, uniform), the owners' visiting order (increasing
+    ``keys[t]``), the allocation's uniforms ``allocation[t]`` (one per step), the 50/50
+    choice ``coins[t, d]`` of a demo that owns the split skill without using it, and the
+    acceptance uniform ``accept[t]``."""
+
+    anchors: np.ndarray
+    keys: np.ndarray
+    allocation: np.ndarray
+    coins: np.ndarray
+    accept: np.ndarray
+
+
+def draw_split_merge_randoms(
+    state: ChainState, data: ARData, settings: SamplerSettings, rng: np.random.Generator
+) -> SplitMergeRandoms:
+    """The random numbers of ``settings.split_merge_trials`` trials, in the fields' order."""
+    trials = int(settings.split_merge_trials)
+    T = int(data.Y.shape[0])
+    first = rng.integers(T, size=trials)
+    second = rng.integers(max(T - 1, 1), size=trials)
+    second += second >= first
+    N = state.n_demos
+    return SplitMergeRandoms(
+        np.stack([first, second], axis=1).astype(np.int64),
+        rng.random((trials, N)),
+        rng.random((trials, T)),
+        rng.random((trials, N)),
+        rng.random(trials),
+    )
+
+
 def split_merge(
     state: ChainState, data: ARData, settings: SamplerSettings, rng: np.random.Generator
 ) -> int:
-    """Run ``settings.split_merge_trials`` trials; returns how many were accepted."""
+    """Run ``settings.split_merge_trials`` trials in one kernel call; returns how many were
+    accepted."""
+    if int(settings.split_merge_trials) == 0 or data.Y.shape[0] < 2:
+        return 0
+    randoms = draw_split_merge_randoms(state, data, settings, rng)
+    return apply_split_merge(state, data, settings, randoms)
+
+
+def apply_split_merge(
+    state: ChainState, data: ARData, settings: SamplerSettings, r: SplitMergeRandoms
+) -> int:
+    """The trials of ``r`` by :func:`split_merge_trials`, written back to the state."""
+    N, K = state.features.shape
+    room = K + r.accept.size
+    F = np.zeros((N, room), dtype=bool)
+    F[:, :K] = state.features
+    Sxx, Syx, Syy, n = state.stats
+    stats = tuple(
+        np.concatenate([s, np.zeros((room - K, *s.shape[1:]))], axis=0) for s in (Sxx, Syx, Syy, n)
+    )
+    z = np.concatenate(state.modes).astype(np.int64)
+    cap = -1 if settings.max_skills is None else int(settings.max_skills)
+    accepted, K_new, parent = split_merge_trials(
+        data.Y, data.X, data.offsets, z, F, stats, K, state.alpha, state.kappa, state.gamma,
+        state.c, state.n_known, cap, prior_constants(settings.prior),
+        allocation_constants(settings.prior), r,
+    )  # fmt: skip
+    if accepted == 0:
+        return 0
+    # new skills start with their parent's theta and placeholder weights: the theta and eta
+    # moves that must follow redraw them
+    for k in range(K, K_new):
+        p = int(parent[k])
+        placeholders = [(np.ones(k), np.ones(k), 1.0)] * N
+        state.append_skill(F[:, k], state.A[p].copy(), state.Sigma[p].copy(), placeholders)
+    state.features = F[:, :K_new].copy()
+    state.stats = tuple(s[:K_new].copy() for s in stats)  # type: ignore[assignment]
+    offsets = data.offsets
+    state.modes = [z[offsets[i] : offsets[i + 1]].copy() for i in range(N)]
+    keep = state.features.any(axis=0)
+    keep[: state.n_known] = True
+    state.keep_skills(keep)
+    return int(accepted)
+
+
+_jit = numba.njit(cache=True, nogil=True)
+
+
+@_jit
+def _alive_counts(F: np.ndarray, K: int, first: int, extra: np.ndarray) -> np.ndarray:
+    """Owners of the columns ``first..K-1`` that have owners, then ``extra``'s if it has any
+    (the labelled IBP of the live new skills)."""
+    N = F.shape[0]
+    out = np.empty(K - first + 1)
+    n = 0
+    for k in range(first, K):
+        m = 0.0
+        for i in range(N):
+            m += F[i, k]
+        if m > 0:
+            out[n] = m
+            n += 1
+    m = 0.0
+    for i in range(extra.shape[0]):
+        m += extra[i]
+    if m > 0:
+        out[n] = m
+        n += 1
+    return out[:n]
+
+
+@_jit
+def _demo_log_modes(z, r0, r1, F, d, K, alpha, kappa) -> float:
+    active = np.flatnonzero(F[d, :K])
+    return kernels.log_modes_collapsed(z[r0:r1], active, K, alpha, kappa)
+
+
+@_jit
+def _steps_of(z, offsets, order, ka, kb, r1, r2):
+    """Rows with label ``ka`` or ``kb``, demo by demo in ``order`` and in time order within a
+    demo, and the allocation flags (see :func:`kernels.sequential_allocation`)."""
+    total = 0
+    for d in order:
+        for row in range(offsets[d], offsets[d + 1]):
+            if z[row] == ka or z[row] == kb:
+                total += 1
+    steps = np.empty(total, dtype=np.int64)
+    starts = np.zeros(total, dtype=np.int64)
+    fixed = np.full(total, -1, dtype=np.int64)
+    given = np.empty(total, dtype=np.int64)
+    counts = np.zeros(order.shape[0], dtype=np.int64)
+    s = 0
+    for j in range(order.shape[0]):
+        d = order[j]
+        for row in range(offsets[d], offsets[d + 1]):
+            if z[row] == ka or z[row] == kb:
+                steps[s] = row
+                starts[s] = 1 if counts[j] == 0 else 0
+                given[s] = 0 if z[row] == ka else 1
+                if row == r1:
+                    fixed[s] = 0
+                elif row == r2:
+                    fixed[s] = 1
+                counts[j] += 1
+                s += 1
+    return steps, starts, fixed, given, counts
+
+
+@_jit
+def _order(F, k1, k2, keys):
+    N = F.shape[0]
+    demos = np.array([d for d in range(N) if F[d, k1] or F[d, k2]], dtype=np.int64)
+    return demos[np.argsort(keys[demos], kind="mergesort")]
+
+
+@_jit
+def split_merge_trials(
+    Y, X, offsets, z, F, stats, K, alpha, kappa, gamma, c, n_known, max_skills, marginal,
+    allocation, r,
+):  # fmt: skip
+    """Every split-merge trial of a sweep (module docstring), in place on the labels ``z``,
+    the features ``F`` (N, room) and ``stats`` (room, ...) whose first ``K`` columns are the
+    chain's; a split adds column ``K``, ``K + 1``, ...; a merge empties the second skill's.
+
+    ``marginal`` and ``allocation`` are :func:`prior_constants` and
+    :func:`allocation_constants`; ``r`` is :class:`SplitMergeRandoms`.
+
+    Returns
+    -------
+    accepted : int
+    K : int, the columns in use.
+    parent : (room,) for each new column the skill it was split from.
+    """
+    Sxx, Syx, Syy, ns = stats
+    N = F.shape[0]
+    parent = np.full(F.shape[1], -1, dtype=np.int64)
+    none = np.empty(0, dtype=np.bool_)
+    live = 0
+    for k in range(K):
+        if F[:, k].any():
+            live += 1
+    accepted = 0
+    for t in range(r.accept.shape[0]):
+        r1, r2 = r.anchors[t, 0], r.anchors[t, 1]
+        k1, k2 = z[r1], z[r2]
+        if k1 < n_known or k2 < n_known:
+            continue
+        log_ibp_old = log_ibp_counts(_alive_counts(F, K, n_known, none), N, gamma, c)
+        log_u = math.log(r.accept[t])
+        if k1 == k2:
+            if max_skills >= 0 and live >= max_skills:
+                continue
+            k = k1
+            order = _order(F, k, k, r.keys[t])
+            steps, starts, fixed, _, counts = _steps_of(z, offsets, order, k, k, r1, r2)
+            labels, log_q, Sxx2, Syx2, Syy2, n2, log_marg = kernels.sequential_allocation(
+                Y, X, steps, starts, fixed, np.full(steps.shape[0], -1, dtype=np.int64),
+                r.allocation[t, : steps.shape[0]], alpha, kappa, *allocation,
+            )  # fmt: skip
+            new_F = F.copy()
+            new_z = z.copy()
+            s = 0
+            for j in range(order.shape[0]):
+                d = order[j]
+                if counts[j] == 0:
+                    use_a = r.coins[t, d] < 0.5
+                    log_q += math.log(0.5)
+                    new_F[d, k], new_F[d, K] = use_a, not use_a
+                    continue
+                has0 = False
+                has1 = False
+                for _ in range(counts[j]):
+                    if labels[s] == 1:
+                        new_z[steps[s]] = K
+                        has1 = True
+                    else:
+                        has0 = True
+                    s += 1
+                new_F[d, k], new_F[d, K] = has0, has1
+            log_pi = (
+                log_ibp_counts(_alive_counts(new_F, K, n_known, new_F[:, K]), N, gamma, c)
+                - log_ibp_old
+                + log_marg[0]
+                + log_marg[1]
+                - kernels.log_marginal(Sxx[k], Syx[k], Syy[k], ns[k], *marginal)
+            )
+            for d in order:
+                r0_, r1_ = offsets[d], offsets[d + 1]
+                log_pi += _demo_log_modes(new_z, r0_, r1_, new_F, d, K + 1, alpha, kappa)
+                log_pi -= _demo_log_modes(z, r0_, r1_, F, d, K, alpha, kappa)
+            if not log_u < log_pi - log_q:
+                continue
+            F[:, :] = new_F
+            z[:] = new_z
+            Sxx[k], Syx[k], Syy[k], ns[k] = Sxx2[0], Syx2[0], Syy2[0], n2[0]
+            Sxx[K], Syx[K], Syy[K], ns[K] = Sxx2[1], Syx2[1], Syy2[1], n2[1]
+            parent[K] = k
+            K += 1
+            live += 1
+            accepted += 1
+        else:
+            ka, kb = k1, k2
+            order = _order(F, ka, kb, r.keys[t])
+            steps, starts, fixed, given, counts = _steps_of(z, offsets, order, ka, kb, r1, r2)
+            log_q = 0.0
+            feasible = True
+            s = 0
+            for j in range(order.shape[0]):
+                d = order[j]
+                has0 = False
+                has1 = False
+                for _ in range(counts[j]):
+                    if given[s] == 0:
+                        has0 = True
+                    else:
+                        has1 = True
+                    s += 1
+                if counts[j] == 0:
+                    if F[d, ka] and F[d, kb]:
+                        feasible = False  # no split could produce this state
+                        break
+                    log_q += math.log(0.5)
+                elif F[d, ka] != has0 or F[d, kb] != has1:
+                    feasible = False
+                    break
+            if not feasible:
+                continue
+            merged_F = F.copy()
+            for d in order:
+                merged_F[d, ka] = True
+            merged_F[:, kb] = False
+            merged_z = z.copy()
+            for row in range(z.shape[0]):
+                if z[row] == kb:
+                    merged_z[row] = ka
+            m_stats = (Sxx[ka] + Sxx[kb], Syx[ka] + Syx[kb], Syy[ka] + Syy[kb], ns[ka] + ns[kb])
+            log_pi = (
+                log_ibp_counts(_alive_counts(merged_F, K, n_known, none), N, gamma, c)
+                - log_ibp_old
+                + kernels.log_marginal(*m_stats, *marginal)
+                - kernels.log_marginal(Sxx[ka], Syx[ka], Syy[ka], ns[ka], *marginal)
+                - kernels.log_marginal(Sxx[kb], Syx[kb], Syy[kb], ns[kb], *marginal)
+            )
+            for d in order:
+                r0_, r1_ = offsets[d], offsets[d + 1]
+                log_pi += _demo_log_modes(merged_z, r0_, r1_, merged_F, d, K, alpha, kappa)
+                log_pi -= _demo_log_modes(z, r0_, r1_, F, d, K, alpha, kappa)
+            # log q <= 0: decide against the uniform first, skip the allocation if it cannot win
+            if log_pi + log_q < log_u:
+                continue
+            _, log_alloc, _, _, _, _, _ = kernels.sequential_allocation(
+                Y, X, steps, starts, fixed, given, np.zeros(steps.shape[0]), alpha, kappa,
+                *allocation,
+            )  # fmt: skip
+            if log_pi + log_q + log_alloc < log_u:
+                continue
+            F[:, :] = merged_F
+            z[:] = merged_z
+            Sxx[ka], Syx[ka], Syy[ka], ns[ka] = m_stats
+            Sxx[kb], Syx[kb], Syy[kb], ns[kb] = 0.0, 0.0, 0.0, 0.0
+            live -= 1
+            accepted += 1
+    return accepted, K, parent
+
+
+def split_merge_numpy(
+    state: ChainState, data: ARData, settings: SamplerSettings, r: SplitMergeRandoms
+) -> int:
+    """Reference of :func:`split_merge`: the trials on the chain state one at a time (Python
+    around the allocation kernel); returns how many were accepted."""
     consts = (prior_constants(settings.prior), allocation_constants(settings.prior))
     accepted = 0
-    for _ in range(settings.split_merge_trials):
-        accepted += _trial(state, data, settings, rng, consts)
+    for t in range(r.accept.size):
+        accepted += _trial(state, data, settings, r, t, consts)
     return accepted
 
 
-def _trial(state, data, settings, rng, consts) -> bool:
-    T = data.Y.shape[0]
-    if T < 2:
-        return False
-    r1, r2 = (int(r) for r in rng.choice(T, size=2, replace=False))
+def _trial(state, data, settings, r, t, consts) -> bool:
+    r1, r2 = (int(v) for v in r.anchors[t])
     z_all = np.concatenate(state.modes)
     k1, k2 = int(z_all[r1]), int(z_all[r2])
     if k1 < state.n_known or k2 < state.n_known:
@@ -110,8 +417,14 @@ def _trial(state, data, settings, rng, consts) -> bool:
     if k1 == k2:
         if settings.max_skills is not None and state.n_skills >= settings.max_skills:
             return False
-        return _split(state, data, rng, consts, k1, r1, r2, z_all)
-    return _merge(state, data, rng, consts, k1, k2, r1, r2, z_all)
+        return _split(state, data, r, t, consts, k1, r1, r2, z_all)
+    return _merge(state, data, r, t, consts, k1, k2, r1, r2, z_all)
+
+
+def _visiting_order(owners: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """The owning demos in increasing ``keys`` (a uniformly random order)."""
+    demos = np.flatnonzero(owners)
+    return demos[np.argsort(keys[demos], kind="stable")]
 
 
 def _allocation_inputs(state, data, order, skills, r1, r2, z_all):
@@ -134,11 +447,11 @@ def _allocation_inputs(state, data, order, skills, r1, r2, z_all):
     return steps, starts, fixed, given, counts
 
 
-def _split(state, data, rng, consts, k, r1, r2, z_all) -> bool:
+def _split(state, data, r, t, consts, k, r1, r2, z_all) -> bool:
     F = state.features
-    order = rng.permutation(np.flatnonzero(F[:, k]))
+    order = _visiting_order(F[:, k], r.keys[t])
     steps, starts, fixed, _, counts = _allocation_inputs(state, data, order, [k], r1, r2, z_all)
-    u = rng.random(steps.size)
+    u = r.allocation[t, : steps.size]
     none = np.full(steps.size, -1, dtype=np.int64)
     labels, log_q, Sxx2, Syx2, Syy2, n2, log_marg = kernels.sequential_allocation(
         data.Y, data.X, steps, starts, fixed, none, u, state.alpha, state.kappa, *consts[1]
@@ -151,7 +464,7 @@ def _split(state, data, rng, consts, k, r1, r2, z_all) -> bool:
         lab = labels[offset : offset + cnt]
         offset += cnt
         if cnt == 0:
-            use_a = rng.random() < 0.5
+            use_a = r.coins[t, d] < 0.5
             log_q += math.log(0.5)
             new_F[d, k], new_F[d, K] = use_a, not use_a
             continue
@@ -171,7 +484,7 @@ def _split(state, data, rng, consts, k, r1, r2, z_all) -> bool:
         - _log_marginal(state.stats, k, consts[0])
     )
     log_a = log_pi - log_q
-    if not (log_a >= 0 or rng.random() < math.exp(log_a)):
+    if not math.log(r.accept[t]) < log_a:
         return False
     owners_b = new_F[:, K].copy()
     # placeholders: the eta move that must follow (REQUIRED_MOVES) redraws the owned blocks
@@ -186,10 +499,10 @@ def _split(state, data, rng, consts, k, r1, r2, z_all) -> bool:
     return True
 
 
-def _merge(state, data, rng, consts, ka, kb, r1, r2, z_all) -> bool:
+def _merge(state, data, r, t, consts, ka, kb, r1, r2, z_all) -> bool:
     F = state.features
     owners = F[:, ka] | F[:, kb]
-    order = rng.permutation(np.flatnonzero(owners))
+    order = _visiting_order(owners, r.keys[t])
     steps, starts, fixed, given, counts = _allocation_inputs(
         state, data, order, [ka, kb], r1, r2, z_all
     )
@@ -226,7 +539,7 @@ def _merge(state, data, rng, consts, ka, kb, r1, r2, z_all) -> bool:
         - _log_marginal(state.stats, kb, consts[0])
     )
     # log q <= 0: decide against the uniform first and skip the allocation when it cannot win
-    log_u = math.log(rng.random())
+    log_u = math.log(r.accept[t])
     if log_pi + log_q < log_u:
         return False
     u = np.zeros(steps.size)

@@ -1,0 +1,54 @@
+"""The split-merge kernel agrees with its reference (the trials on the chain state one by one)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from demoskill.segment import splitmerge
+from demoskill.segment.ardata import make_ar_data
+from demoskill.segment.mniw import MNIWPrior
+from demoskill.segment.sampler import SamplerSettings, init_state, sweep
+
+
+def _two_regimes(rng: np.random.Generator, n_demos: int = 3, T: int = 60) -> list[np.ndarray]:
+    out = []
+    for i in range(n_demos):
+        y = np.zeros((T, 2))
+        for t in range(1, T):
+            a, s = (0.9, 0.1) if (t // 15 + i) % 2 == 0 else (-0.5, 1.0)
+            y[t] = a * y[t - 1] + s * rng.standard_normal(2)
+        out.append(y)
+    return out
+
+
+def test_split_merge_kernel_matches_reference(rng: np.random.Generator) -> None:
+    arrays = _two_regimes(rng)
+    data = make_ar_data(arrays, 1)
+    settings = SamplerSettings(
+        prior=MNIWPrior.from_data(arrays, 1), split_merge_trials=6, init_blocks=3
+    )
+    state = init_state(data, settings, rng)
+    accepted, splits, merges = 0, 0, 0
+    for trial in range(40):
+        if trial % 8 == 0:
+            sweep(state, data, settings, rng)
+        randoms = splitmerge.draw_split_merge_randoms(
+            state, data, settings, np.random.default_rng(trial)
+        )
+        # some trials with uniforms that accept nearly anything
+        randoms = randoms._replace(accept=randoms.accept * (1.0 if trial % 2 else 1e-12))
+        fast, ref = state.copy(), state.copy()
+        n_fast = splitmerge.apply_split_merge(fast, data, settings, randoms)
+        n_ref = splitmerge.split_merge_numpy(ref, data, settings, randoms)
+        assert n_fast == n_ref
+        np.testing.assert_array_equal(fast.features, ref.features)
+        for a, b in zip(fast.modes, ref.modes, strict=True):
+            np.testing.assert_array_equal(a, b)
+        for a, b in zip(fast.stats, ref.stats, strict=True):
+            np.testing.assert_allclose(a, b, atol=1e-9)
+        np.testing.assert_allclose(fast.A, ref.A)
+        accepted += n_fast
+        splits += fast.n_skills > state.n_skills
+        merges += fast.n_skills < state.n_skills
+        state = fast
+    assert splits > 0 and merges > 0, (accepted, splits, merges)

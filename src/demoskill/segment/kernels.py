@@ -111,35 +111,11 @@ def ar_log_likelihoods(design: np.ndarray, A: np.ndarray, L_sigma: np.ndarray) -
 @_jit
 def skill_log_densities(design: np.ndarray, A: np.ndarray, L_sigma: np.ndarray) -> np.ndarray:
     """``(T,)``: :math:`\\log N(y_t; A x_t, L L^T)` of one skill ``(A, L_sigma)`` for the rows
-    of ``design = [Y X]`` (the births' new column)."""
-    T = design.shape[0]
+    of ``design = [Y X]`` (a birth's new column): one product with its whitening map."""
     D, Dr = A.shape
-    Linv = np.zeros((D, D))
-    logdet = 0.0
-    for d in range(D):
-        logdet += math.log(L_sigma[d, d])
-    for c in range(D):
-        for d in range(D):
-            acc = 1.0 if d == c else 0.0
-            for j in range(d):
-                acc -= L_sigma[d, j] * Linv[j, c]
-            Linv[d, c] = acc / L_sigma[d, d]
-    out = np.empty(T)
-    r = np.empty(D)
-    for t in range(T):
-        for d in range(D):
-            acc = design[t, d]
-            for j in range(Dr):
-                acc -= A[d, j] * design[t, D + j]
-            r[d] = acc
-        quad = 0.0
-        for d in range(D):
-            w = 0.0
-            for j in range(d + 1):
-                w += Linv[d, j] * r[j]
-            quad += w * w
-        out[t] = -0.5 * D * _LOG_2PI - logdet - 0.5 * quad
-    return out
+    B, logdet = _whitening_maps(A.reshape(1, D, Dr), L_sigma.reshape(1, D, D))
+    W = np.dot(design, B)
+    return _block_log_densities(W, logdet, D)[:, 0]
 
 
 def ar_log_likelihoods_numpy(
@@ -296,11 +272,13 @@ def _chol_rank1_update(L: np.ndarray, v: np.ndarray) -> None:
     n = L.shape[0]
     for k in range(n):
         r = math.sqrt(L[k, k] * L[k, k] + v[k] * v[k])
-        c = r / L[k, k]
-        s = v[k] / L[k, k]
+        inv_diag = 1.0 / L[k, k]
+        c = r * inv_diag
+        s = v[k] * inv_diag
+        inv_c = 1.0 / c
         L[k, k] = r
         for i in range(k + 1, n):
-            L[i, k] = (L[i, k] + s * v[i]) / c
+            L[i, k] = (L[i, k] + s * v[i]) * inv_c
             v[i] = c * v[i] - s * L[i, k]
 
 
@@ -326,7 +304,7 @@ def _backward_subst_t(L: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
 
 
 @_jit
-def _predictive(Lxx, Mn, LS, n, nu0, y, x, w, e, u):
+def _predictive(Lxx, Mn, LS, half_logdet, lg_diff, nu0, n, y, x, w, e, u):
     r"""Log predictive density (matrix-t) of ``y`` given ``x`` and one cluster's posterior.
 
     .. math::
@@ -336,8 +314,9 @@ def _predictive(Lxx, Mn, LS, n, nu0, y, x, w, e, u):
         + \log\Gamma(\tfrac{\nu_0 + n + 1}{2}) - \log\Gamma(\tfrac{\nu_0 + n + 1 - D}{2}),
 
     :math:`h = x^T S_{xx}^{-1} x`, :math:`e = y - M_n x`, :math:`q = e^T S_n^{-1} e`. It is
-    the increment of :func:`log_marginal` when the step joins the cluster. Leaves ``w =
-    L_{xx}^{-1} x`` and ``e`` in the work arrays.
+    the increment of :func:`log_marginal` when the step joins the cluster. ``half_logdet`` is
+    :math:`\tfrac12\log|S_n|` and ``lg_diff`` the difference of the two log-gammas (both kept
+    by the caller). Leaves ``w = L_{xx}^{-1} x`` and ``e`` in the work arrays.
     """
     D = y.shape[0]
     Dr = x.shape[0]
@@ -352,38 +331,41 @@ def _predictive(Lxx, Mn, LS, n, nu0, y, x, w, e, u):
         e[d] = acc
     _forward_subst(LS, e, u)
     q = 0.0
-    half_logdet = 0.0
     for d in range(D):
         q += u[d] * u[d]
-        half_logdet += math.log(LS[d, d])
     a = nu0 + n + 1.0
     return (
         -0.5 * D * _LOG_PI
         - 0.5 * D * math.log1p(h)
         - 0.5 * a * math.log1p(q / (1.0 + h))
         - half_logdet
-        + math.lgamma(0.5 * a)
-        - math.lgamma(0.5 * (a - D))
+        + lg_diff
     ), h
 
 
 @_jit
-def _absorb(Lxx, Mn, LS, x, w, e, h, g, v):
-    """Add a step to a cluster: rank-one updates of ``S_xx``, ``M_n`` and ``S_n``."""
+def _absorb(Lxx, Mn, LS, x, w, e, h, g, v, ve) -> float:
+    r"""Add a step to a cluster: rank-one updates of ``S_xx``, ``M_n`` and ``S_n``; returns
+    the new :math:`\tfrac12\log|S_n|`."""
     D = e.shape[0]
     Dr = x.shape[0]
     _backward_subst_t(Lxx, w, g)  # g = S_xx^{-1} x
+    inv = 1.0 / (1.0 + h)
     for d in range(D):
+        ed = e[d] * inv
         for j in range(Dr):
-            Mn[d, j] += e[d] * g[j] / (1.0 + h)
+            Mn[d, j] += ed * g[j]
     for j in range(Dr):
         v[j] = x[j]
-    _chol_rank1_update(Lxx, v[:Dr])
-    scale = 1.0 / math.sqrt(1.0 + h)
-    ve = np.empty(D)
+    _chol_rank1_update(Lxx, v)
+    scale = math.sqrt(inv)
     for d in range(D):
         ve[d] = e[d] * scale
     _chol_rank1_update(LS, ve)
+    half_logdet = 0.0
+    for d in range(D):
+        half_logdet += math.log(LS[d, d])
+    return half_logdet
 
 
 @_jit
@@ -463,16 +445,27 @@ def sequential_allocation(
     work_u = np.empty(D)
     g = np.empty(Dr)
     v = np.empty(Dr)
+    ve = np.empty(D)
     log_marg = np.zeros(2)
     labels = np.full(n_steps, -1, dtype=np.int64)
+    # half log-determinants of S_n, and the log-gamma differences by cluster size
+    half_logdet = np.zeros(2)
+    for c in range(2):
+        for d in range(D):
+            half_logdet[c] += math.log(chol_S0[d, d])
+    lg_diff = np.empty(n_steps + 1)
+    for k in range(n_steps + 1):
+        a = nu0 + k + 1.0
+        lg_diff[k] = math.lgamma(0.5 * a) - math.lgamma(0.5 * (a - D))
     for s in range(n_steps):
         c = fixed[s]
         if c >= 0:
             row = steps[s]
-            lp, h = _predictive(Lxx[c], Mn[c], LS[c], ns[c], nu0, Y[row], X[row], w[c], e[c],
-                                work_u)  # fmt: skip
+            nc = int(ns[c])
+            lp, h = _predictive(Lxx[c], Mn[c], LS[c], half_logdet[c], lg_diff[nc], nu0, ns[c],
+                                Y[row], X[row], w[c], e[c], work_u)  # fmt: skip
             log_marg[c] += lp
-            _absorb(Lxx[c], Mn[c], LS[c], X[row], w[c], e[c], h, g, v)
+            half_logdet[c] = _absorb(Lxx[c], Mn[c], LS[c], X[row], w[c], e[c], h, g, v, ve)
             _add_step(Sxx, Syx, Syy, ns, c, Y[row], X[row])
     counts = np.zeros((2, 2))
     log_q = 0.0
@@ -489,7 +482,8 @@ def sequential_allocation(
             c = fixed[s]
         else:
             for c2 in range(2):
-                lps[c2], hs[c2] = _predictive(Lxx[c2], Mn[c2], LS[c2], ns[c2], nu0, Y[row],
+                lps[c2], hs[c2] = _predictive(Lxx[c2], Mn[c2], LS[c2], half_logdet[c2],
+                                              lg_diff[int(ns[c2])], nu0, ns[c2], Y[row],
                                               X[row], w[c2], e[c2], work_u)  # fmt: skip
                 logw[c2] = lps[c2]
                 if prev >= 0:
@@ -502,7 +496,7 @@ def sequential_allocation(
                 c = 0 if u[s] < math.exp(logw[0] - lse) else 1
             log_q += logw[c] - lse
             log_marg[c] += lps[c]
-            _absorb(Lxx[c], Mn[c], LS[c], X[row], w[c], e[c], hs[c], g, v)
+            half_logdet[c] = _absorb(Lxx[c], Mn[c], LS[c], X[row], w[c], e[c], hs[c], g, v, ve)
             _add_step(Sxx, Syx, Syy, ns, c, Y[row], X[row])
         labels[s] = c
         if prev >= 0:
@@ -554,8 +548,15 @@ def mniw_posterior(
         _backward_subst_t(L, W[:, d].copy(), g)
         for j in range(Dr):
             Mn[d, j] = g[j]
-    S = S0 + Syy + MKM - W.T @ W
-    S = 0.5 * (S + S.T)
+    S = np.empty((D, D))
+    for a in range(D):
+        for b in range(a + 1):
+            acc = S0[a, b] + Syy[a, b] + MKM[a, b]
+            for p in range(Dr):
+                acc -= W[p, a] * W[p, b]
+            # symmetric by construction: the lower triangle mirrored
+            S[a, b] = acc
+            S[b, a] = acc
     return Mn, L, _cholesky(S), nu0 + n
 
 
@@ -582,8 +583,14 @@ def mniw_draw(
             B[i, j] = lower_normals[idx]
             idx += 1
     Gt = _lower_solve_matrix(B, L_S.T.copy())  # B^{-1} L_S^T = G^T
-    Sigma = Gt.T @ Gt
-    Sigma = 0.5 * (Sigma + Sigma.T)
+    Sigma = np.empty((D, D))
+    for a in range(D):
+        for b in range(a + 1):
+            acc = 0.0
+            for p in range(D):
+                acc += Gt[p, a] * Gt[p, b]
+            Sigma[a, b] = acc
+            Sigma[b, a] = acc
     L_sigma = _cholesky(Sigma)
     ZL = np.empty((D, Dr))
     v = np.empty(Dr)
@@ -591,7 +598,12 @@ def mniw_draw(
         _backward_subst_t(L_K, Z[d].copy(), v)
         for j in range(Dr):
             ZL[d, j] = v[j]
-    A = Mn + L_sigma @ ZL
+    A = Mn.copy()
+    for d in range(D):
+        for p in range(d + 1):  # L_sigma is lower triangular
+            ld = L_sigma[d, p]
+            for j in range(Dr):
+                A[d, j] += ld * ZL[p, j]
     return A, Sigma, L_sigma
 
 
@@ -613,7 +625,13 @@ def mniw_log_density(
     for j in range(Dr):
         logdet_K += 2.0 * math.log(L_K[j, j])
     W = _lower_solve_matrix(L_sigma, L_S)
-    R = _lower_solve_matrix(L_sigma, (A - M) @ L_K)
+    AM_LK = np.zeros((D, Dr))  # (A - M) L_K, L_K lower triangular
+    for d in range(D):
+        for p in range(Dr):
+            v = A[d, p] - M[d, p]
+            for j in range(p + 1):
+                AM_LK[d, j] += v * L_K[p, j]
+    R = _lower_solve_matrix(L_sigma, AM_LK)
     log_iw = (
         0.5 * nu * logdet_S
         - 0.5 * nu * D * math.log(2.0)

@@ -66,20 +66,39 @@ def refresh_eta(state: ChainState, rng: np.random.Generator) -> None:
         return
     F = state.features
     eta = np.stack(state.eta)
-    # scalar shapes take NumPy's fast path: off-diagonal and diagonal apart, the scales by the
-    # number of owned skills (demos with the same number share one call)
-    aux = rng.standard_gamma(state.alpha, size=(N, K, K))
+    aux = _standard_gamma(rng, state.alpha, (N, K, K))
     aux[:, np.arange(K), np.arange(K)] = rng.standard_gamma(state.alpha + state.kappa, (N, K))
-    n_owned = F.sum(axis=1)
-    scales = np.empty((N, K))
-    for n in np.unique(n_owned):
-        rows = n_owned == n
-        scales[rows] = rng.standard_gamma(n * state.alpha + state.kappa, (int(rows.sum()), K))
-    owned = F[:, :, None] & F[:, None, :]
-    row_sums = np.where(owned, eta, 0.0).sum(axis=2, keepdims=True)
-    directions = eta / np.where(row_sums > 0, row_sums, 1.0)
-    new = np.where(owned, directions * scales[:, :, None], aux)
-    state.eta = list(np.maximum(new, _TINY))
+    rows = F.sum(axis=1) * state.alpha + state.kappa
+    scales = rng.standard_gamma(np.repeat(rows, K).reshape(N, K))
+    _scale_owned_rows(eta, F, aux, scales)
+    state.eta = list(eta)
+
+
+def _standard_gamma(rng: np.random.Generator, shape: float, size: tuple) -> np.ndarray:
+    """``Gamma(shape, 1)`` draws; below shape 1 as :math:`\\text{Gamma}(a + 1)\\,U^{1/a}`
+    (Stuart 1962), which NumPy draws faster than its small-shape rejection sampler."""
+    if shape >= 1.0:
+        return rng.standard_gamma(shape, size)
+    return rng.standard_gamma(shape + 1.0, size) * rng.random(size) ** (1.0 / shape)
+
+
+@_jit
+def _scale_owned_rows(eta: np.ndarray, features: np.ndarray, aux: np.ndarray, scales) -> None:
+    """In place: each demo's owned rows become direction times ``scales``, every other entry
+    the auxiliary draw ``aux`` (floored at the smallest positive float)."""
+    N, K = features.shape
+    for i in range(N):
+        for j in range(K):
+            total = 0.0
+            if features[i, j]:
+                for k in range(K):
+                    if features[i, k]:
+                        total += eta[i, j, k]
+            for k in range(K):
+                if features[i, j] and features[i, k]:
+                    eta[i, j, k] = max(eta[i, j, k] / total * scales[i, j], _TINY)
+                else:
+                    eta[i, j, k] = max(aux[i, j, k], _TINY)
 
 
 @_jit

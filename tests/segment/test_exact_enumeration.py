@@ -193,22 +193,45 @@ def check_against(keys, probs, size: Callable[[Key], int], min_power: float | No
 
 def check_means(samples: np.ndarray, exact: dict[str, float], names, n_batches: int = 50):
     """z-tests of the chain means of ``names`` (and of their squares, ``name2``) against the
-    exact posterior moments, standard errors from batch means; family level ~0.001."""
+    exact posterior moments, standard errors from batch means; family level ~0.001. Returns
+    the power of the best test against a 10 % error in that moment."""
     columns = {}
     for j, name in enumerate(names):
         columns[name] = samples[:, j]
         columns[name + "2"] = samples[:, j] ** 2
     z_crit = stats.norm.isf(LEVEL / (2 * len(columns)))
-    bad = []
+    bad, powers = [], []
     for name, x in columns.items():
         m = x.size // n_batches * n_batches
         batch = x[:m].reshape(n_batches, -1).mean(axis=1)
         se = batch.std(ddof=1) / np.sqrt(n_batches)
         z = (x.mean() - exact[name]) / se
-        print(f"{name:>8}: chain {x.mean():8.4f}  exact {exact[name]:8.4f}  z = {z:6.2f}")
+        shift = 0.1 * abs(exact[name]) / se
+        powers.append(stats.norm.sf(z_crit - shift) + stats.norm.cdf(-z_crit - shift))
+        print(
+            f"{name:>8}: chain {x.mean():8.4f}  exact {exact[name]:8.4f}  z = {z:6.2f}  "
+            f"power vs 10 % = {powers[-1]:.3f}"
+        )
         if abs(z) > z_crit:
             bad.append(f"{name} (z = {z:.2f})")
     assert not bad, "hyperparameter moments differ: " + ", ".join(bad)
+    return max(powers)
+
+
+def restricted(probs: dict, allowed: Callable[[Key], bool]) -> dict:
+    """The posterior restricted to the classes ``allowed`` (what a move set can reach)."""
+    kept = {k: p for k, p in probs.items() if allowed(k)}
+    total = sum(kept.values())
+    return {k: p / total for k, p in kept.items()}
+
+
+def _sizes(fast: int, powered: int):
+    """A default-run length (power printed) and a slow one that must reach MIN_POWER."""
+    return pytest.mark.parametrize(
+        ("n_sweeps", "min_power"),
+        [(fast, None), pytest.param(powered, MIN_POWER, marks=pytest.mark.slow)],
+        ids=["fast", "powered"],
+    )
 
 
 # -- the tests ----------------------------------------------------------------------------------
@@ -265,28 +288,29 @@ def test_hyperparameter_updates_given_features_and_modes():
         sweep(state, data, settings, rng)
         if it >= BURN:
             samples.append((state.gamma, state.c, state.alpha, state.kappa))
-    check_means(np.array(samples), exact, ("gamma", "c", "alpha", "kappa"))
+    power = check_means(np.array(samples), exact, ("gamma", "c", "alpha", "kappa"))
+    assert power >= MIN_POWER
 
 
-def test_modes_eta_theta_with_features_fixed():
-    model = TinyModel()
-
+@_sizes(3000, 20000)
+def test_modes_eta_theta_with_features_fixed(posterior, n_sweeps, min_power):
     def wanted(key):  # three skills, both demos owning two or more
         cols = key[0] + key[1]
         return len(cols) == 3 and all(sum(c[i] for c in cols) >= 2 for i in (0, 1))
 
-    keys, _, start = sample_chain(model, ("modes", "eta", "theta"), 3000, seed=12, wanted=wanted)
-    probs = exact_posterior(ARRAYS, model, lambda k: feature_class(k) == feature_class(start))
-    check_against(keys, probs, n_used)
+    moves = ("modes", "eta", "theta")
+    keys, _, start = sample_chain(TinyModel(), moves, n_sweeps, seed=12, wanted=wanted)
+    probs = restricted(posterior, lambda k: feature_class(k) == feature_class(start))
+    check_against(keys, probs, n_used, min_power)
 
 
-def test_shared_feature_flips():
-    model = TinyModel()
+@_sizes(3000, 30000)
+def test_shared_feature_flips(posterior, n_sweeps, min_power):
     moves = ("shared_features", "modes", "eta", "theta")
-    keys, _, start = sample_chain(model, moves, 3000, seed=14, init="unique_blocks")
+    keys, _, start = sample_chain(TinyModel(), moves, n_sweeps, seed=14, init="unique_blocks")
     assert n_skills(start) == 3
-    probs = exact_posterior(ARRAYS, model, lambda k: n_skills(k) == n_skills(start))
-    check_against(keys, probs, n_owned)
+    probs = restricted(posterior, lambda k: n_skills(k) == n_skills(start))
+    check_against(keys, probs, n_owned, min_power)
 
 
 @pytest.mark.parametrize(
@@ -294,42 +318,43 @@ def test_shared_feature_flips():
     [("prior", (15, 100)), ("data", (15, 100)), ("data", (1, 2))],
     ids=["prior", "data-whole-demo", "data-window-shorter-than-demo"],
 )
-def test_unique_births_and_deaths(proposal, window):
+@_sizes(3000, 30000)
+def test_unique_births_and_deaths(posterior, proposal, window, n_sweeps, min_power):
     """Births and deaths without flips. With ``birth_window = (1, 2)`` the data-driven
     proposal's window (1 or 2 of the demo's 3 steps) is shorter than the demo, so the random
     window's start and length enter the proposal."""
-    model = TinyModel()
     moves = ("unique_features", "modes", "eta", "theta")
     keys, _, start = sample_chain(
-        model, moves, 3000, seed=15, birth_proposal=proposal, birth_window=window
+        TinyModel(), moves, n_sweeps, seed=15, birth_proposal=proposal, birth_window=window
     )
-    probs = exact_posterior(ARRAYS, model, lambda k: n_shared(k) == n_shared(start))
-    check_against(keys, probs, n_skills)
+    probs = restricted(posterior, lambda k: n_shared(k) == n_shared(start))
+    check_against(keys, probs, n_skills, min_power)
 
 
-def test_split_merge_alone():
+@_sizes(3000, 30000)
+def test_split_merge_alone(posterior, n_sweeps, min_power):
     """Split-merge with only the eta and theta redraws it needs: from one shared skill every
     demo uses every skill it owns, and splits (a demo owns the halves it uses) and merges keep
     it so."""
-    model = TinyModel()
-    keys, _, start = sample_chain(model, ("split_merge", "eta", "theta"), 3000, seed=16)
+    moves = ("split_merge", "eta", "theta")
+    keys, _, start = sample_chain(TinyModel(), moves, n_sweeps, seed=16)
     assert owners_use_their_skills(start)
-    probs = exact_posterior(ARRAYS, model, owners_use_their_skills)
-    check_against(keys, probs, n_skills)
+    check_against(keys, restricted(posterior, owners_use_their_skills), n_skills, min_power)
 
 
-def test_split_merge_with_modes(posterior):
-    keys, _, _ = sample_chain(
-        TinyModel(), ("split_merge", "modes", "eta", "theta"), 3000, seed=17, split_merge_trials=3
-    )
-    check_against(keys, posterior, n_skills)
+@_sizes(3000, 30000)
+def test_split_merge_with_modes(posterior, n_sweeps, min_power):
+    moves = ("split_merge", "modes", "eta", "theta")
+    keys, _, _ = sample_chain(TinyModel(), moves, n_sweeps, seed=17, split_merge_trials=3)
+    check_against(keys, posterior, n_skills, min_power)
 
 
-def test_features_without_split_merge(posterior):
+@_sizes(3000, 30000)
+def test_features_without_split_merge(posterior, n_sweeps, min_power):
     """Fox et al.'s original sampler (flips, births/deaths, FFBS) alone."""
     moves = ("shared_features", "unique_features", "modes", "eta", "theta")
-    keys, _, _ = sample_chain(TinyModel(), moves, 3000, seed=18)
-    check_against(keys, posterior, n_skills)
+    keys, _, _ = sample_chain(TinyModel(), moves, n_sweeps, seed=18)
+    check_against(keys, posterior, n_skills, min_power)
 
 
 @pytest.mark.slow

@@ -123,15 +123,14 @@ class BirthRandoms(NamedTuple):
 def draw_birth_randoms(
     state: ChainState, data: ARData, settings: SamplerSettings, rng: np.random.Generator
 ) -> BirthRandoms:
-    """The random numbers of :func:`births_and_deaths`, in the order of the fields."""
+    """The random numbers of :func:`births_and_deaths` (the four uniforms in one call)."""
     N = state.n_demos
     T = data.lengths.astype(np.int64)
     D, Dr = settings.prior.n_dims, settings.prior.n_regressors
-    move = rng.random(N)
+    move, mixture, death, accept = rng.random((4, N))  # one call for the four uniforms
     shortest, longest = settings.birth_window
     length = np.minimum(rng.integers(shortest, longest + 1, size=N), T)
     start = rng.integers(0, T - length + 1)
-    mixture = rng.random(N)
     window = (mixture >= 0.5) & (settings.birth_proposal == "data")
     nu = settings.prior.nu0 + np.where(window, length, 0)
     chi2 = rng.chisquare(np.subtract.outer(nu, np.arange(D)))
@@ -141,7 +140,7 @@ def draw_birth_randoms(
     fresh_diag = rng.standard_gamma(state.alpha + state.kappa, size=N)
     return BirthRandoms(
         move, start.astype(np.int64), length.astype(np.int64), mixture, chi2, normals,
-        fresh_off, fresh_diag, rng.random(N), rng.random(N),
+        fresh_off, fresh_diag, death, accept,
     )  # fmt: skip
 
 

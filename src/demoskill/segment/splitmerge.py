@@ -54,26 +54,14 @@ if TYPE_CHECKING:
 
 def prior_constants(prior: MNIWPrior) -> tuple:
     """The arguments of :func:`kernels.log_marginal` that depend on the prior only."""
-    MK = prior.M @ prior.K
-    return (
-        np.ascontiguousarray(prior.K),
-        np.ascontiguousarray(MK),
-        np.ascontiguousarray(MK @ prior.M.T),
-        np.ascontiguousarray(prior.S0),
-        float(prior.nu0),
-        float(np.linalg.slogdet(prior.K)[1]),
-        float(np.linalg.slogdet(prior.S0)[1]),
-    )
+    pa = prior.arrays
+    return (pa.K, pa.MK, pa.MKM, pa.S0, pa.nu0, pa.logdet_K, pa.logdet_S0)
 
 
 def allocation_constants(prior: MNIWPrior) -> tuple:
     """The prior arguments of :func:`kernels.sequential_allocation`."""
-    return (
-        np.ascontiguousarray(np.linalg.cholesky(prior.K)),
-        np.ascontiguousarray(prior.M),
-        np.ascontiguousarray(np.linalg.cholesky(prior.S0)),
-        float(prior.nu0),
-    )
+    pa = prior.arrays
+    return (pa.chol_K, pa.M, pa.chol_S0, pa.nu0)
 
 
 def _log_marginal(stats: tuple, k: int, consts: tuple) -> float:
@@ -115,16 +103,17 @@ def draw_split_merge_randoms(
     """The random numbers of ``settings.split_merge_trials`` trials, in the fields' order."""
     trials = int(settings.split_merge_trials)
     T = int(data.Y.shape[0])
+    N = state.n_demos
     first = rng.integers(T, size=trials)
     second = rng.integers(max(T - 1, 1), size=trials)
     second += second >= first
-    N = state.n_demos
+    uniforms = rng.random((trials, 2 * N + T + 1))  # one call: keys, allocation, coins, accept
     return SplitMergeRandoms(
         np.stack([first, second], axis=1).astype(np.int64),
-        rng.random((trials, N)),
-        rng.random((trials, T)),
-        rng.random((trials, N)),
-        rng.random(trials),
+        uniforms[:, :N],
+        uniforms[:, N : N + T],
+        uniforms[:, N + T : 2 * N + T],
+        uniforms[:, -1],
     )
 
 

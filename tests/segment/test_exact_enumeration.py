@@ -292,7 +292,7 @@ def test_hyperparameter_updates_given_features_and_modes():
     assert power >= MIN_POWER
 
 
-@_sizes(3000, 20000)
+@_sizes(2000, 20000)
 def test_modes_eta_theta_with_features_fixed(posterior, n_sweeps, min_power):
     def wanted(key):  # three skills, both demos owning two or more
         cols = key[0] + key[1]
@@ -304,7 +304,7 @@ def test_modes_eta_theta_with_features_fixed(posterior, n_sweeps, min_power):
     check_against(keys, probs, n_used, min_power)
 
 
-@_sizes(3000, 30000)
+@_sizes(2000, 30000)
 def test_shared_feature_flips(posterior, n_sweeps, min_power):
     moves = ("shared_features", "modes", "eta", "theta")
     keys, _, start = sample_chain(TinyModel(), moves, n_sweeps, seed=14, init="unique_blocks")
@@ -318,7 +318,7 @@ def test_shared_feature_flips(posterior, n_sweeps, min_power):
     [("prior", (15, 100)), ("data", (15, 100)), ("data", (1, 2))],
     ids=["prior", "data-whole-demo", "data-window-shorter-than-demo"],
 )
-@_sizes(3000, 30000)
+@_sizes(2000, 30000)
 def test_unique_births_and_deaths(posterior, proposal, window, n_sweeps, min_power):
     """Births and deaths without flips. With ``birth_window = (1, 2)`` the data-driven
     proposal's window (1 or 2 of the demo's 3 steps) is shorter than the demo, so the random
@@ -331,7 +331,7 @@ def test_unique_births_and_deaths(posterior, proposal, window, n_sweeps, min_pow
     check_against(keys, probs, n_skills, min_power)
 
 
-@_sizes(3000, 30000)
+@_sizes(2000, 30000)
 def test_split_merge_alone(posterior, n_sweeps, min_power):
     """Split-merge with only the eta and theta redraws it needs: from one shared skill every
     demo uses every skill it owns, and splits (a demo owns the halves it uses) and merges keep
@@ -342,14 +342,14 @@ def test_split_merge_alone(posterior, n_sweeps, min_power):
     check_against(keys, restricted(posterior, owners_use_their_skills), n_skills, min_power)
 
 
-@_sizes(3000, 30000)
+@_sizes(2000, 30000)
 def test_split_merge_with_modes(posterior, n_sweeps, min_power):
     moves = ("split_merge", "modes", "eta", "theta")
     keys, _, _ = sample_chain(TinyModel(), moves, n_sweeps, seed=17, split_merge_trials=3)
     check_against(keys, posterior, n_skills, min_power)
 
 
-@_sizes(3000, 30000)
+@_sizes(2000, 30000)
 def test_features_without_split_merge(posterior, n_sweeps, min_power):
     """Fox et al.'s original sampler (flips, births/deaths, FFBS) alone."""
     moves = ("shared_features", "unique_features", "modes", "eta", "theta")

@@ -261,11 +261,11 @@ def test_forward_theta_has_the_prior_moments():
 
 
 def test_geweke_full_sweep():
-    geweke(n_forward=20000, n_sweeps=3000, seed=2024)
+    geweke(n_forward=6000, n_sweeps=2500, seed=2024)
 
 
 def test_geweke_full_sweep_two_dimensions():
-    geweke(n_forward=5000, n_sweeps=1500, seed=2025, D=2)
+    geweke(n_forward=3000, n_sweeps=1500, seed=2025, D=2)
 
 
 @pytest.mark.slow

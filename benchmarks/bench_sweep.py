@@ -24,9 +24,11 @@ each, so that a change in the machine's load hits both; the table gives the medi
   ``--sweeps`` sweeps from the start state, and the whole sweep including the per-sweep
   bookkeeping of ``run_chain`` (the log-likelihood trace);
 - with ``--scaling``: this version alone on synthetic data (:func:`demoskill.segment.
-  synthetic.sample_bparhmm`, D = 12) at 1x, 10x and 100x mocap6's rows with 12 skills, and at
-  mocap6's rows with 6, 12, 24 and 48 skills, each size in a fresh process: CPU ms per sweep,
-  per row and per skill, and the peak resident memory of the process (``ru_maxrss``).
+  synthetic.sample_bparhmm`, D = 12, every demonstration owning 6 skills, the chain started at
+  the planted skills) at 1x, 10x and 100x mocap6's rows with 12 skills, and at mocap6's rows
+  with 6, 12, 24 and 48 skills (more, shorter demonstrations), each size in a fresh process:
+  CPU ms per sweep, per row and per row and skill, and the peak resident memory of the
+  process (``ru_maxrss``).
 
 Results, with the git commits and versions, go to ``benchmarks/results/`` (ignored by git).
 Timings on a shared machine are noisy: say so when you quote them.
@@ -49,8 +51,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 MOCAP6 = ROOT.parent / "shared" / "data" / "mocap6"
 RESULTS = ROOT / "benchmarks" / "results"
-#: The last commit before the sweep was reworked (issue 14).
-DEFAULT_BASELINE = "c62ad5f"
+#: main before the sweep rework of issue 14 was merged (its sampler is that of c62ad5f).
+DEFAULT_BASELINE = "7124cc6"
 
 #: Rows of the table: a label and the names in ``demoskill.segment.sampler`` whose calls it
 #: times (the first that exists in a version is wrapped).
@@ -260,36 +262,33 @@ def run_scaling_worker(args: argparse.Namespace) -> int:
     from demoskill.segment.synthetic import sample_bparhmm
 
     n_demos, rows, skills = args.size
+    # every demo owns OWNED consecutive skills, shifted by 3 per demo: skills shared by ~2
     own = np.zeros((n_demos, skills), dtype=bool)
-    per_demo = min(skills, 6)
     for i in range(n_demos):
-        own[i, (i * per_demo // 2 + np.arange(per_demo)) % skills] = True
-    own[:, own.sum(axis=0) == 0] = False
-    for k in np.flatnonzero(~own.any(axis=0)):
-        own[k % n_demos, k] = True
+        own[i, (3 * i + np.arange(min(OWNED, skills))) % skills] = True
     arrays, _, params = sample_bparhmm(n_demos, rows, 12, skills, ownership=own, seed=7)
     data = make_ar_data(arrays, 1)
     settings = sampler.SamplerSettings(prior=MNIWPrior.from_data(arrays, 1))
     rng = np.random.default_rng(0)
     with threadpool_limits(limits=1):
-        state = sampler.init_state(data, settings, rng)
-        # start from the true segmentation's skills, so that K is the planted number
+        # start at the planted skills (not init_state's blocks), so that K is the planted number
         from demoskill.segment.state import ChainState
 
-        truth = _true_state(params, arrays, data, ChainState)
-        state = truth
+        state = _true_state(params, arrays, data, ChainState)
         state.stats = _stats(state, data)
         sampler.sweep(state, data, settings, rng)  # warm-up
+        visited = []
         start = _cpu()
         for _ in range(args.sweeps):
             sampler.sweep(state, data, settings, rng)
+            visited.append(state.n_skills)
         elapsed = _cpu() - start
     peak_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     out = {
         "n_demos": n_demos,
         "rows": int(data.Y.shape[0]),
         "skills": skills,
-        "skills_end": int(state.n_skills),
+        "skills_mean": float(np.mean(visited)),
         "ms_per_sweep": 1e3 * elapsed / args.sweeps,
         "peak_mib": peak_kib / 1024,
     }
@@ -298,9 +297,8 @@ def run_scaling_worker(args: argparse.Namespace) -> int:
 
 
 def _true_state(params, arrays, data, ChainState):
-    """A chain state at the planted skills (ownership, AR parameters, labels)."""
-    from demoskill.segment.synthetic import sample_bparhmm  # noqa: F401  (same module)
-
+    """A chain state at the planted skills (ownership, AR parameters; each demo's steps in
+    equal blocks of its skills)."""
     K = params.ownership.shape[1]
     N = len(arrays)
     modes = []
@@ -449,14 +447,17 @@ def print_table(base: dict | None, new: dict, base_label: str, sweeps: int, K: i
         print(f"baseline: {base_label}")
 
 
+#: Skills each demonstration owns in the scaling runs.
+OWNED = 6
 SCALING = (
-    # (demos, rows per demo, skills)
+    # (demos, rows per demo, skills): rows x1, x10, x100 at 12 skills ...
     (6, 344, 12),
     (60, 344, 12),
     (600, 344, 12),
-    (6, 344, 6),
-    (6, 344, 24),
-    (6, 344, 48),
+    # ... and 6, 12, 24, 48 skills at mocap6's 2064 rows
+    (3, 688, 6),
+    (12, 172, 24),
+    (24, 86, 48),
 )
 
 
@@ -467,7 +468,7 @@ def run_scaling(src: Path, sweeps: int) -> list[dict]:
         rows.append(_run(src, argv))
     print("\nscaling (synthetic, D = 12, this version, one core)")
     header = (
-        f"{'demos':>6}{'rows':>9}{'skills':>7}{'ms/sweep':>11}{'us/row':>9}"
+        f"{'demos':>6}{'rows':>9}{'skills':>7}{'K mean':>8}{'ms/sweep':>11}{'us/row':>9}"
         f"{'us/row/skill':>14}{'peak MiB':>10}"
     )
     print(header)
@@ -475,8 +476,9 @@ def run_scaling(src: Path, sweeps: int) -> list[dict]:
     for r in rows:
         per_row = 1e3 * r["ms_per_sweep"] / r["rows"]
         print(
-            f"{r['n_demos']:>6}{r['rows']:>9}{r['skills']:>7}{r['ms_per_sweep']:>11.2f}"
-            f"{per_row:>9.3f}{per_row / r['skills']:>14.4f}{r['peak_mib']:>10.0f}"
+            f"{r['n_demos']:>6}{r['rows']:>9}{r['skills']:>7}{r['skills_mean']:>8.1f}"
+            f"{r['ms_per_sweep']:>11.2f}{per_row:>9.3f}{per_row / r['skills_mean']:>14.4f}"
+            f"{r['peak_mib']:>10.0f}"
         )
     return rows
 

@@ -445,6 +445,13 @@ def print_table(base: dict | None, new: dict, base_label: str, sweeps: int, K: i
     print(f"{'sweep / floor':<32}{cells}")
     if base:
         print(f"baseline: {base_label}")
+        if base["moves"].get("log-likelihood trace", 0) > base["moves"].get(
+            "log-likelihood matrix", 0
+        ):
+            print(
+                "  (the baseline's trace after every sweep computes the next sweep's likelihood "
+                "matrix, which the sweep then reads from the cache: its cost is in the trace row)"
+            )
 
 
 #: Skills each demonstration owns in the scaling runs.

@@ -101,9 +101,12 @@ class MNIWPrior:
         object.__setattr__(self, "_chol_K", _chol(K, "MNIW K"))
         object.__setattr__(self, "_chol_S0", _chol(S0, "MNIW S0"))
         MK = M @ K
+        # writable copies for the kernels: numba compiles a kernel once per argument type and
+        # a read-only array is another type; a pickled prior (a chain in a worker process)
+        # comes back writable, so read-only arrays here would cost a second compilation
         arrays = PriorArrays(
-            M, K, MK, MK @ M.T, S0, float(self.nu0), self._chol_K, self._chol_S0,
-            _logdet_chol(self._chol_K), _logdet_chol(self._chol_S0),
+            M.copy(), K.copy(), MK, MK @ M.T, S0.copy(), float(self.nu0), self._chol_K,
+            self._chol_S0, _logdet_chol(self._chol_K), _logdet_chol(self._chol_S0),
         )  # fmt: skip
         object.__setattr__(self, "arrays", arrays)
 

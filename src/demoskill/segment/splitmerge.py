@@ -108,12 +108,14 @@ def draw_split_merge_randoms(
     second = rng.integers(max(T - 1, 1), size=trials)
     second += second >= first
     uniforms = rng.random((trials, 2 * N + T + 1))  # one call: keys, allocation, coins, accept
+    # contiguous copies: the kernel is compiled once for C-order arrays (a slice is C-order or
+    # not depending on the number of trials)
     return SplitMergeRandoms(
         np.stack([first, second], axis=1).astype(np.int64),
-        uniforms[:, :N],
-        uniforms[:, N : N + T],
-        uniforms[:, N + T : 2 * N + T],
-        uniforms[:, -1],
+        np.ascontiguousarray(uniforms[:, :N]),
+        np.ascontiguousarray(uniforms[:, N : N + T]),
+        np.ascontiguousarray(uniforms[:, N + T : 2 * N + T]),
+        np.ascontiguousarray(uniforms[:, -1]),
     )
 
 

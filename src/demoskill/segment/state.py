@@ -159,7 +159,8 @@ class ChainState:
         self.theta_version += 1
         new_index = np.cumsum(keep) - 1
         new_index[~keep] = -1
-        self.features = self.features[:, keep]
+        # C order (a boolean column mask gives Fortran order): the kernels are compiled for it
+        self.features = np.ascontiguousarray(self.features[:, keep])
         self.A = self.A[keep]
         self.Sigma = self.Sigma[keep]
         self.L_sigma = self.L_sigma[keep]

@@ -17,14 +17,30 @@ and the number owned but unused. Each check is at level 0.001.
 0.9^K+ (for move sets that keep K+ fixed: 0.9 per owned feature, or per used skill when F is
 fixed). The probability that the test fails under it is at least that of its best single
 check, computed at the chain's effective sample size with a noncentral chi-square
-(``ChainChiSquare.power``) and printed; the full sweep's tests assert it is >= 0.8. With the
-sweep counts below (measured at the fixed seeds) it is:
+(``ChainChiSquare.power``) and printed. The full sweeps assert it is >= 0.8 in the default run;
+each move subset has a default-run size (its power printed, a check of correctness only) and a
+``slow`` size that asserts >= 0.8. Measured at the fixed seeds (default run; the best check's
+effective sample size):
 
-===========================================  =======  ========  ========
-test                                          sweeps   n_eff     power
-===========================================  =======  ========  ========
-full sweep (fixed hyperparameters)            see the printed output
-===========================================  =======  ========  ========
+==================================================  =======  =======  =================
+test                                                 sweeps    n_eff  power vs 0.9^size
+==================================================  =======  =======  =================
+full sweep, fixed hyperparameters (K+)                 8000     4494  0.940
+full sweep, sampled hyperparameters (K+)               8000     5256  0.980
+modes, eta, theta; F fixed (used skills)               2000     1350  0.116
+shared flips (owned features)                          2000     2000  0.466
+births/deaths, prior proposal (K+)                     2000     1466  0.278
+births/deaths, data proposal, whole demo (K+)          2000      999  0.137
+births/deaths, data proposal, window 1-2 of 3 (K+)     2000     1366  0.245
+split-merge alone (K+)                                 2000     1284  0.113
+split-merge with modes (K+)                            2000      716  0.070
+flips, births/deaths, FFBS (K+)                        2000      868  0.101
+==================================================  =======  =======  =================
+
+The hyperparameter means (and second moments) are z-tests against the quadrature moments;
+their power against a 10 % error in the mean is 0.92-1.00 (gamma, c, alpha, kappa) in both
+hyperparameter tests. The test before this version (1950 draws over 488 classes, classes only)
+failed with probability 0.02 against the 0.9 tilt.
 
 A move set that cannot reach the whole support is compared with the posterior restricted to
 what it can reach from its start (e.g. modes only: F fixed; split-merge alone: no owned but

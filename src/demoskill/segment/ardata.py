@@ -4,17 +4,21 @@ For AR order ``r`` the steps ``t = r .. T_i - 1`` of demo ``i`` (0-based) are mo
 ``Y_i[t - r] = y_t`` and ``X_i[t - r] = [y_{t-1}; ...; y_{t-r}]`` (Fox et al. 2009), with a
 trailing constant ``1`` in ``X`` when the model has an intercept. The first ``r`` rows are
 conditioning only. Everything is also kept concatenated over demos (``Y``, ``X``,
-``offsets``) for the numba kernels.
+``offsets``) for the numba kernels, with the design matrix ``[Y X]`` built once (every
+sweep's likelihood matrix and sufficient statistics are products with it).
 
 With candidate reference frames (:mod:`demoskill.segment.framed`) the data are also kept as
 seen from every frame: :meth:`ARData.view` ``(f)`` is the same demonstrations shifted by
-frame ``f``'s origin, one constant vector per demonstration.
+frame ``f``'s origin, one constant vector per demonstration; :attr:`ARData.frame_design`
+(and ``frame_Y``, ``frame_X``) stack every frame's arrays for the kernels that choose a
+frame per skill.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -33,6 +37,8 @@ class ARData:
         Per demo ``(T_i - r, D)`` outputs and ``(T_i - r, D r)`` regressors.
     Y, X : ndarray
         The same concatenated over demos: ``(n_steps, D)``, ``(n_steps, D r)``.
+    design : ndarray, shape (n_steps, D + D r)
+        ``[Y X]``, C-contiguous.
     offsets : ndarray of int, shape (N + 1,)
         Demo ``i`` is rows ``offsets[i]:offsets[i + 1]`` of ``Y`` and ``X``.
     n_rows : tuple of int
@@ -53,6 +59,7 @@ class ARData:
     X: np.ndarray
     offsets: np.ndarray
     n_rows: tuple[int, ...]
+    design: np.ndarray
     intercept: bool = False
     shifted: tuple[ARData, ...] = ()
     frame_names: tuple[str, ...] = ()
@@ -85,6 +92,28 @@ class ARData:
     def view(self, frame: int) -> ARData:
         """The data as seen from frame ``frame`` (0 is this object)."""
         return self if frame == 0 else self.shifted[frame - 1]
+
+    @cached_property
+    def frame_design(self) -> np.ndarray:
+        """``(F, n_steps, D + D r)``: :attr:`design` seen from every frame, C-contiguous."""
+        return self._stacked("design")
+
+    @cached_property
+    def frame_Y(self) -> np.ndarray:
+        """``(F, n_steps, D)``: ``Y`` seen from every frame, C-contiguous."""
+        return self._stacked("Y")
+
+    @cached_property
+    def frame_X(self) -> np.ndarray:
+        """``(F, n_steps, D r)``: ``X`` seen from every frame, C-contiguous."""
+        return self._stacked("X")
+
+    def _stacked(self, name: str) -> np.ndarray:
+        if not self.shifted:  # a view, no copy
+            return getattr(self, name)[None]
+        return np.ascontiguousarray(
+            np.stack([getattr(self.view(f), name) for f in range(self.n_frames)])
+        )
 
 
 def make_ar_data(arrays: Sequence[np.ndarray], order: int, intercept: bool = False) -> ARData:
@@ -129,13 +158,16 @@ def make_ar_data(arrays: Sequence[np.ndarray], order: int, intercept: bool = Fal
             lags.append(np.ones((T - order, 1)))
         Xs.append(np.ascontiguousarray(np.hstack(lags)))
     offsets = np.concatenate([[0], np.cumsum([y.shape[0] for y in Ys])]).astype(np.int64)
+    Y = np.ascontiguousarray(np.concatenate(Ys, axis=0))
+    X = np.ascontiguousarray(np.concatenate(Xs, axis=0))
     return ARData(
         order=order,
         Ys=Ys,
         Xs=Xs,
-        Y=np.ascontiguousarray(np.concatenate(Ys, axis=0)),
-        X=np.ascontiguousarray(np.concatenate(Xs, axis=0)),
+        Y=Y,
+        X=X,
         offsets=offsets,
         n_rows=tuple(int(a.shape[0]) for a in data),
+        design=np.ascontiguousarray(np.hstack([Y, X])),
         intercept=bool(intercept),
     )

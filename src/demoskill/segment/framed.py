@@ -49,7 +49,7 @@ from scipy.special import logsumexp
 from demoskill.exceptions import SegmentationError
 from demoskill.segment import kernels
 from demoskill.segment.ardata import ARData, make_ar_data
-from demoskill.segment.state import ChainState
+from demoskill.segment.state import ChainState, compute_stats
 
 if TYPE_CHECKING:
     from demoskill.segment.mniw import MNIWPrior
@@ -195,6 +195,7 @@ def framed_ar_data(
         X=base.X,
         offsets=base.offsets,
         n_rows=base.n_rows,
+        design=base.design,
         intercept=True,
         shifted=tuple(views[1:]),
         frame_names=tuple(str(n) for n in names),
@@ -205,14 +206,14 @@ def framed_ar_data(
 def skill_log_likelihoods(state: ChainState, data: ARData) -> np.ndarray:
     """``(n_steps, K)``: :math:`\\log N(y_t - p_{f_k}; A_k \\tilde x^{(f_k)}_t, \\Sigma_k)`."""
     if data.n_frames == 1:
-        return kernels.ar_log_likelihoods(data.Y, data.X, state.A, state.L_sigma)
+        return kernels.ar_log_likelihoods(data.design, state.A, state.L_sigma)
     out = np.empty((data.Y.shape[0], state.n_skills))
     for f in range(data.n_frames):
         cols = np.flatnonzero(state.frames == f)
         if cols.size:
             view = data.view(f)
             out[:, cols] = kernels.ar_log_likelihoods(
-                view.Y, view.X, state.A[cols], state.L_sigma[cols]
+                view.design, state.A[cols], state.L_sigma[cols]
             )
     return out
 
@@ -221,32 +222,16 @@ def stats_in_frames(state: ChainState, data: ARData) -> Stats:
     """Every skill's statistics seen from every frame: arrays with a leading ``F`` axis."""
     z = np.concatenate(state.modes).astype(np.int64)
     per_frame = [
-        kernels.accumulate_stats(data.view(f).Y, data.view(f).X, z, state.n_skills)
+        kernels.accumulate_stats(data.view(f).design, z, state.n_skills, data.n_dims)
         for f in range(data.n_frames)
     ]
     return tuple(np.stack([s[j] for s in per_frame]) for j in range(4))  # type: ignore[return-value]
 
 
 def own_frame_stats(state: ChainState, data: ARData) -> Stats:
-    """Every skill's statistics in its own frame ``state.frames[k]``."""
-    z = np.concatenate(state.modes).astype(np.int64)
-    if data.n_frames == 1:
-        return kernels.accumulate_stats(data.Y, data.X, z, state.n_skills)
-    out = None
-    for f in range(data.n_frames):
-        in_f = state.frames == f
-        if not in_f.any():
-            continue
-        mask = np.where(in_f[z], z, -1).astype(np.int64)
-        stats = kernels.accumulate_stats(data.view(f).Y, data.view(f).X, mask, state.n_skills)
-        if out is None:
-            out = stats
-        else:
-            for o, s in zip(out, stats, strict=True):
-                o[in_f] = s[in_f]
-    if out is None:  # no skill at all
-        out = kernels.accumulate_stats(data.Y, data.X, z, 0)
-    return out
+    """Every skill's statistics in its own frame ``state.frames[k]``
+    (:func:`~demoskill.segment.state.compute_stats`)."""
+    return compute_stats(state, data)
 
 
 # -- the frames' posterior ---------------------------------------------------------------------

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from demoskill.segment import kernels
+from demoskill.segment import forward
 from demoskill.segment.state import ChainState
 
 if TYPE_CHECKING:
@@ -20,14 +20,25 @@ if TYPE_CHECKING:
 
 
 def sample_modes(
-    state: ChainState, data: ARData, rng: np.random.Generator, log_lik: np.ndarray
+    state: ChainState,
+    data: ARData,
+    rng: np.random.Generator,
+    log_lik: np.ndarray,
+    messages: np.ndarray | None = None,
 ) -> None:
-    """Redraw every demo's mode sequence in place."""
+    """Redraw every demo's mode sequence in place.
+
+    ``messages`` (n_steps, >= K_i), if given, are every demo's filtered marginals under its
+    current features and ``eta`` (left by the feature moves): then only the backward draws
+    remain; else the forward passes run here from ``log_lik``.
+    """
+    u = rng.random(log_lik.shape[0])
     for i in range(state.n_demos):
+        sl = data.demo_slice(i)
         active = state.active(i).astype(np.int64)
-        trans = kernels.transition_matrix(state.eta[i], active)
-        alpha, _ = kernels.forward_filter(
-            np.ascontiguousarray(log_lik[data.demo_slice(i)][:, active]), trans
-        )
-        u = rng.random(alpha.shape[0])
-        state.modes[i] = active[kernels.backward_sample(alpha, trans, u)]
+        trans = forward.transition_matrix(state.eta[i], active)
+        if messages is not None:
+            alpha = messages[sl]
+        else:
+            alpha, _ = forward.forward_filter(np.ascontiguousarray(log_lik[sl][:, active]), trans)
+        state.modes[i] = active[forward.backward_sample(alpha, trans, u[sl])]

@@ -37,9 +37,9 @@ import numpy as np
 
 from demoskill.segment import kernels
 from demoskill.segment.densities import log_ibp, log_modes_collapsed
-from demoskill.segment.framed import collapsed_log_marginals, own_frame_stats
+from demoskill.segment.framed import collapsed_log_marginals
 from demoskill.segment.splitmerge import prior_constants
-from demoskill.segment.state import ChainState
+from demoskill.segment.state import ChainState, compute_stats
 
 if TYPE_CHECKING:
     from demoskill.segment.ardata import ARData
@@ -64,7 +64,7 @@ def log_posterior(state: ChainState, data: ARData, settings: SamplerSettings) ->
         lp += log_modes_collapsed(
             state.modes[i], state.active(i), state.n_skills, state.alpha, state.kappa
         )
-    Sxx, Syx, Syy, n = own_frame_stats(state, data)
+    Sxx, Syx, Syy, n = compute_stats(state, data)  # each skill in its own frame
     collapsed = collapsed_log_marginals(state, data, settings.prior) if data.n_frames > 1 else None
     for k in range(state.n_skills):
         if k < nk:

@@ -9,7 +9,8 @@ Transition weights: ``eta[i]`` is a ``(K, K)`` array of the unnormalised weights
 :math:`\\eta^{(i)}_{jk}` of demo ``i`` for *every* skill. Only the block of the skills the
 demo owns is used (row-normalised it is the transition matrix :math:`\\pi^{(i)}`); the other
 entries are auxiliary draws from the prior :math:`\\text{Gamma}(\\alpha + \\kappa[j = k], 1)`,
-refreshed every sweep, which the feature flips and births use when they switch a skill on.
+refreshed at the start of every sweep (:func:`demoskill.segment.params.refresh_eta`), which the
+feature flips use when they switch a skill on.
 
 Known skills (a skill library, later): the first ``n_known`` columns may be held fixed by the
 moves; today ``n_known`` is always 0.
@@ -18,10 +19,15 @@ moves; today ``n_known`` is always 0.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from demoskill.exceptions import SegmentationError
 from demoskill.segment import kernels
+
+if TYPE_CHECKING:
+    from demoskill.segment.ardata import ARData
 
 
 @dataclass(eq=False)
@@ -163,7 +169,8 @@ class ChainState:
         self.theta_version += 1
         new_index = np.cumsum(keep) - 1
         new_index[~keep] = -1
-        self.features = self.features[:, keep]
+        # C order (a boolean column mask gives Fortran order): the kernels are compiled for it
+        self.features = np.ascontiguousarray(self.features[:, keep])
         self.frames = self.frames[keep]
         self.A = self.A[keep]
         self.Sigma = self.Sigma[keep]
@@ -174,30 +181,44 @@ class ChainState:
             self.stats = tuple(s[keep] for s in self.stats)  # type: ignore[assignment]
 
 
-def prior_eta(K: int, alpha: float, kappa: float, rng: np.random.Generator) -> np.ndarray:
-    """``(K, K)`` independent prior draws :math:`\\text{Gamma}(\\alpha + \\kappa[j=k], 1)`."""
-    shape = np.full((K, K), alpha)
-    shape[np.diag_indices(K)] += kappa
-    return _positive(rng.gamma(shape))
-
-
-def _positive(x: np.ndarray) -> np.ndarray:
-    # a Gamma draw with a tiny shape can underflow to exactly 0; keep logs finite
-    return np.maximum(x, np.finfo(float).tiny)
-
-
 def compute_stats(
-    state: ChainState, Y: np.ndarray, X: np.ndarray
+    state: ChainState, data: ARData
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Sufficient statistics of every skill from the concatenated modes."""
+    """Sufficient statistics of every skill from the concatenated modes, each skill's seen
+    from its own reference frame ``state.frames[k]`` (:mod:`demoskill.segment.framed`)."""
     z = np.concatenate(state.modes).astype(np.int64)
-    return kernels.accumulate_stats(Y, X, z, state.n_skills)
+    K, D = state.n_skills, data.n_dims
+    if data.n_frames == 1:
+        return kernels.accumulate_stats(data.design, z, K, D)
+    out = kernels.accumulate_stats(data.design, np.full_like(z, -1), K, D)
+    for f in np.unique(state.frames):
+        in_f = state.frames == f
+        mask = np.where(in_f[z], z, -1).astype(np.int64)
+        stats = kernels.accumulate_stats(data.view(int(f)).design, mask, K, D)
+        for o, s in zip(out, stats, strict=True):
+            o[in_f] = s[in_f]
+    return out
 
 
 def transition_counts(z: np.ndarray, active: np.ndarray, K: int) -> np.ndarray:
-    """``(K_i, K_i)`` counts of transitions ``j -> k`` in ``z`` among the ``active`` skills."""
+    """``(K_i, K_i)`` counts of transitions ``j -> k`` in ``z`` among the ``active`` skills.
+
+    Raises
+    ------
+    SegmentationError
+        ``z`` uses a skill that is not in ``active`` (or not in ``0..K-1``).
+    """
     pos = np.full(K, -1, dtype=np.int64)
     pos[active] = np.arange(active.size)
+    z = np.asarray(z)
+    outside = (z < 0) | (z >= K)
+    if not outside.any():
+        outside = pos[z] < 0
+    if outside.any():
+        raise SegmentationError(
+            f"modes use skill {int(z[np.argmax(outside)])} at step {int(np.argmax(outside))}, "
+            f"which is not among the active skills {active.tolist()} (of {K})"
+        )
     a = pos[z[:-1]]
     b = pos[z[1:]]
     counts = np.zeros((active.size, active.size))

@@ -33,3 +33,17 @@ def mocap6_dir() -> Path:
     if not (MOCAP6 / "demos").is_dir():
         pytest.skip("shared/data/mocap6 is not beside the repository")
     return MOCAP6
+
+
+@pytest.fixture(scope="session")
+def dask_client():
+    """A client of a local dask cluster of 2 worker processes (1 thread each), started once per
+    session; skipped when ``distributed`` is not installed."""
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster, set_as_default=False) as client,
+    ):
+        yield client

@@ -47,6 +47,11 @@ class DMPError(DemoskillError, ValueError):
     """A DMP's settings or the arguments of a plan are invalid (names the setting and value)."""
 
 
+class ClusterError(DemoskillError, RuntimeError):
+    """A dask cluster cannot be used: ``distributed`` not installed, the scheduler unreachable,
+    no workers, or workers without the same demoskill version."""
+
+
 class OutputError(DemoskillError, OSError):
     """An output file cannot be written (folder missing or read-only, a folder in the way, an
     unknown figure format); names the file. Also an :class:`OSError`, as before."""

@@ -311,6 +311,7 @@ def learn(
     preprocess: str = "auto",
     equalize_speed: bool | str = "auto",
     segmentation: Segmentation | None = None,
+    client: Any = None,
 ) -> Task:
     """Learn a task from demonstrations: the whole pipeline (see the module).
 
@@ -341,6 +342,9 @@ def learn(
     segmentation : Segmentation, optional
         Use these labels (one per row of the *preprocessed* demonstrations, e.g. the true
         phases as an oracle) instead of sampling.
+    client : distributed.Client or str, optional
+        Run the chains on this dask cluster (a client or a scheduler address; see
+        ``BPARHMM(client=...)`` and ``docs/cluster.md``); ``jobs`` is then ignored.
 
     Returns
     -------
@@ -364,7 +368,7 @@ def learn(
 
         model = BPARHMM(
             n_chains=chains, n_iter=iters, random_state=seed, n_jobs=jobs, progress=progress,
-            known_skills=known, equalize_speed=equalize_speed,
+            known_skills=known, equalize_speed=equalize_speed, client=client,
         )  # fmt: skip
         seg = model.fit_predict(demos)
         normalizer = model.normalizer_

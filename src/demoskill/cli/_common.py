@@ -44,11 +44,19 @@ def add_jobs_and_seed(parser: argparse.ArgumentParser) -> None:
 
 
 def add_sampler_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of ``segment`` and ``learn``: chains, sweeps, jobs, seed, preprocessing,
-    speed equalisation, quiet."""
+    """The options of ``segment`` and ``learn``: chains, sweeps, jobs, seed, scheduler,
+    preprocessing, speed equalisation, quiet."""
     parser.add_argument("--chains", type=positive_int, default=10, help="MCMC chains (10)")
     parser.add_argument("--iters", type=positive_int, default=1000, help="sweeps per chain (1000)")
     add_jobs_and_seed(parser)
+    parser.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run the chains on the dask cluster of this scheduler, e.g. tcp://host:8786 "
+        "(needs the 'cluster' extra; --jobs is then ignored; the same seed gives the same "
+        "result)",
+    )
     parser.add_argument(
         "--preprocess",
         choices=("auto", "paper", "none"),

@@ -2,6 +2,7 @@
 
     demoskill learn INPUT... --library DIR [input options of demoskill info] [--task NAME]
                     [--chains 10] [--iters 1000] [--jobs N] [--seed 0]
+                    [--scheduler tcp://HOST:8786]
                     [--preprocess auto|paper|none] [--equalize-speed [auto|on|off]] [--quiet]
 
 Runs :func:`demoskill.learn` on the demonstrations with the library's skills as known features
@@ -58,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
         name=args.task,
         preprocess=args.preprocess,
         equalize_speed=equalize_speed_of(args),
+        client=args.scheduler,
     )
     stored = library.add(task)
     if not args.quiet:

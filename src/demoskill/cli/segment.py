@@ -2,12 +2,14 @@
 
     demoskill segment INPUT... [input options of demoskill info]
                       [--chains 10] [--iters 1000] [--jobs N] [--seed 0]
+                      [--scheduler tcp://HOST:8786]
                       [--preprocess auto|paper|none] [--equalize-speed [auto|on|off]]
                       [--out seg.json] [--plot seg.png] [--quiet]
 
 Runs ``--chains`` independent MCMC chains of ``--iters`` sweeps each (the protocol of Niekum et
 al. 2012), keeps the best chain, prints a short summary and optionally writes the segmentation
-as JSON (the format of DESIGN.md) and the figure of the paper's Figure 3. Recordings faster
+as JSON (the format of DESIGN.md) and the figure of the paper's Figure 3. With ``--scheduler``
+the chains run on a dask cluster (``docs/cluster.md``). Recordings faster
 than 10 Hz are first resampled to 10 Hz and smoothed (``--preprocess auto``); the labels have
 one entry per input row all the same (each input row takes the label of the nearest resampled
 step).
@@ -62,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
         n_jobs=args.jobs,
         progress=progress_of(args),
         equalize_speed=equalize_speed_of(args),
+        client=args.scheduler,
     )
     segmentation = labels_for_rows(model.fit_predict(modelled), modelled, demos)
     if args.out:

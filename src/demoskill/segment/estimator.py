@@ -55,6 +55,7 @@ class BPARHMM:
         The same value gives the same result for any ``n_jobs``; ``None`` draws fresh entropy.
     n_jobs : int, optional
         Worker processes for the chains; default all CPUs (never more than ``n_chains``).
+        Ignored with ``client``.
     progress : bool or callable(done, total), default False
         ``True``: a bar on a terminal, a line every 10 s otherwise (:mod:`demoskill._progress`).
     known_skills : KnownSkills, optional
@@ -99,6 +100,11 @@ class BPARHMM:
         demonstrations' speeds differ (:func:`~demoskill.segment.speed.speeds_differ`).
         Not with ``known_skills`` (a library's skills were learned at their demonstrations'
         recorded rate): ``fit`` refuses ``True`` and ``"auto"`` does not equalise.
+    client : distributed.Client or str, optional
+        Run the chains on this dask cluster (a client, or a scheduler address such as
+        ``"tcp://host:8786"``, connected for the fit) instead of local processes; the data
+        is sent to the cluster once and the same ``random_state`` gives the same result
+        (``docs/cluster.md``). Needs the ``cluster`` extra.
     select : {"posterior", "likelihood"}, default "posterior"
         What picks the best chain: the collapsed log posterior of its final features and
         modes (:func:`~demoskill.segment.posterior.log_posterior`; every skill pays its
@@ -127,7 +133,8 @@ class BPARHMM:
     speed_ratio_ : float
         Fastest over slowest demonstration speed (:func:`~demoskill.segment.speed.speeds_differ`).
     n_jobs_ : int
-        Worker processes used.
+        Worker processes used (with ``client``: the cluster's worker threads at the end of
+        the fit, at most ``n_chains``).
     """
 
     def __init__(
@@ -157,6 +164,7 @@ class BPARHMM:
         init: str = "unique_blocks",
         equalize_speed: bool | str = False,
         select: str = "posterior",
+        client: Any = None,
     ) -> None:
         self.n_chains = n_chains
         self.n_iter = n_iter
@@ -183,6 +191,7 @@ class BPARHMM:
         self.init = init
         self.equalize_speed = equalize_speed
         self.select = select
+        self.client = client
 
     # -- fitting ---------------------------------------------------------------------------
     def fit(self, demos: Sequence[Demonstration | np.ndarray]) -> BPARHMM:
@@ -228,10 +237,7 @@ class BPARHMM:
             self.settings_ = dataclasses.replace(self.settings_, known=known)
         self.settings_.validate()
         seeds = chain_seeds(self.random_state, int(self.n_chains))
-        self.n_jobs_ = self._workers()
-        self.chains_ = run_chains(
-            self.data_, self.settings_, seeds, int(self.n_iter), self.n_jobs_, self.progress
-        )
+        self.chains_ = self._run_chains(seeds)
         self._names = names
         self._seeds = seeds
         finals = np.array([log_likelihood(r.state, self.data_) for r in self.chains_])
@@ -264,6 +270,10 @@ class BPARHMM:
             _check_positive_int(name, getattr(self, name))
         if self.n_jobs is not None:
             _check_positive_int("n_jobs", self.n_jobs)
+        if self.client is not None:
+            from demoskill._parallel import check_client
+
+            check_client(self.client)
         if self.known_skills is not None:
             from demoskill.segment.known import KnownSkills
 
@@ -286,6 +296,22 @@ class BPARHMM:
         if self.equalize_speed == "auto":
             return differ and known is None, ratio
         return bool(self.equalize_speed), ratio
+
+    def _run_chains(self, seeds: list[int]) -> list[ChainResult]:
+        """The chains, locally (``n_jobs``) or on the cluster of ``client``; sets ``n_jobs_``."""
+        iters = int(self.n_iter)
+        if self.client is None:
+            self.n_jobs_ = self._workers()
+            return run_chains(self.data_, self.settings_, seeds, iters, self.n_jobs_, self.progress)
+        from demoskill._parallel import using_client
+
+        with using_client(self.client) as client:
+            chains = run_chains(
+                self.data_, self.settings_, seeds, iters, progress=self.progress, client=client
+            )
+            threads = sum(client.nthreads().values())
+        self.n_jobs_ = max(1, min(threads, int(self.n_chains)))
+        return chains
 
     def _workers(self) -> int:
         """Worker processes: ``n_jobs`` (default all CPUs), at most one per chain."""

@@ -77,3 +77,18 @@ def test_learn_refuses_other_channels(demo_files, tmp_path, capsys):
                    "--chains", "1", "--iters", "1", "--quiet"])  # fmt: skip
     assert status == 2
     assert "channels (a b); the library has (x y z)" in capsys.readouterr().err
+
+
+@pytest.mark.filterwarnings("ignore::demoskill.dmp.DMPWarning")
+def test_learn_on_a_cluster_stores_the_local_task(demo_files, tmp_path, dask_client):
+    """``--scheduler`` reaches the sampler through ``demoskill.learn(client=...)``."""
+    _, paths, _ = demo_files
+    args = ["learn", *paths[:2], "--chains", "2", "--iters", "4", "--seed", "3", "--quiet"]
+    address = dask_client.scheduler.address
+    assert main([*args, "--library", str(tmp_path / "local")]) == 0
+    assert main([*args, "--library", str(tmp_path / "dask"), "--scheduler", address]) == 0
+    local, remote = (SkillLibrary.load(tmp_path / n).tasks[0] for n in ("local", "dask"))
+    for a, b in zip(local.segmentation.demos, remote.segmentation.demos, strict=True):
+        np.testing.assert_array_equal(a.labels, b.labels)
+    chains = [[c.to_dict() for c in t.segmentation.chains] for t in (local, remote)]
+    assert chains[0] == chains[1]

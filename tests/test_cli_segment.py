@@ -136,3 +136,29 @@ def test_summary_of_a_file_written_before_log_posteriors_were_kept(tmp_path):
     out.write_text(json.dumps(data))
     text = summary(Segmentation.load(out))
     assert "log likelihood" in text and "log posterior" not in text
+
+
+def test_scheduler_gives_the_local_json(tmp_path, dask_client):
+    """``--scheduler ADDRESS``: the chains run on the cluster, the output is the local run's."""
+    _write_demos(tmp_path / "demos")
+    args = ["segment", str(tmp_path / "demos"), "--chains", "3", "--iters", "4", "--seed", "5"]
+    address = dask_client.scheduler.address
+    assert main([*args, "--quiet", "--out", str(tmp_path / "local.json")]) == 0
+    assert (
+        main([*args, "--quiet", "--out", str(tmp_path / "dask.json"), "--scheduler", address]) == 0
+    )
+    local, remote = (json.loads((tmp_path / n).read_text()) for n in ("local.json", "dask.json"))
+    assert local["demos"] == remote["demos"] and local["chains"] == remote["chains"]
+
+
+def test_an_unreachable_scheduler_exits_2_with_one_line(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("distributed")
+    from demoskill import _parallel
+
+    monkeypatch.setattr(_parallel, "CONNECT_TIMEOUT_S", 0.5)
+    _write_demos(tmp_path / "demos")
+    args = ["segment", str(tmp_path / "demos"), "--iters", "2", "--quiet"]
+    assert main([*args, "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert err.startswith("demoskill segment: error: no dask scheduler reachable at")

@@ -84,6 +84,7 @@ class _Progress:
         self.chains = int(chains)
         self.done_by_chain: dict[int, int] = {}
         self.shown = Progress(progress, chains * self.iters, "BP-AR-HMM sweeps", unit="sweep")
+        self.wanted = progress is not None and progress is not False  # anything to show
         self._lock = threading.Lock()  # a cluster's reports arrive on the client's thread
 
     def update(self, index: int, done: int) -> None:
@@ -202,12 +203,16 @@ def _run_cluster(data, settings, seeds, iters, client, tracker) -> list[ChainRes
     with using_client(client) as connected:
         check_workers(connected)
         run = uuid.uuid4().hex[:12]
-        topic = f"demoskill-chains-{run}"
+        topic = f"demoskill-chains-{run}" if tracker.wanted else None
+        listening = threading.Event()
 
         def on_event(event: tuple[float, list[int]]) -> None:
-            tracker.update(*event[1])
+            if listening.is_set():  # a late event after unsubscribing is dropped
+                tracker.update(*event[1])
 
-        connected.subscribe_topic(topic, on_event)
+        if topic is not None:
+            listening.set()
+            connected.subscribe_topic(topic, on_event)
         shared: list = []
         futures: list = []
         try:
@@ -227,7 +232,9 @@ def _run_cluster(data, settings, seeds, iters, client, tracker) -> list[ChainRes
             ]
             results = connected.gather(futures)
         finally:
-            connected.unsubscribe_topic(topic)
+            listening.clear()
+            if topic is not None:
+                connected.unsubscribe_topic(topic)
             connected.cancel(futures + shared)  # releases them; stops the rest after an error
     for c in range(len(seeds)):  # reports still in flight are not needed to finish the count
         tracker.update(c, int(iters))
@@ -235,9 +242,10 @@ def _run_cluster(data, settings, seeds, iters, client, tracker) -> list[ChainRes
 
 
 def _run_on_cluster_worker(
-    data: ARData, settings: SamplerSettings, seed: int, iters: int, index: int, topic: str
+    data: ARData, settings: SamplerSettings, seed: int, iters: int, index: int, topic: str | None
 ) -> ChainResult:
-    """Runs on a dask worker: one chain, reporting ``[index, sweeps_done]`` to ``topic``."""
+    """Runs on a dask worker: one chain, reporting ``[index, sweeps_done]`` to ``topic`` (none
+    when no progress is shown)."""
     from distributed import get_worker
 
     worker = get_worker()
@@ -245,7 +253,7 @@ def _run_on_cluster_worker(
 
     def report(done: int) -> None:
         now = time.monotonic()
-        if done == iters or now - last[0] >= CLUSTER_REPORT_S:
+        if topic is not None and (done == iters or now - last[0] >= CLUSTER_REPORT_S):
             last[0] = now
             worker.log_event(topic, [index, done])
 

@@ -7,8 +7,9 @@ The same demonstrations at 10, 30 and 100 Hz and with one channel rescaled go th
 preprocessing decided from the data and the default BP-AR-HMM; every segmentation is carried
 to the times of the 10 Hz version and compared with the 10 Hz one of the same seed (Hamming
 distance after one-to-one label matching). The sampler's own spread is the distance between
-the 10 Hz segmentations of different seeds. Also printed: skills, segments per minute and the
-share of segments shorter than 1 s.
+the 10 Hz segmentations of different seeds (the variants run with the first seed only). Also
+printed: skills, segments per minute, the share of segments shorter than 1 s and, on mocap6,
+the Hamming distance to the human labels (on the 10 Hz rows).
 
 - ``pickplace``: the scripted demonstrator's physics recordings in 5 random arrangements (the
   5th the 1st at 1.5x speed), forward kinematics at the 100 Hz control rate; 30 and 10 Hz are
@@ -144,7 +145,8 @@ def main() -> None:
     reference_name = "10 Hz"
     results = {}
     for name, demos in ready.items():
-        for seed in args.seeds:
+        # the other seeds only for the 10 Hz reference: the sampler's own spread
+        for seed in args.seeds if name == reference_name else args.seeds[:1]:
             began = time.perf_counter()
             seg = make(
                 n_chains=args.chains, n_iter=args.iters, random_state=seed, n_jobs=args.jobs,
@@ -153,9 +155,13 @@ def main() -> None:
             results[name, seed] = (seg, demos, time.perf_counter() - began)
     reference = {s: results[reference_name, s] for s in args.seeds}
     print(f"dataset {args.dataset}, {args.preset}, {args.chains} x {args.iters}, {options}")
+    truth = None
+    if args.dataset == "mocap6":
+        names = (MOCAP6 / "labels" / "sequence-order.txt").read_text().split()
+        truth = [np.loadtxt(MOCAP6 / "labels" / f"{n}.dat", dtype=np.int64) for n in names]
     print("| input | seed | rate segmented (Hz) | skills | segments / min | segments < 1 s | "
-          "Hamming to 10 Hz, same seed |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|")
+          "Hamming to 10 Hz, same seed | Hamming to the labels |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
     for (name, seed), (seg, demos, _wall) in results.items():
         ref_seg, ref_demos, _ = reference[seed]
         labels = _on_times(seg.labels, demos, ref_demos)
@@ -167,9 +173,10 @@ def main() -> None:
             for s in seg.segments(i)
         ]
         short = np.mean(np.array(lengths) < 1.0)
+        to_truth = "-" if truth is None else f"{hamming_distance(truth, labels):.3f}"
         print(
             f"| {name} | {seed} | {np.median([d.rate for d in demos]):.3g} | {seg.n_skills} | "
-            f"{len(lengths) / minutes:.1f} | {short:.0%} | {distance:.3f} |",
+            f"{len(lengths) / minutes:.1f} | {short:.0%} | {distance:.3f} | {to_truth} |",
             flush=True,
         )
     pairs = [(a, b) for i, a in enumerate(args.seeds) for b in args.seeds[i + 1 :]]

@@ -213,6 +213,7 @@ def main(argv: list[str] | None = None) -> int:
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             demos, labels = load_mocap6() if name == "mocap6" else load_synthetic(seed)
             rows.append(run_bparhmm(name, demos, labels, seed, args))
+            print(f"done: {rows[-1]}", file=sys.stderr, flush=True)
         demos, labels = load_mocap6() if name == "mocap6" else load_synthetic(0)
         for seed in range(args.baseline_seeds):
             rows.append(run_hmmlearn(name, demos, labels, seed))

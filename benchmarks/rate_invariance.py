@@ -5,9 +5,9 @@
 
 The same demonstrations at 10, 30 and 100 Hz and with one channel rescaled go through the
 preprocessing decided from the data and the default BP-AR-HMM; every segmentation is carried
-to the times of the 10 Hz version and compared with the 10 Hz one of the same seed (Hamming
-distance after one-to-one label matching). The sampler's own spread is the distance between
-the 10 Hz segmentations of different seeds (the variants run with the first seed only). Also
+to the times of the 10 Hz version and compared with the 10 Hz one of the first seed (Hamming
+distance after one-to-one label matching). The sampler's own spread is the distance of the
+10 Hz segmentations of the other seeds to it (the variants run with the first seed only). Also
 printed: skills, segments per minute, the share of segments shorter than 1 s and, on mocap6,
 the Hamming distance to the human labels (on the 10 Hz rows).
 
@@ -26,7 +26,6 @@ smoothed (0.5 s Savitzky-Golay) when the median rate is above 15 Hz, left alone 
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
 import numpy as np
@@ -143,29 +142,28 @@ def main() -> None:
     make = BPARHMM.paper if args.preset == "paper" else BPARHMM
     ready = {name: preprocess(demos) for name, demos in variants.items()}
     reference_name = "10 Hz"
-    results = {}
-    for name, demos in ready.items():
-        # the other seeds only for the 10 Hz reference: the sampler's own spread
-        for seed in args.seeds if name == reference_name else args.seeds[:1]:
-            began = time.perf_counter()
-            seg = make(
-                n_chains=args.chains, n_iter=args.iters, random_state=seed, n_jobs=args.jobs,
-                **options,
-            ).fit_predict(demos)  # fmt: skip
-            results[name, seed] = (seg, demos, time.perf_counter() - began)
-    reference = {s: results[reference_name, s] for s in args.seeds}
-    print(f"dataset {args.dataset}, {args.preset}, {args.chains} x {args.iters}, {options}")
     truth = None
     if args.dataset == "mocap6":
         names = (MOCAP6 / "labels" / "sequence-order.txt").read_text().split()
         truth = [np.loadtxt(MOCAP6 / "labels" / f"{n}.dat", dtype=np.int64) for n in names]
+    print(f"dataset {args.dataset}, {args.preset}, {args.chains} x {args.iters}, {options}")
     print("| input | seed | rate segmented (Hz) | skills | segments / min | segments < 1 s | "
-          "Hamming to 10 Hz, same seed | Hamming to the labels |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|")
-    for (name, seed), (seg, demos, _wall) in results.items():
-        ref_seg, ref_demos, _ = reference[seed]
-        labels = _on_times(seg.labels, demos, ref_demos)
-        distance = hamming_distance(ref_seg.labels, labels)
+          "Hamming to 10 Hz, first seed | Hamming to the labels |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|", flush=True)
+    # the first seed on every input, then the other seeds at 10 Hz: the sampler's own spread
+    runs = [(name, args.seeds[0]) for name in ready]
+    runs += [(reference_name, seed) for seed in args.seeds[1:]]
+    reference = None
+    for name, seed in runs:
+        demos = ready[name]
+        seg = make(
+            n_chains=args.chains, n_iter=args.iters, random_state=seed, n_jobs=args.jobs,
+            **options,
+        ).fit_predict(demos)  # fmt: skip
+        if reference is None:
+            reference = (seg, demos)
+        labels = _on_times(seg.labels, demos, reference[1])
+        distance = hamming_distance(reference[0].labels, labels)
         minutes = sum(d.duration for d in demos) / 60.0
         lengths = [
             (d.times[min(s.end, d.n_steps - 1)] - d.times[s.start])
@@ -179,10 +177,6 @@ def main() -> None:
             f"{len(lengths) / minutes:.1f} | {short:.0%} | {distance:.3f} | {to_truth} |",
             flush=True,
         )
-    pairs = [(a, b) for i, a in enumerate(args.seeds) for b in args.seeds[i + 1 :]]
-    for a, b in pairs:
-        spread = hamming_distance(reference[a][0].labels, reference[b][0].labels)
-        print(f"run-to-run spread at 10 Hz (seed {a} vs {b}): {spread:.3f}")
 
 
 if __name__ == "__main__":

@@ -177,12 +177,6 @@ def _assert_all_close(z: np.ndarray) -> None:
 
 
 def test_geweke_sweep_with_frames():
-    _assert_all_close(geweke_z(n_forward=10000, n_sweeps=2500, seed=31))
-
-
-@pytest.mark.slow
-def test_geweke_sweep_with_frames_long_run():
-    """Twice the draws of the default test (its standard errors shrink by about 1.4)."""
     _assert_all_close(geweke_z(n_forward=20000, n_sweeps=5000, seed=31))
 
 

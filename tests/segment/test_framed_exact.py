@@ -6,8 +6,10 @@ different origin in each demo), at most 3 skills, fixed hyperparameters. A class
 canonical form of (F, z) together with the frames of the used skills, so the test checks the
 frame Gibbs step, the frame-aware births and deaths and the frame-preserving split-merge
 together with the modes. Same protocol as ``test_exact_enumeration.py``: one chain at a fixed
-seed, every second sweep after a burn-in, Pearson's chi-square with rare cells pooled,
-p > 0.001.
+seed, every second sweep after a burn-in, Pearson's chi-square with rare cells pooled and the
+Rao-Scott correction for the chain's autocorrelation (``_exact.chain_chi_square``: a plain
+Pearson statistic of correlated draws is inflated, which failed a correct split-merge chain
+at one seed), p > 0.001.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from _exact import pooled_chi_square
+from _exact import chain_chi_square
 from _exact_frames import FramedModel, exact_posterior, framed_key
 from scipy import stats
 
@@ -55,26 +57,29 @@ def _settings(model: FramedModel, moves, **overrides) -> SamplerSettings:
     return SamplerSettings(**options)
 
 
-def _sample(model, moves, n_sweeps, seed, **overrides) -> Counter:
+def _sample(model, moves, n_sweeps, seed, **overrides) -> list:
+    """The classes of the kept draws, in chain order."""
     data = _data()
     settings = _settings(model, moves, **overrides)
     rng = np.random.default_rng(seed)
     state = init_state(data, settings, rng)
-    counts: Counter = Counter()
+    keys = []
     for it in range(n_sweeps):
         sweep(state, data, settings, rng)
         if it >= BURN and it % THIN == 0:
-            counts[framed_key(state.features, state.modes, state.frames)] += 1
-    return counts
+            keys.append(framed_key(state.features, state.modes, state.frames))
+    return keys
 
 
-def _check(counts: Counter, probs: dict) -> None:
-    statistic, dof, outside = pooled_chi_square(counts, probs)
-    assert outside == 0, f"{outside} samples in classes of probability 0"
-    assert dof >= 3
-    p_value = float(stats.chi2.sf(statistic, dof))
-    print(f"chi2 = {statistic:.1f}, dof = {dof}, p = {p_value:.4f}")
-    assert p_value > P_MIN
+def _check(keys: list, probs: dict) -> None:
+    # cells of expected count >= 5 their own, the rest pooled; draws of probability 0 fail
+    test = chain_chi_square(keys, probs, min_prob=5.0 / len(keys))
+    assert test.dof >= 3
+    print(
+        f"chi2 = {test.statistic:.1f}, dof = {test.dof}, p = {test.p_value:.4f}, "
+        f"n = {test.n}, n_eff = {test.n_effective:.0f}"
+    )
+    assert test.p_value > P_MIN
 
 
 def test_helper_evidence_against_numerical_integration():
@@ -102,9 +107,10 @@ def test_helper_evidence_against_numerical_integration():
 
 def test_full_sweep_with_frames_matches_exact_posterior():
     model = FramedModel()
-    counts = _sample(model, FULL, 5000, seed=21)
+    keys = _sample(model, FULL, 5000, seed=21)
     probs = exact_posterior(ARRAYS, ORIGINS, model)
-    _check(counts, probs)
+    _check(keys, probs)
+    counts = Counter(keys)
     # the frames of the used skills, the quantity the model adds
     n = sum(counts.values())
     for frames in {k[1] for k in probs}:
@@ -116,21 +122,21 @@ def test_full_sweep_with_frames_matches_exact_posterior():
 @pytest.mark.slow
 def test_full_sweep_with_frames_data_births():
     model = FramedModel(gamma=0.8, alpha=0.6, kappa=1.0)
-    counts = _sample(model, FULL, 8000, seed=22, birth_proposal="data")
-    _check(counts, exact_posterior(ARRAYS, ORIGINS, model))
+    keys = _sample(model, FULL, 8000, seed=22, birth_proposal="data")
+    _check(keys, exact_posterior(ARRAYS, ORIGINS, model))
 
 
 @pytest.mark.slow
 def test_split_merge_with_frames():
     model = FramedModel()
     moves = ("split_merge", "modes", "eta", "theta")
-    counts = _sample(model, moves, 8000, seed=23, split_merge_trials=3)
-    _check(counts, exact_posterior(ARRAYS, ORIGINS, model))
+    keys = _sample(model, moves, 8000, seed=23, split_merge_trials=3)
+    _check(keys, exact_posterior(ARRAYS, ORIGINS, model))
 
 
 @pytest.mark.slow
 def test_births_and_deaths_with_frames():
     model = FramedModel()
     moves = ("shared_features", "unique_features", "modes", "eta", "theta")
-    counts = _sample(model, moves, 8000, seed=24)
-    _check(counts, exact_posterior(ARRAYS, ORIGINS, model))
+    keys = _sample(model, moves, 8000, seed=24)
+    _check(keys, exact_posterior(ARRAYS, ORIGINS, model))

@@ -34,7 +34,7 @@ QUATERNION_NORM_TOLERANCE = 1e-3
 def _frozen_array(value: Any, what: str, ndim: int) -> np.ndarray:
     try:
         array = np.array(value, dtype=float, copy=True)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InvalidDemonstrationError(f"{what} is not numeric: {exc}") from None
     if array.ndim != ndim:
         raise InvalidDemonstrationError(
@@ -57,7 +57,12 @@ def normalized_quaternion(q: Any, what: str) -> np.ndarray:
     A norm within :data:`QUATERNION_NORM_TOLERANCE` of 1 is renormalised; anything else is a
     recording error and raises :class:`InvalidDemonstrationError` naming ``what``.
     """
-    q = np.asarray(q, dtype=float)
+    try:
+        q = np.asarray(q, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidDemonstrationError(
+            f"{what} must be 4 finite numbers (x y z w); got {q!r:.60}"
+        ) from None
     if q.shape != (4,) or not np.all(np.isfinite(q)):
         raise InvalidDemonstrationError(f"{what} must be 4 finite numbers (x y z w); got {q}")
     norm = float(np.linalg.norm(q))

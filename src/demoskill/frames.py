@@ -36,6 +36,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial.distance import pdist, squareform
 
 from demoskill._atomic import write_text_atomic
+from demoskill._fields import Fields, join, read_json
 from demoskill.demo import POSITION_CHANNELS, Demonstration, Scene
 from demoskill.exceptions import InvalidDemonstrationError, SegmentationError
 from demoskill.rotations import rotation_matrix_from_quaternion
@@ -92,14 +93,23 @@ class SegmentFrame:
         }
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> SegmentFrame:
-        frame = data.get("frame")
+    def from_dict(
+        cls, data: Mapping[str, Any], source: Any = "segment frame", where: str = ""
+    ) -> SegmentFrame:
+        """Inverse of :meth:`to_dict`, every field checked (errors name ``source`` and the
+        field under ``where``)."""
+        fields = source if isinstance(source, Fields) else Fields(source, SegmentationError)
+        fields.check(data, "object", where or "segment")
+        start = fields.integer(data, "start", where, 0)
+        end = fields.integer(data, "end", where, start + 1)
+        evidence = fields.optional(data, "evidence", "object", where, {})
+        at = join(where, "evidence")
         return cls(
-            int(data["start"]),
-            int(data["end"]),
-            int(data["skill"]),
-            None if frame is None else str(frame),
-            {str(k): int(v) for k, v in dict(data.get("evidence", {})).items()},
+            start,
+            end,
+            fields.integer(data, "skill", where),
+            fields.get(data, "frame", "string", where, nullable=True),
+            {k: fields.integer(evidence, k, at, 0) for k in evidence},
         )
 
 
@@ -205,42 +215,53 @@ class FrameAssignment:
         }
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], source: str = "frames") -> FrameAssignment:
-        try:
-            version = int(data.get("schema_version", SCHEMA_VERSION))
-            if version > SCHEMA_VERSION:
-                raise SegmentationError(
-                    f"{source}: frames schema version {version} is newer than this demoskill "
-                    f"understands ({SCHEMA_VERSION})"
-                )
-            demos = tuple(
-                DemoFrames(str(d["name"]), tuple(SegmentFrame.from_dict(s) for s in d["segments"]))
-                for d in data["demos"]
+    def from_dict(
+        cls, data: Mapping[str, Any], source: Any = "frames", where: str = ""
+    ) -> FrameAssignment:
+        """Inverse of :meth:`to_dict`, every field checked: errors name ``source`` (a file, or
+        the :class:`~demoskill._fields.Fields` of the document holding it) and the field
+        under ``where`` (``demos[0].segments[2].end``)."""
+        fields = source if isinstance(source, Fields) else Fields(source, SegmentationError)
+        if not isinstance(data, Mapping):
+            raise fields.error(where or "frames", "must be a JSON object")
+        version = fields.integer(data, "schema_version", where, default=SCHEMA_VERSION)
+        if version > SCHEMA_VERSION:
+            raise SegmentationError(
+                f"{fields.file}: frames schema version {version} is newer than this demoskill "
+                f"understands ({SCHEMA_VERSION})"
             )
-            return cls(
-                demos,
-                tuple(str(f) for f in data["frame_names"]),
-                float(data["threshold"]),
-                bool(data.get("full_pose", False)),
-                str(data.get("robot_frame", ROBOT_FRAME)),
-            )
-        except SegmentationError:
-            raise
-        except (KeyError, TypeError, ValueError) as exc:
-            raise SegmentationError(f"{source}: not a valid frame assignment ({exc!r})") from None
+        demos = []
+        for i, entry in enumerate(fields.items(data, "demos", "object", where)):
+            at = join(join(where, "demos"), i)
+            segments = []
+            for j, segment in enumerate(fields.items(entry, "segments", "object", at)):
+                path = join(join(at, "segments"), j)
+                segments.append(SegmentFrame.from_dict(segment, fields, path))
+                if j and segments[j].start != segments[j - 1].end:
+                    raise fields.error(
+                        f"{path}.start", f"is {segments[j].start}; expected the previous end"
+                    )
+            demos.append(DemoFrames(fields.get(entry, "name", "string", at), tuple(segments)))
+        threshold = fields.number(data, "threshold", where)
+        if threshold < 0:
+            raise fields.error(join(where, "threshold"), f"is {threshold}; expected >= 0")
+        return cls(
+            tuple(demos),
+            tuple(fields.items(data, "frame_names", "string", where)),
+            threshold,
+            fields.optional(data, "full_pose", "boolean", where, False),
+            fields.optional(data, "robot_frame", "string", where, ROBOT_FRAME),
+        )
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> FrameAssignment:
+        """Read the JSON form written by :meth:`save`; errors name the file and the field."""
+        path = Path(path)
+        return cls.from_dict(read_json(path, "frame assignment", SegmentationError), str(path))
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the JSON form to ``path`` atomically."""
         write_text_atomic(path, json.dumps(self.to_dict(), indent=1))
-
-    @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> FrameAssignment:
-        path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise SegmentationError(f"{path}: cannot read frame assignment ({exc})") from None
-        return cls.from_dict(data, source=str(path))
 
 
 # -- the method -----------------------------------------------------------------------------

@@ -50,6 +50,14 @@ def _as_array(data: np.ndarray | Demonstration, what: str) -> np.ndarray:
     return array
 
 
+def _describe(data: Any, i: int) -> str:
+    """``'name' (file)`` of a demonstration, ``sequence i`` of an array."""
+    if not isinstance(data, Demonstration):
+        return f"sequence {i}"
+    source = data.metadata.get("source")
+    return f"{data.name or f'sequence {i}'!r}" + (f" ({source})" if source else "")
+
+
 # -- normalisation ---------------------------------------------------------------------------
 class DifferenceNormalizer:
     """Scale every dimension so its first differences have unit variance, then centre it.
@@ -139,8 +147,10 @@ class DifferenceNormalizer:
                 )
         diffs = np.concatenate([np.diff(a, axis=0) for a in data], axis=0)
         if diffs.shape[0] == 0:
+            names = ", ".join(_describe(a, i) for i, a in enumerate(arrays))
             raise InvalidDemonstrationError(
-                "DifferenceNormalizer.fit needs a sequence of at least two rows"
+                f"every sequence has a single row ({names}); DifferenceNormalizer.fit needs a "
+                "sequence of at least two rows"
             )
         spread = diffs.std(axis=0)
         level = np.max(np.abs(np.concatenate(data, axis=0)), axis=0)

@@ -26,8 +26,10 @@ decision :func:`learn` made is recorded, with its reason, in ``Task.settings["de
 from __future__ import annotations
 
 import functools
+import io
 import json
 import os
+import re
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -38,9 +40,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from demoskill import __version__
-from demoskill._archive import file_sha256, read_archive, write_named_archive
+from demoskill._archive import (
+    ArchiveError,
+    load_arrays,
+    read_own_file,
+    sha256_hex,
+    write_named_archive,
+)
 from demoskill._atomic import write_text_atomic
-from demoskill._fields import Fields, join
+from demoskill._fields import INT64_MAX, INT64_MIN, Fields, join
 from demoskill._progress import ProgressLike
 from demoskill._random import SeedLike
 from demoskill.demo import (
@@ -73,6 +81,9 @@ TASK_FORMAT = "demoskill-task"
 TASK_SCHEMA_VERSION = 1
 #: The description file of a saved task folder.
 TASK_FILE = "task.json"
+
+#: The name of a saved task's array file.
+_TASK_ARRAYS = re.compile(r"arrays-[0-9a-f]{16}\.npz")
 
 #: Segments with fewer rows are merged into a neighbour: a DMP needs at least two samples.
 MIN_SEGMENT_ROWS = 2
@@ -266,36 +277,55 @@ class Task:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Task:
-        """Read a task saved with :meth:`save`; errors name the file and the field."""
+        """Read a task saved with :meth:`save`; errors name the file and the field.
+
+        Neither ``task.json`` nor the array file is read through a symbolic link.
+        """
         root = Path(path)
         file = root / TASK_FILE
-        try:
-            document = json.loads(file.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise DemoskillError(f"{root}: not a saved task ({TASK_FILE} is missing)") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise DemoskillError(f"{file}: cannot read the task ({exc})") from None
-        if not isinstance(document, dict) or document.get("format") != TASK_FORMAT:
-            raise DemoskillError(f"{file}: not a demoskill task (format {TASK_FORMAT!r})")
-        version = document.get("schema_version")
+        document = _read_task_json(root, file)
+        fields = Fields(file)
+        if fields.get(document, "format", "string", "") != TASK_FORMAT:
+            raise fields.error("format", f"is {document['format']!r}; expected {TASK_FORMAT!r}")
+        version = fields.get(document, "schema_version", "integer", "")
         if version != TASK_SCHEMA_VERSION:
             raise DemoskillError(
                 f"{file}: task schema_version {version!r}; this demoskill ({__version__}) reads "
                 f"version {TASK_SCHEMA_VERSION}"
             )
-        entry = document.get("arrays")
-        if not isinstance(entry, dict) or not isinstance(entry.get("file"), str):
-            raise DemoskillError(f"{file}: field 'arrays' must name the array file")
-        arrays_path = root / Path(entry["file"]).name
+        entry = fields.get(document, "arrays", "object", "")
+        name = fields.get(entry, "file", "string", "arrays")
+        if not _TASK_ARRAYS.fullmatch(name):
+            raise fields.error("arrays.file", f"is {name!r}; expected arrays-<16 hex digits>.npz")
+        digest = fields.get(entry, "sha256", "string", "arrays")
+        arrays_path = root / name
         try:
-            if file_sha256(arrays_path) != entry.get("sha256"):
+            data = read_own_file(arrays_path)
+            if sha256_hex(data) != digest:
                 raise DemoskillError(f"{arrays_path}: array file is corrupted (checksum differs)")
-            arrays = read_archive(arrays_path.read_bytes())
+            arrays = load_arrays(io.BytesIO(data))
+        except FileNotFoundError:
+            raise DemoskillError(f"{arrays_path}: array file is missing") from None
         except OSError as exc:
             raise DemoskillError(f"{arrays_path}: cannot read the array file ({exc})") from None
-        except ValueError as exc:
-            raise DemoskillError(f"{arrays_path}: not a readable array file ({exc})") from None
-        return task_from_document(document, arrays, Fields(file), array_file=arrays_path)
+        except ArchiveError as exc:
+            raise DemoskillError(f"{arrays_path}: {exc}") from None
+        return task_from_document(document, arrays, fields, array_file=arrays_path)
+
+
+def _read_task_json(root: Path, file: Path) -> dict[str, Any]:
+    try:
+        document = json.loads(read_own_file(file).decode("utf-8"))
+    except FileNotFoundError:
+        raise DemoskillError(f"{root}: not a saved task ({TASK_FILE} is missing)") from None
+    except ArchiveError as exc:
+        raise DemoskillError(f"{file}: {exc}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        what = f"{type(exc).__name__}: {exc}"
+        raise DemoskillError(f"{file}: cannot read the task ({what})") from None
+    if not isinstance(document, dict):
+        raise DemoskillError(f"{file}: not a demoskill task (a JSON object of {TASK_FORMAT!r})")
+    return document
 
 
 # -- the pipeline --------------------------------------------------------------------------------
@@ -406,6 +436,14 @@ def _check_demos(demos: Sequence[Demonstration]) -> list[Demonstration]:
                 "with demoskill.load_demonstrations)"
             )
     check_same_channels(demos)
+    for i, demo in enumerate(demos):
+        if demo.n_steps < MIN_SEGMENT_ROWS:
+            source = demo.metadata.get("source")
+            where = f" ({source})" if source else ""
+            raise DemoskillError(
+                f"demos[{i}] {demo.name!r}{where} has {demo.n_steps} row; learning a task needs "
+                f"at least {MIN_SEGMENT_ROWS} rows per demonstration (a DMP fits at least two)"
+            )
     return demos
 
 
@@ -583,11 +621,15 @@ def task_from_document(
     array_file : str or path
         Names the arrays' file in errors.
     """
-    from demoskill.segment.result import ChainSummary, DemoSegmentation
+    from demoskill.segment.result import DemoSegmentation
 
-    def array(key: str) -> np.ndarray:
+    def array(key: str, kinds: str = "biuf") -> np.ndarray:
         if key not in arrays:
             raise fields.error_class(f"{array_file}: array {key!r} is missing")
+        if arrays[key].dtype.kind not in kinds:
+            raise fields.error_class(
+                f"{array_file}: array {key!r} holds {arrays[key].dtype}; expected numbers"
+            )
         return arrays[key]
 
     def part(parse: Any, path: str, *args: Any) -> Any:
@@ -595,7 +637,7 @@ def task_from_document(
             return parse(*args)
         except DemoskillError as exc:
             raise fields.error(path, f"is not valid ({exc})") from None
-        except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
+        except (KeyError, IndexError, TypeError, ValueError, AttributeError, OverflowError) as exc:
             raise fields.error(path, f"is malformed ({type(exc).__name__}: {exc})") from None
 
     name = fields.get(document, "name", "string", where, nullable=True)
@@ -609,42 +651,88 @@ def task_from_document(
         scene = part(Scene.from_dict, join(at, "scene"), fields.get(entry, "scene", "object", at))
         demo_name = fields.get(entry, "name", "string", at)
         metadata = fields.get(entry, "metadata", "object", at)
+        joints = array(f"joints_{i}") if f"joints_{i}" in arrays else None
         try:
             demo = Demonstration(
-                array(f"times_{i}"), array(f"values_{i}"), channels, arrays.get(f"joints_{i}"),
+                array(f"times_{i}"), array(f"values_{i}"), channels, joints,
                 None if joint_names is None else tuple(joint_names), scene, demo_name, metadata,
             )  # fmt: skip
-            labels.append(DemoSegmentation(demo.name, array(f"labels_{i}")))
+            labels.append(DemoSegmentation(demo.name, array(f"labels_{i}", "iu")))
         except DemoskillError as exc:
             raise fields.error_class(f"{array_file} ({at}): {exc}") from None
         demos.append(demo)
-    seg_at = join(where, "segmentation")
-    seg = fields.get(document, "segmentation", "object", where)
-    chains = tuple(
-        part(ChainSummary.from_dict, join(join(seg_at, "chains"), j), c)
-        for j, c in enumerate(fields.items(seg, "chains", "object", seg_at))
-    )
-    best_chain = fields.get(seg, "best_chain", "integer", seg_at)
-    segmentation = Segmentation(
-        tuple(labels), chains, best_chain, fields.get(seg, "settings", "object", seg_at)
-    )
+    segmentation = _read_segmentation(document, fields, where, tuple(labels))
     frames = fields.get(document, "frames", "object", where, nullable=True)
     if frames is not None:
-        frames = part(FrameAssignment.from_dict, join(where, "frames"), frames)
+        frames = FrameAssignment.from_dict(frames, fields, join(where, "frames"))
+        _check_frames_match(frames, segmentation, fields, join(where, "frames"))
     dmps = _read_dmps(document, arrays, fields, where, part)
     normalizer = fields.get(document, "normalizer", "object", where, nullable=True)
     if normalizer is not None:
         normalizer = part(DifferenceNormalizer.from_dict, join(where, "normalizer"), normalizer)
     skill_map = {}
     for j, pair in enumerate(fields.items(document, "skill_map", "list", where)):
+        at = join(join(where, "skill_map"), j)
         if len(pair) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) for v in pair):
-            raise fields.error(join(join(where, "skill_map"), j), "must be [label, library id]")
-        skill_map[pair[0]] = pair[1]
+            raise fields.error(at, "must be [label, library id]")
+        label, skill = (fields.integer(pair, k, at) for k in range(2))
+        skill_map[label] = skill
     settings = fields.get(document, "settings", "object", where)
     return part(
         Task, where or "task", name, tuple(demos), segmentation, frames, dmps, settings,
         normalizer, skill_map,
     )  # fmt: skip
+
+
+def _read_segmentation(
+    document: Mapping[str, Any], fields: Fields, where: str, labels: tuple[Any, ...]
+) -> Segmentation:
+    """The segmentation entry (its labels are in the array file), every field checked."""
+    from demoskill.segment.result import ChainSummary
+
+    at = join(where, "segmentation")
+    seg = fields.get(document, "segmentation", "object", where)
+    chains = tuple(
+        ChainSummary.from_dict(c, fields, join(join(at, "chains"), j))
+        for j, c in enumerate(fields.items(seg, "chains", "object", at))
+    )
+    best_chain = fields.integer(seg, "best_chain", at, -1, len(chains) - 1)
+    settings = fields.get(seg, "settings", "object", at)
+    settings_at = join(at, "settings")
+    if "order" in settings:
+        fields.integer(settings, "order", settings_at, 1, 2**31)
+    if settings.get("known_skills") is not None:
+        known = fields.mapping(settings, "known_skills", "integer", settings_at)
+        for label, skill in known.items():
+            path = join(join(settings_at, "known_skills"), label)
+            if not label.lstrip("-").isdigit():
+                raise fields.error(path, "must be keyed by an integer label")
+            fields.in_range(int(label), path, INT64_MIN, INT64_MAX)
+            fields.in_range(skill, path, 0, INT64_MAX)
+    return Segmentation(labels, chains, best_chain, settings)
+
+
+def _check_frames_match(
+    frames: FrameAssignment, segmentation: Segmentation, fields: Fields, where: str
+) -> None:
+    """The frames' segments are the segmentation's (as :func:`learn` detects them)."""
+    if len(frames.demos) != len(segmentation.demos):
+        raise fields.error(
+            join(where, "demos"),
+            f"has {len(frames.demos)} entries for {len(segmentation.demos)} demonstrations",
+        )
+    for i, demo in enumerate(frames.demos):
+        expected = [(s.start, s.end, s.skill) for s in segmentation.segments(i)]
+        found = [(s.start, s.end, s.skill) for s in demo.segments]
+        if found == expected:
+            continue
+        at = join(join(where, "demos"), i) + ".segments"
+        if len(found) != len(expected):
+            raise fields.error(at, f"lists {len(found)} segments; the labels make {len(expected)}")
+        j = next(j for j, (a, b) in enumerate(zip(found, expected, strict=True)) if a != b)
+        raise fields.error(
+            f"{at}[{j}]", f"is (start, end, skill) {found[j]}; the labels make {expected[j]}"
+        )
 
 
 def _read_dmps(

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -142,17 +143,68 @@ def check_quaternion_channels(
 
 def read_text(path: Path) -> str:
     """The UTF-8 text of ``path``, or a :class:`DemoFormatError` (missing, binary, ...)."""
+    with text_lines(path) as lines:
+        return "\n".join(line for _, line in lines)
+
+
+@contextlib.contextmanager
+def text_lines(path: Path) -> Iterator[Iterator[tuple[int, str]]]:
+    """The lines of UTF-8 text file ``path``, numbered from 1, read one at a time.
+
+    Lines end at ``\n``, ``\r\n`` or ``\r`` (the terminator is removed; a byte-order mark
+    too). A byte that is not UTF-8, a NUL byte or a read error is a :class:`DemoFormatError`
+    naming the line.
+    """
     try:
-        data = path.read_bytes()
+        handle = open(path, "rb")
     except OSError as exc:
         raise fail(path, f"cannot read: {exc.strerror or exc}") from None
+    with handle:
+        yield _numbered_lines(path, handle)
+
+
+def _numbered_lines(path: Path, handle: Any) -> Iterator[tuple[int, str]]:
+    number, offset = 0, 0
     try:
-        text = data.decode("utf-8")
+        for raw in handle:
+            body = raw.rstrip(b"\r\n") if raw.endswith(b"\n") else raw.rstrip(b"\r")
+            for part in body.split(b"\r") if b"\r" in body else (body,):
+                number += 1
+                yield number, _decode_line(path, part, number, offset)
+                offset += len(part) + 1
+            offset += len(raw) - len(body) - 1
+    except OSError as exc:
+        raise fail(path, f"line {number + 1}: cannot read: {exc.strerror or exc}") from None
+
+
+def _decode_line(path: Path, data: bytes, number: int, offset: int) -> str:
+    try:
+        line = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise fail(path, f"not UTF-8 text (bad byte at offset {exc.start})") from None
-    if "\x00" in text:
-        raise fail(path, f"not a text file (NUL byte at offset {text.index(chr(0))})")
-    return text.removeprefix("\ufeff")
+        raise fail(
+            path, f"line {number}: not UTF-8 text (bad byte at offset {offset + exc.start})"
+        ) from None
+    if "\x00" in line:
+        at = offset + len(line[: line.index(chr(0))].encode("utf-8"))
+        raise fail(path, f"line {number}: not a text file (NUL byte at offset {at})")
+    return line.removeprefix("\ufeff") if number == 1 else line
+
+
+class RowNames(Sequence[str]):
+    """``template.format(numbers[i])`` for row ``i``, made when a message asks for it: an
+    error names one row, so millions of row names are never built."""
+
+    def __init__(self, numbers: Sequence[int] | np.ndarray, template: str) -> None:
+        self.numbers = numbers
+        self.template = template
+
+    def __len__(self) -> int:
+        return len(self.numbers)
+
+    def __getitem__(self, i: Any) -> Any:
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        return self.template.format(int(self.numbers[i]))
 
 
 def parse_number(path: str | Path, token: str, where: str) -> float:

@@ -13,10 +13,11 @@ from typing import Any
 
 import numpy as np
 
+from demoskill._archive import ArchiveError, load_arrays
 from demoskill._atomic import atomic_path
 from demoskill.demo import Demonstration
-from demoskill.exceptions import DemoFormatError
 from demoskill.io._common import (
+    RowNames,
     build_demonstration,
     check_quaternion_channels,
     check_times,
@@ -28,19 +29,17 @@ from demoskill.io._common import (
 
 
 def _load_arrays(path: Path) -> dict[str, np.ndarray]:
+    """The archive's arrays, within :func:`demoskill.limits.max_archive_bytes` unpacked."""
     try:
         with open(path, "rb") as handle:
-            archive = np.load(handle, allow_pickle=False)
-            if not hasattr(archive, "files"):
+            if handle.read(6) == b"\x93NUMPY":
                 raise fail(path, "not an .npz archive (a single .npy array)")
-            with archive:
-                return {key: np.asarray(archive[key]) for key in archive.files}
-    except DemoFormatError:
-        raise
+            handle.seek(0)
+            return load_arrays(handle)
+    except ArchiveError as exc:
+        raise fail(path, str(exc)) from None
     except OSError as exc:
         raise fail(path, f"cannot read: {exc.strerror or exc}") from None
-    except Exception as exc:  # zipfile, zlib, numpy header errors on damaged archives
-        raise fail(path, f"not a readable .npz archive ({type(exc).__name__}: {exc})") from None
 
 
 def _numeric(path: Path, arrays: dict[str, np.ndarray], key: str, ndim: int) -> np.ndarray:
@@ -58,9 +57,13 @@ def _numeric(path: Path, arrays: dict[str, np.ndarray], key: str, ndim: int) -> 
             f"array {key!r} must be {ndim}-d numbers; got dtype {array.dtype} shape {array.shape}",
         )
     array = array.astype(float)
-    if not np.all(np.isfinite(array)):
-        row = int(np.flatnonzero(~np.isfinite(array.reshape(len(array), -1)).any(axis=1))[0])
-        raise fail(path, f"array {key!r}: row {row} is not finite (NaN or inf)")
+    finite = np.isfinite(array)
+    if not finite.all():
+        rows = ~finite if ndim == 1 else ~finite.all(axis=1)
+        row = int(np.flatnonzero(rows)[0])
+        column = "" if ndim == 1 else f"column {int(np.flatnonzero(~finite[row])[0])}: "
+        value = float(array[row] if ndim == 1 else array[row][~finite[row]][0])
+        raise fail(path, f"array {key!r}: row {row} is not finite ({column}{value!r})")
     return array
 
 
@@ -86,13 +89,14 @@ def read_npz(path: Path, **_: Any) -> Demonstration:
             meta = json.loads(str(arrays["meta"]))
         except (json.JSONDecodeError, ValueError) as exc:
             raise fail(path, f"array 'meta' is not JSON: {exc}") from None
+        except RecursionError:
+            raise fail(path, "array 'meta' is JSON nested too deeply") from None
         if not isinstance(meta, dict):
             raise fail(path, "array 'meta' must hold a JSON object")
     if times.shape[0] == values.shape[0]:
-        check_times(path, times, [f"row {i}" for i in range(len(times))])
-        check_quaternion_channels(
-            path, values, channels, [f"row {i} of 'values'" for i in range(len(values))]
-        )
+        check_times(path, times, RowNames(range(len(times)), "row {}"))
+        rows = RowNames(range(len(values)), "row {} of 'values'")
+        check_quaternion_channels(path, values, channels, rows)
     metadata = meta.get("metadata", {})
     if not isinstance(metadata, dict):
         raise fail(path, "meta 'metadata' must be a JSON object")

@@ -13,8 +13,8 @@ uses so that a file it wrote reads back exactly.
 
 from __future__ import annotations
 
+import array
 import csv
-import io
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +26,7 @@ from demoskill._atomic import write_text_atomic
 from demoskill.demo import Demonstration
 from demoskill.io._common import (
     DEFAULT_RATE,
+    RowNames,
     build_demonstration,
     check_names,
     check_quaternion_channels,
@@ -33,8 +34,8 @@ from demoskill.io._common import (
     check_times,
     fail,
     parse_number,
-    read_text,
     reader_metadata,
+    text_lines,
     uniform_times,
 )
 
@@ -44,81 +45,120 @@ TIME_COLUMNS = ("t", "time")
 
 @dataclass(frozen=True)
 class Table:
-    """Numbers read from a text file: ``data`` (n_rows, n_columns) and where they came from."""
+    """Numbers read from a text file: ``data`` (n_rows, n_columns) and where they came from.
+
+    ``lines`` holds the file line of every row (an int64 array: 8 bytes a row).
+    """
 
     path: Path
     names: tuple[str, ...] | None
     data: np.ndarray
-    lines: tuple[int, ...]
+    lines: np.ndarray
     rate: float | None = None
 
-    def where(self) -> list[str]:
-        return [f"line {n}" for n in self.lines]
+    def where(self) -> RowNames:
+        return RowNames(self.lines, "line {}")
 
 
-def _parse_rows(path: Path, rows: list[tuple[int, list[str]]], width: int | None) -> Table:
-    """Rows of tokens -> a float table; ``width`` is the expected number of columns."""
-    if not rows:
-        raise fail(path, "no data rows")
-    if width is None:
-        width = len(rows[0][1])
-    data = np.empty((len(rows), width))
-    for r, (line, tokens) in enumerate(rows):
-        if len(tokens) != width:
+class _Rows:
+    """Rows of numbers gathered one line at a time: memory is 8 bytes per number kept (and
+    per row, its line number), never the text of the file."""
+
+    def __init__(self, path: Path, width: int | None) -> None:
+        self.path = path
+        self.width = width
+        self.values = array.array("d")
+        self.lines = array.array("q")
+
+    def add(self, number: int, tokens: list[str]) -> None:
+        if self.width is None:
+            self.width = len(tokens)
+        if len(tokens) != self.width:
             raise fail(
-                path, f"line {line} has {len(tokens)} values; expected {width} like the rows before"
+                self.path,
+                f"line {number} has {len(tokens)} values; expected {self.width} like the rows "
+                "before",
             )
-        for c, token in enumerate(tokens):
-            data[r, c] = parse_number(path, token, f"line {line}, column {c + 1}")
-    return Table(path, None, data, tuple(line for line, _ in rows))
+        try:
+            self.values.extend(map(float, tokens))
+        except ValueError:
+            for c, token in enumerate(tokens):  # which token: the message names it
+                parse_number(self.path, token, f"line {number}, column {c + 1}")
+        self.lines.append(number)
+
+    def table(self, names: tuple[str, ...] | None, rate: float | None = None) -> Table:
+        if not self.lines:
+            raise fail(self.path, "no data rows")
+        data = np.frombuffer(self.values, dtype=float).reshape(len(self.lines), -1)
+        finite = np.isfinite(data)
+        if not finite.all():
+            row = int(np.flatnonzero(~finite.all(axis=1))[0])
+            column = int(np.flatnonzero(~finite[row])[0])
+            raise fail(
+                self.path,
+                f"line {self.lines[row]}, column {column + 1}: value {str(data[row, column])!r} is "
+                "not finite (NaN or inf)",
+            )
+        lines = np.frombuffer(self.lines, dtype=np.int64)
+        return Table(self.path, names, data, lines, rate)
 
 
 def read_whitespace_table(path: Path) -> Table:
-    """Parse a headerless whitespace-separated text file (``#`` comments, directives)."""
-    rows: list[tuple[int, list[str]]] = []
+    """Parse a headerless whitespace-separated text file (``#`` comments, directives), one
+    line at a time."""
     names: tuple[str, ...] | None = None
     rate: float | None = None
-    for number, line in enumerate(read_text(path).splitlines(), start=1):
-        stripped = line.strip()
-        if not stripped:
-            continue
-        if stripped.startswith("#"):
-            key, _, value = stripped[1:].partition(":")
-            if key.strip() == "channels" and not rows:
-                names = check_names(path, value.split(), f"line {number}: channels")
-            elif key.strip() == "rate" and not rows:
-                rate = check_rate(path, value.strip())
-            continue
-        rows.append((number, stripped.split()))
-    table = _parse_rows(path, rows, None if names is None else len(names))
-    if names is not None and table.data.shape[1] != len(names):
-        raise fail(path, f"{len(names)} channel names for {table.data.shape[1]} columns")
-    return Table(path, names, table.data, table.lines, rate)
+    rows: _Rows | None = None
+    with text_lines(path) as lines:
+        for number, line in lines:
+            stripped = line.strip()
+            if not stripped:
+                continue
+            if stripped.startswith("#"):
+                key, _, value = stripped[1:].partition(":")
+                if key.strip() == "channels" and rows is None:
+                    names = check_names(path, value.split(), f"line {number}: channels")
+                elif key.strip() == "rate" and rows is None:
+                    rate = check_rate(path, value.strip())
+                continue
+            if rows is None:
+                rows = _Rows(path, None if names is None else len(names))
+            rows.add(number, stripped.split())
+    return (rows or _Rows(path, None)).table(names, rate)
 
 
 def read_csv_table(path: Path) -> Table:
-    """Parse a CSV file whose first non-empty row names the columns."""
-    try:
-        records = list(csv.reader(io.StringIO(read_text(path)), skipinitialspace=True))
-    except csv.Error as exc:
-        raise fail(path, f"not valid CSV: {exc}") from None
-    numbered = [
-        (number, [cell.strip() for cell in row])
-        for number, row in enumerate(records, start=1)
-        if any(cell.strip() for cell in row) and not row[0].lstrip().startswith("#")
-    ]
-    if not numbered:
+    """Parse a CSV file whose first non-empty row names the columns, one row at a time."""
+    names: tuple[str, ...] | None = None
+    rows: _Rows | None = None
+    with text_lines(path) as lines:
+        reader = csv.reader((line for _, line in lines), skipinitialspace=True)
+        try:
+            for row in reader:
+                cells = [cell.strip() for cell in row]
+                if not any(cells) or row[0].lstrip().startswith("#"):
+                    continue
+                if names is None:
+                    names = _header(path, cells, reader.line_num)
+                    rows = _Rows(path, len(names))
+                    continue
+                rows.add(reader.line_num, cells)
+        except csv.Error as exc:
+            raise fail(path, f"line {reader.line_num}: not valid CSV: {exc}") from None
+    if names is None or rows is None:
         raise fail(path, "empty file: expected a header row of channel names")
-    header_line, header = numbered[0]
-    names = check_names(path, header, f"header (line {header_line})")
+    return rows.table(names)
+
+
+def _header(path: Path, cells: list[str], line: int) -> tuple[str, ...]:
+    names = check_names(path, cells, f"header (line {line})")
     if all(_is_number(name) for name in names):
         raise fail(
             path,
-            f"line {header_line} holds numbers, not channel names; a CSV file needs a header "
+            f"line {line} holds numbers, not channel names; a CSV file needs a header "
             "row (headerless data goes in .txt/.dat)",
         )
-    table = _parse_rows(path, numbered[1:], len(names))
-    return Table(path, names, table.data, table.lines)
+    return names
 
 
 def _is_number(token: str) -> bool:

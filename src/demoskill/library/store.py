@@ -18,12 +18,18 @@ never rewritten. Saving:
 4. removes the array files and temporary files no manifest references any more.
 
 A process killed at any moment therefore leaves either the previous manifest with all its files
-or the new one with all its files. :func:`update_library` (what ``SkillLibrary.add`` does
+or the new one with all its files; a first save killed before its commit leaves no manifest, and
+the folder is then a new, empty library again (what the killed save left is removed by the next
+one). :func:`update_library` (what ``SkillLibrary.add`` does
 for a library opened on a folder) holds the folder's lock from reading the current manifest to
 committing the new one, so concurrent writers serialise and none loses another's task. Loading
 checks that the manifest parses and has every field
 with the right type, that the schema version is not newer than this code, and that every array
 file exists with its recorded checksum; any failure is a :class:`LibraryError` naming the file.
+
+Nothing outside the folder is read, written or removed: ``arrays/``, ``manifest.json``, the
+array files and ``.lock`` are never followed through a symbolic link (a link is refused on
+reading; on writing, a file is put in place of a link, never through it).
 """
 
 from __future__ import annotations
@@ -34,8 +40,8 @@ import io
 import json
 import os
 import re
+import stat
 import weakref
-import zipfile
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -43,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from demoskill import __version__
-from demoskill._archive import file_sha256, npz_bytes
+from demoskill._archive import ArchiveError, holds_bytes, load_arrays, npz_bytes, read_own_file
 from demoskill._atomic import atomic_path, write_bytes_atomic
 from demoskill._fields import Fields
 from demoskill.exceptions import DemoskillError, LibraryError
@@ -62,6 +68,7 @@ _DOCUMENT_ONLY = ("format", "schema_version", "demoskill_version", "channels")
 
 _ARRAY_FILE = re.compile(r"^(skills|task)-[0-9a-f]{16}\.npz$")
 _TEMP_FILE = re.compile(r"^\..+\.tmp$")
+_TEMP_MANIFEST = re.compile(rf"^\.{re.escape(MANIFEST)}\..+\.tmp$")
 #: How often :func:`load_library` reads again when a concurrent save replaced the manifest.
 _LOAD_ATTEMPTS = 3
 
@@ -103,29 +110,51 @@ def update_library(
     """
     root = _library_folder(path)
     with _directory_lock(root):
-        library = load_library(root) if (root / MANIFEST).is_file() else SkillLibrary()
+        library = load_library(root) if os.path.lexists(root / MANIFEST) else SkillLibrary()
         result = change(library)
         _save_locked(library, root)
     return library, result
 
 
 def holds_library(path: str | os.PathLike[str]) -> bool:
-    """A library is there, or ``path`` is a non-empty folder (loading then names the problem)."""
+    """A library is there, or ``path`` is a folder holding something else (loading then names
+    the problem). The remains of a first save that was killed (``.lock``, ``arrays/``, a
+    temporary manifest) are not a library: the folder is a new one."""
     root = Path(path)
-    if (root / MANIFEST).exists():
+    if os.path.lexists(root / MANIFEST):
         return True
-    return root.is_dir() and any(p.name not in (ARRAY_DIR, ".lock") for p in root.iterdir())
+    return root.is_dir() and any(not _leftover(p.name) for p in root.iterdir())
+
+
+def _leftover(name: str) -> bool:
+    """What a library folder holds besides its manifest: the lock, the arrays folder, and
+    temporary manifests of saves that did not finish."""
+    return name in (ARRAY_DIR, ".lock") or bool(_TEMP_MANIFEST.match(name))
 
 
 def _library_folder(path: str | os.PathLike[str]) -> Path:
     root = Path(path)
     if root.exists() and not root.is_dir():
         raise LibraryError(f"{root}: exists and is not a directory; cannot save a library there")
+    _refuse_links(root)
     try:
         (root / ARRAY_DIR).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise LibraryError(f"{root}: cannot create the library folder ({exc.strerror})") from None
     return root
+
+
+def _refuse_links(root: Path) -> None:
+    """``arrays/`` must be the library's own folder, not a link to another one (whose files a
+    save would otherwise clean up)."""
+    arrays = root / ARRAY_DIR
+    if arrays.is_symlink():
+        raise LibraryError(
+            f"{arrays}: is a symbolic link (to {os.readlink(arrays)!r}); a library keeps its "
+            "arrays in a folder of its own and never reads or removes files through a link"
+        )
+    if arrays.exists() and not arrays.is_dir():
+        raise LibraryError(f"{arrays}: is not a folder; a library keeps its arrays there")
 
 
 def _save_locked(library: SkillLibrary, root: Path) -> None:
@@ -192,8 +221,7 @@ def _task_file(
     known = _TASK_FILES.get(task)
     if known is not None:
         relative, entry = known
-        target = root / relative
-        if target.is_file() and target.stat().st_size == entry["bytes"]:
+        if _regular_size(root / relative) == entry["bytes"]:
             files[relative] = dict(entry)
             return relative
     relative = _write_array_file(root, "task", arrays, files)
@@ -208,11 +236,20 @@ def _write_array_file(
     digest = hashlib.sha256(data).hexdigest()
     relative = f"{ARRAY_DIR}/{kind}-{digest[:16]}.npz"
     target = root / relative
-    if not (target.is_file() and file_sha256(target) == digest):
-        write_bytes_atomic(target, data)
+    if not holds_bytes(target, digest):
+        write_bytes_atomic(target, data)  # replaces a link of that name, never writes through
         _step("array")
     files[relative] = {"sha256": digest, "bytes": len(data)}
     return relative
+
+
+def _regular_size(path: Path) -> int | None:
+    """The size of ``path`` if it is a regular file (not followed through a link)."""
+    try:
+        status = path.lstat()
+    except OSError:
+        return None
+    return status.st_size if stat.S_ISREG(status.st_mode) else None
 
 
 def _commit_manifest(root: Path, text: str) -> None:
@@ -223,13 +260,35 @@ def _commit_manifest(root: Path, text: str) -> None:
 
 
 def _remove_unreferenced(root: Path, keep: set[str]) -> None:
-    for entry in (root / ARRAY_DIR).iterdir():
-        relative = f"{ARRAY_DIR}/{entry.name}"
-        ours = _ARRAY_FILE.match(entry.name) or _TEMP_FILE.match(entry.name)
-        if ours and relative not in keep and entry.is_file():
-            entry.unlink(missing_ok=True)
-    for entry in root.glob(f".{MANIFEST}.*.tmp"):
-        entry.unlink(missing_ok=True)
+    """Unlink the array and temporary files no manifest references: through a descriptor of
+    ``arrays/`` opened without following links, so a folder swapped for a link meanwhile is
+    never cleaned; a link of our naming is removed itself, never what it points to."""
+    _remove_ours(
+        root / ARRAY_DIR,
+        lambda name: (
+            f"{ARRAY_DIR}/{name}" not in keep
+            and bool(_ARRAY_FILE.match(name) or _TEMP_FILE.match(name))
+        ),
+    )
+    _remove_ours(root, lambda name: bool(_TEMP_MANIFEST.match(name)))
+
+
+def _remove_ours(folder: Path, remove: Callable[[str], bool]) -> None:
+    flags = os.O_RDONLY | getattr(os, "O_DIRECTORY", 0) | getattr(os, "O_NOFOLLOW", 0)
+    try:
+        fd = os.open(folder, flags)
+    except OSError:
+        return  # not a folder of ours (a link, or gone): nothing is removed
+    try:
+        for name in os.listdir(fd):
+            if not remove(name):
+                continue
+            with contextlib.suppress(OSError):
+                mode = os.lstat(name, dir_fd=fd).st_mode
+                if stat.S_ISREG(mode) or stat.S_ISLNK(mode):
+                    os.unlink(name, dir_fd=fd)
+    finally:
+        os.close(fd)
 
 
 def _fsync_directory(path: Path) -> None:
@@ -248,12 +307,22 @@ def _directory_lock(root: Path) -> Iterator[None]:
     except ImportError:  # pragma: no cover - not POSIX
         yield
         return
-    with open(root / ".lock", "a") as handle:
-        fcntl.flock(handle.fileno(), fcntl.LOCK_EX)
+    flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(root / ".lock", flags, 0o644)
+    except OSError as exc:
+        raise LibraryError(
+            f"{root / '.lock'}: cannot open the library's lock ({exc.strerror or exc}; it must "
+            "be a plain file, not a symbolic link)"
+        ) from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
         try:
             yield
         finally:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
+            fcntl.flock(fd, fcntl.LOCK_UN)
+    finally:
+        os.close(fd)
 
 
 # -- reading ----------------------------------------------------------------------------------
@@ -276,8 +345,12 @@ def load_library(path: str | os.PathLike[str]) -> SkillLibrary:
         raise LibraryError(f"{root}: not a directory; a skill library is a folder")
     if not root.is_dir():
         raise LibraryError(f"{root}: no such library directory")
-    if not manifest_path.is_file():
+    if not os.path.lexists(manifest_path):
         raise LibraryError(f"{root}: not a skill library ({MANIFEST} is missing)")
+    if (root / ARRAY_DIR).is_symlink():
+        raise LibraryError(
+            f"{root / ARRAY_DIR}: is a symbolic link; a library reads only its own files"
+        )
     for _ in range(_LOAD_ATTEMPTS - 1):
         before = _manifest_bytes(manifest_path)
         try:
@@ -292,8 +365,8 @@ def load_library(path: str | os.PathLike[str]) -> SkillLibrary:
 
 def _manifest_bytes(path: Path) -> bytes | None:
     try:
-        return path.read_bytes()
-    except OSError:
+        return read_own_file(path)
+    except (OSError, ArchiveError):
         return None
 
 
@@ -315,7 +388,9 @@ def _load_once(root: Path, manifest_path: Path) -> SkillLibrary:
 
 def _read_manifest(manifest_path: Path) -> dict[str, Any]:
     try:
-        text = manifest_path.read_text(encoding="utf-8")
+        text = read_own_file(manifest_path).decode("utf-8")
+    except ArchiveError as exc:
+        raise LibraryError(f"{manifest_path}: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise LibraryError(f"{manifest_path}: cannot read the manifest ({exc})") from None
     try:
@@ -325,6 +400,8 @@ def _read_manifest(manifest_path: Path) -> dict[str, Any]:
             f"{manifest_path}: not valid JSON ({exc.msg} at line {exc.lineno} column "
             f"{exc.colno}); the manifest is truncated or was edited"
         ) from None
+    except RecursionError:
+        raise LibraryError(f"{manifest_path}: JSON nested too deeply") from None
     fields = _fields(manifest_path)
     if not isinstance(manifest, dict):
         raise LibraryError(f"{manifest_path}: the manifest must be a JSON object")
@@ -379,9 +456,11 @@ class _ArrayFiles:
             return self._cache[name]
         path = self.root / name
         try:
-            data = path.read_bytes()
+            data = read_own_file(path)
         except FileNotFoundError:
             raise LibraryError(f"{path}: array file is missing (listed in {MANIFEST})") from None
+        except ArchiveError as exc:
+            raise LibraryError(f"{path}: {exc}") from None
         except OSError as exc:
             raise LibraryError(f"{path}: cannot read array file ({exc})") from None
         digest = hashlib.sha256(data).hexdigest()
@@ -392,10 +471,9 @@ class _ArrayFiles:
                 f"records {self.digests[name][:16]}...)"
             )
         try:
-            with np.load(io.BytesIO(data), allow_pickle=False) as archive:
-                arrays = {key: archive[key] for key in archive.files}
-        except (OSError, ValueError, zipfile.BadZipFile) as exc:
-            raise LibraryError(f"{path}: not a readable NPZ archive ({exc})") from None
+            arrays = load_arrays(io.BytesIO(data))
+        except ArchiveError as exc:
+            raise LibraryError(f"{path}: {exc}") from None
         self._cache[name] = arrays
         return arrays
 

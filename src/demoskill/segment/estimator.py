@@ -12,7 +12,6 @@ returns the estimator with ``segmentation_``, ``fit_predict(demos)`` returns the
 from __future__ import annotations
 
 import dataclasses
-import os
 from collections.abc import Sequence
 from typing import Any
 
@@ -21,7 +20,8 @@ import numpy as np
 from demoskill._progress import ProgressLike
 from demoskill._random import SeedLike
 from demoskill.demo import Demonstration
-from demoskill.exceptions import DemoskillError, NotFittedError
+from demoskill.exceptions import DemoskillError, NotFittedError, SegmentationError
+from demoskill.limits import REGRESSORS_VARIABLE, available_cpus, max_jobs, max_regressors_per_step
 from demoskill.preprocess import DifferenceNormalizer, continuous_quaternions
 from demoskill.segment.ardata import ARData, make_ar_data
 from demoskill.segment.chains import chain_seeds, run_chains
@@ -54,7 +54,9 @@ class BPARHMM:
     random_state : None, int, SeedSequence or Generator
         The same value gives the same result for any ``n_jobs``; ``None`` draws fresh entropy.
     n_jobs : int, optional
-        Worker processes for the chains; default all CPUs (never more than ``n_chains``).
+        Worker processes for the chains; default all CPUs. Never more than ``n_chains``, nor
+        than :func:`demoskill.limits.max_jobs` (the CPUs, unless the environment variable
+        ``DEMOSKILL_MAX_JOBS`` says more): the result is the same for any number.
     progress : bool or callable(done, total), default False
         ``True``: a bar on a terminal, a line every 10 s otherwise (:mod:`demoskill._progress`).
     known_skills : KnownSkills, optional
@@ -197,6 +199,8 @@ class BPARHMM:
         self
         """
         self._check_settings()
+        if isinstance(self.order, int | np.integer) and self.order >= 1:  # else validate() says
+            check_rows(demos, int(self.order))
         known = self.known_skills
         # q and -q are one orientation: a sign flip must not look like a jump
         demos = [continuous_quaternions(d) if isinstance(d, Demonstration) else d for d in demos]
@@ -288,9 +292,10 @@ class BPARHMM:
         return bool(self.equalize_speed), ratio
 
     def _workers(self) -> int:
-        """Worker processes: ``n_jobs`` (default all CPUs), at most one per chain."""
-        wanted = self.n_jobs if self.n_jobs is not None else (os.cpu_count() or 1)
-        return max(1, min(int(wanted), int(self.n_chains)))
+        """Worker processes: ``n_jobs`` (default all CPUs), at most one per chain and at most
+        :func:`demoskill.limits.max_jobs`."""
+        wanted = self.n_jobs if self.n_jobs is not None else available_cpus()
+        return max(1, min(int(wanted), int(self.n_chains), max_jobs()))
 
     def _settings(self, prior: MNIWPrior) -> SamplerSettings:
         return SamplerSettings(
@@ -378,6 +383,52 @@ def _summary(result: ChainResult, seed: int, final_ll: float, final_lp: float) -
         log_likelihood_trace=result.log_likelihood_trace,
         n_skills_trace=result.n_skills_trace,
     )
+
+
+def check_rows(demos: Any, order: int) -> None:
+    """Enough rows for the AR model, checked before any work.
+
+    Every demonstration needs ``order + 1`` rows (one AR step), and all of them together at
+    least one AR step per regressor of a skill's VAR model (channels x ``order``; the limit
+    :func:`demoskill.limits.max_regressors_per_step`): a 50-row file with 10,000 columns is
+    refused here instead of filling memory with (D r)^2 statistics.
+
+    Raises
+    ------
+    SegmentationError
+        Naming the demonstration (and its file) or the numbers and the limit's variable.
+    """
+    if isinstance(demos, np.ndarray | Demonstration) or not isinstance(demos, Sequence):
+        return  # _as_arrays reports it
+    shapes = [np.shape(d.values if isinstance(d, Demonstration) else d) for d in demos]
+    if not shapes or any(len(shape) != 2 for shape in shapes):
+        return
+    for i, ((rows, _), demo) in enumerate(zip(shapes, demos, strict=True)):
+        if rows < order + 1:
+            raise SegmentationError(
+                f"{_who(demo, i)} has {rows} row{'s' * (rows != 1)}; the AR({order}) model needs "
+                f"at least {order + 1} (one step and the {order} before it)"
+            )
+    steps = sum(rows - order for rows, _ in shapes)
+    regressors = shapes[0][1] * order
+    limit = max_regressors_per_step()
+    if regressors > limit * steps:
+        raise SegmentationError(
+            f"{len(shapes)} demonstration(s) give {steps} AR steps for {shapes[0][1]} channels "
+            f"(AR order {order}: {regressors} regressors per skill); at most {limit:g} "
+            f"regressor(s) per step are allowed, or a skill's dynamics are not determined by "
+            f"the data. Record more rows or select fewer channels; to try anyway, raise the "
+            f"limit with the environment variable {REGRESSORS_VARIABLE} (docs/reliability.md)"
+        )
+
+
+def _who(demo: Any, i: int) -> str:
+    """``demos[i] 'name' (file)`` for messages."""
+    if not isinstance(demo, Demonstration):
+        return f"demos[{i}]"
+    source = demo.metadata.get("source")
+    where = f" ({source})" if source else ""
+    return f"demos[{i}] {demo.name!r}{where}" if demo.name else f"demos[{i}]{where}"
 
 
 def _check_positive_int(name: str, value: Any) -> None:

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from demoskill._atomic import write_text_atomic
+from demoskill._fields import Fields, read_json
 from demoskill.exceptions import SegmentationError
 
 SCHEMA_VERSION = 1
@@ -120,17 +121,29 @@ class ChainSummary:
         }
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> ChainSummary:
+    def from_dict(
+        cls, data: Mapping[str, Any], source: Any = "chain", where: str = ""
+    ) -> ChainSummary:
+        """Inverse of :meth:`to_dict`, every field checked (errors name ``source`` and the
+        field under ``where``)."""
+        fields = source if isinstance(source, Fields) else Fields(source, SegmentationError)
+        fields.check(data, "object", where or "chain")
+        posterior = fields.number(data, "log_posterior", where, False, nullable=True, default=None)
+        trace = _optional_array(fields.numbers, data, "log_likelihood_trace", where)
         return cls(
-            seed=int(data["seed"]),
-            log_likelihood=float(data["log_likelihood"]),
-            n_skills=int(data.get("n_skills", 0)),
-            log_likelihood_trace=np.asarray(data.get("log_likelihood_trace", []), float),
-            n_skills_trace=np.asarray(data.get("n_skills_trace", []), int),
-            log_posterior=None
-            if data.get("log_posterior") is None
-            else float(data["log_posterior"]),
+            seed=fields.integer(data, "seed", where, 0),
+            log_likelihood=fields.number(data, "log_likelihood", where, finite=False),
+            n_skills=fields.integer(data, "n_skills", where, 0, default=0),
+            log_likelihood_trace=trace,
+            n_skills_trace=_optional_array(fields.integers, data, "n_skills_trace", where, low=0),
+            log_posterior=posterior,
         )
+
+
+def _optional_array(read: Any, data: Mapping[str, Any], key: str, where: str, **kw: Any) -> Any:
+    if key not in data:
+        return np.zeros(0, dtype=np.int64 if "low" in kw else float)
+    return read(data, key, where, **kw)
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,25 +234,32 @@ class Segmentation:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], source: str = "segmentation") -> Segmentation:
-        try:
-            version = int(data.get("schema_version", SCHEMA_VERSION))
-            if version > SCHEMA_VERSION:
-                raise SegmentationError(
-                    f"{source}: schema version {version} is newer than this demoskill "
-                    f"understands ({SCHEMA_VERSION})"
-                )
-            demos = tuple(
-                DemoSegmentation(str(d["name"]), np.asarray(d["labels"], dtype=np.int64))
-                for d in data["demos"]
+        """Inverse of :meth:`to_dict`, every field checked; errors name ``source`` and the
+        field (``demos[1].labels[7]``). The ``segments`` and ``skills`` it lists are derived
+        from the labels and not read."""
+        fields = Fields(source, SegmentationError)
+        if not isinstance(data, Mapping):
+            raise SegmentationError(f"{source}: a segmentation is a JSON object")
+        version = fields.integer(data, "schema_version", "", default=SCHEMA_VERSION)
+        if version > SCHEMA_VERSION:
+            raise SegmentationError(
+                f"{source}: schema version {version} is newer than this demoskill "
+                f"understands ({SCHEMA_VERSION})"
             )
-            chains = tuple(ChainSummary.from_dict(c) for c in data.get("chains", []))
-            return cls(
-                demos, chains, int(data.get("best_chain", -1)), dict(data.get("settings", {}))
-            )
-        except SegmentationError:
-            raise
-        except (KeyError, TypeError, ValueError) as exc:
-            raise SegmentationError(f"{source}: not a valid segmentation ({exc!r})") from None
+        demos = []
+        for i, entry in enumerate(fields.items(data, "demos", "object", "")):
+            at = f"demos[{i}]"
+            labels = fields.integers(entry, "labels", at)
+            if labels.size == 0:
+                raise fields.error(f"{at}.labels", "is empty; expected one label per row")
+            demos.append(DemoSegmentation(fields.get(entry, "name", "string", at), labels))
+        chains = tuple(
+            ChainSummary.from_dict(c, fields, f"chains[{j}]")
+            for j, c in enumerate(fields.optional(data, "chains", "list", "", []))
+        )
+        best = fields.integer(data, "best_chain", "", -1, len(chains) - 1, default=-1)
+        settings = fields.optional(data, "settings", "object", "", {})
+        return cls(tuple(demos), chains, best, dict(settings))
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the JSON form to ``path`` atomically (temporary file, then rename)."""
@@ -247,12 +267,9 @@ class Segmentation:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Segmentation:
+        """Read the JSON form written by :meth:`save`; errors name the file and the field."""
         path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise SegmentationError(f"{path}: cannot read segmentation ({exc})") from None
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_json(path, "segmentation", SegmentationError), str(path))
 
 
 def _jsonable(value: Any) -> Any:

@@ -250,7 +250,7 @@ def test_bad_input_is_reported(rng: np.random.Generator) -> None:
     no_xyz = [d.replace(channels=tuple(f"c{j}" for j in range(8))) for d in demos]
     with pytest.raises(InvalidDemonstrationError, match="no x y z"):
         detect_frames(seg, no_xyz)
-    with pytest.raises(SegmentationError, match="not a valid frame assignment"):
+    with pytest.raises(SegmentationError, match=r"field 'demos\[0\]\.segments' is missing"):
         FrameAssignment.from_dict({"demos": [{"name": "x"}]})
 
 

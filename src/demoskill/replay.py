@@ -175,31 +175,58 @@ class Plan:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Plan:
-        """Read a plan written by :meth:`save`."""
+        """Read a plan written by :meth:`save`; every array and field is checked, and an
+        error names the file and the field (the archive's size is bounded,
+        :func:`demoskill.limits.max_archive_bytes`)."""
+        from demoskill._archive import ArchiveError, load_arrays
+        from demoskill._fields import Fields
+
         path = Path(path)
         try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in data.files}
-            meta = json.loads(str(arrays.pop("meta")))
-            version = int(meta.get("schema_version", PLAN_SCHEMA_VERSION))
-            if version > PLAN_SCHEMA_VERSION:
-                raise ReplayError(
-                    f"{path}: plan schema version {version} is newer than this demoskill "
-                    f"understands ({PLAN_SCHEMA_VERSION})"
-                )
-            return cls(
-                **{k: arrays[k] for k in cls._ARRAYS},
-                frames=tuple(meta["frames"]),
-                segment_skills=tuple(meta["segment_skills"]),
-                demo_index=int(meta["demo_index"]),
-                demo_name=str(meta["demo_name"]),
-                scene=Scene.from_dict(meta["scene"]),
-                full_pose=bool(meta["full_pose"]),
-            )
-        except ReplayError:
-            raise
-        except (OSError, KeyError, ValueError, TypeError) as exc:
+            with open(path, "rb") as handle:
+                arrays = load_arrays(handle)
+        except ArchiveError as exc:
             raise ReplayError(f"{path}: not a readable plan ({exc})") from None
+        except OSError as exc:
+            raise ReplayError(f"{path}: cannot read the plan ({exc.strerror or exc})") from None
+        fields = Fields(f"{path} (meta)", ReplayError)
+        meta = _plan_meta(path, arrays)
+        version = fields.integer(meta, "schema_version", "", default=PLAN_SCHEMA_VERSION)
+        if version > PLAN_SCHEMA_VERSION:
+            raise ReplayError(
+                f"{path}: plan schema version {version} is newer than this demoskill "
+                f"understands ({PLAN_SCHEMA_VERSION})"
+            )
+        for key in cls._ARRAYS:
+            if key not in arrays:
+                raise ReplayError(f"{path}: array {key!r} is missing")
+            if arrays[key].dtype.kind not in "biuf":
+                raise ReplayError(f"{path}: array {key!r} holds {arrays[key].dtype}, not numbers")
+        described = {
+            "frames": tuple(fields.items(meta, "frames", "string", "")),
+            "segment_skills": tuple(fields.integers(meta, "segment_skills", "").tolist()),
+            "demo_index": fields.integer(meta, "demo_index", "", 0),
+            "demo_name": fields.get(meta, "demo_name", "string", ""),
+            "full_pose": fields.get(meta, "full_pose", "boolean", ""),
+        }
+        scene = fields.get(meta, "scene", "object", "")
+        try:
+            scene = Scene.from_dict(scene)
+            return cls(**{k: arrays[k] for k in cls._ARRAYS}, scene=scene, **described)
+        except (ReplayError, InvalidDemonstrationError) as exc:
+            raise ReplayError(f"{path}: {exc}") from None
+
+
+def _plan_meta(path: Path, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    if "meta" not in arrays or arrays["meta"].dtype.kind != "U" or arrays["meta"].ndim:
+        raise ReplayError(f"{path}: array 'meta' (the plan's JSON description) is missing")
+    try:
+        meta = json.loads(str(arrays.pop("meta")))
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise ReplayError(f"{path}: array 'meta' is not valid JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise ReplayError(f"{path}: array 'meta' must hold a JSON object")
+    return meta
 
 
 # -- choosing the demonstration ------------------------------------------------------------

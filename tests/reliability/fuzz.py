@@ -24,7 +24,7 @@ import numpy as np
 import demoskill
 from demoskill.cli import main
 from demoskill.exceptions import DemoskillError
-from demoskill.segment.result import Segmentation
+from demoskill.segment.result import ChainSummary, Segmentation
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from synthetic_tasks import pick_place_task, random_scene
@@ -55,13 +55,30 @@ _FREE_KEYS = ("files", "frames", "evidence", "objects", "metadata", "decisions",
 Path_ = tuple[str | int, ...]
 
 
+#: A chain's summary as a sampler run records it (traces per sweep), for every segmentation.
+CHAIN = ChainSummary(
+    seed=7,
+    log_likelihood=-12.5,
+    n_skills=4,
+    log_likelihood_trace=np.array([-20.0, -12.5]),
+    n_skills_trace=np.array([5, 4]),
+    log_posterior=-30.25,
+)
+
+
+def sampled(seg: Segmentation, settings: dict[str, Any] | None = None) -> Segmentation:
+    """``seg`` with :data:`CHAIN` as its best chain (as :func:`demoskill.learn` would keep)."""
+    return Segmentation(seg.demos, (CHAIN,), 0, settings or {})
+
+
 def build_library(path: Path) -> Path:
-    """A library of two learned tasks (frames, PoseDMPs), the second recognising a skill."""
+    """A library of two learned tasks (frames, PoseDMPs, a chain summary each), the second
+    recognising a skill."""
     demos, seg = pick_place_task(1, n_demos=2)
     library = demoskill.SkillLibrary.open(path)
-    library.add(demoskill.learn(demos, segmentation=seg, name="first"))
+    library.add(demoskill.learn(demos, segmentation=sampled(seg), name="first"))
     demos, seg = pick_place_task(2, n_demos=2)
-    seg = Segmentation(seg.demos, settings={"known_skills": {"0": 0}})
+    seg = sampled(seg, {"known_skills": {"0": 0}})
     library.add(demoskill.learn(demos, segmentation=seg, name="second"))
     return path
 
@@ -69,7 +86,7 @@ def build_library(path: Path) -> Path:
 def build_task(path: Path) -> Path:
     """A saved task folder (``task.json`` + arrays)."""
     demos, seg = pick_place_task(3, n_demos=2)
-    demoskill.learn(demos, segmentation=seg, name="saved").save(path)
+    demoskill.learn(demos, segmentation=sampled(seg), name="saved").save(path)
     return path
 
 

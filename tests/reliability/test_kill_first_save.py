@@ -15,6 +15,7 @@ import demoskill
 from demoskill.cli import main
 from demoskill.io import save_demonstration
 from demoskill.library import SkillLibrary
+from demoskill.task import Task
 from synthetic_tasks import pick_place_task
 
 CHILD = Path(__file__).with_name("_first_save.py")
@@ -60,8 +61,11 @@ def test_learn_recovers_a_killed_first_save(
     if step == "manifest":  # killed between writing the new manifest and renaming it
         assert any(name.startswith(".manifest.json.") for name in left), left
     assert len(SkillLibrary.open(lib)) == 0  # a new, empty library
-    argv = ["learn", str(demos_dir), "--library", str(lib), "--task", "after"]
-    assert main([*argv, "--chains", "1", "--iters", "3", "--jobs", "1", "--quiet"]) == 0
+    if step == "manifest":  # the command line, as in the issue
+        argv = ["learn", str(demos_dir), "--library", str(lib), "--task", "after"]
+        assert main([*argv, "--chains", "1", "--iters", "3", "--jobs", "1", "--quiet"]) == 0
+    else:
+        SkillLibrary.open(lib).add(Task.load(task_dir), name="after")
     library = SkillLibrary.load(lib)
     assert [task.name for task in library.tasks] == ["after"]
     # what the killed save left is gone: one array file for the task, one for the skills

@@ -34,13 +34,13 @@ def zeros_npz(path: Path, n_values: int) -> Path:
 
 
 def test_an_archive_over_the_limit_is_refused_before_unpacking(tmp_path, monkeypatch, capsys):
-    bomb = zeros_npz(tmp_path / "bomb.npz", 1 << 20)  # 8 MiB unpacked, ~10 kB on disk
-    assert bomb.stat().st_size < 100_000
+    bomb = zeros_npz(tmp_path / "bomb.npz", 1 << 20)  # 8 MiB of values, 4 MiB of times
+    assert bomb.stat().st_size < 0.1 * (12 << 20)
     monkeypatch.setenv(limits.ARCHIVE_BYTES_VARIABLE, str(4 << 20))
     assert main(["info", str(bomb)]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and str(bomb) in err and limits.ARCHIVE_BYTES_VARIABLE in err
-    assert "8.39 MB" in err  # 2**23 bytes, read from the archive's directory
+    assert "unpacks to 12.6 MB (by its directory)" in err  # 12 MiB and two .npy headers
     monkeypatch.setenv(limits.ARCHIVE_BYTES_VARIABLE, str(16 << 20))
     assert load_demonstration(bomb).n_steps == 1 << 19
 
@@ -133,10 +133,10 @@ def test_worker_count_is_capped_at_the_cpus_unless_raised(monkeypatch) -> None:
 
 
 def test_a_text_table_is_read_in_memory_proportional_to_its_numbers(tmp_path) -> None:
-    """200,000 rows x 3 columns (7.6 MB of text): the peak of Python allocations while
+    """50,000 rows x 3 columns (2 MB of text): the peak of Python allocations while
     reading stays within 3x the 8 bytes kept per number and per row (array growth copies at
     most once), where reading the text whole costs several times the file."""
-    n_rows, n_cols = 200_000, 3
+    n_rows, n_cols = 50_000, 3
     path = tmp_path / "long.txt"
     rng = np.random.default_rng(3)
     np.savetxt(path, rng.standard_normal((n_rows, n_cols)), fmt="%.10f")

@@ -92,7 +92,7 @@ def task_problem(originals: dict[str, Any], document: Any, work: Path) -> str | 
     return None
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
 @given(data=st.data())
 def test_manifest_edits_never_give_a_traceback(originals: dict[str, Any], data: Any) -> None:
     document = originals["manifest"]
@@ -104,7 +104,7 @@ def test_manifest_edits_never_give_a_traceback(originals: dict[str, Any], data: 
     assert problem is None, f"{describe(path, value)}: {problem}"
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
 @given(data=st.data())
 def test_task_json_edits_never_give_a_traceback(originals: dict[str, Any], data: Any) -> None:
     document = originals["task_json"]

@@ -119,9 +119,9 @@ def test_a_single_row_demonstration_names_its_file(tmp_path, capsys) -> None:
         (
             ("tasks", 0, "segmentation", "chains", 0, "n_skills_trace"),
             [10**30],
-            "n_skills_trace[0]' is 1000000000...(31 digits)",
+            "n_skills_trace[0]' is 1000000000...(31 digits); expected a value in",
         ),
-        (("tasks", 0, "frames", "demos", 0, "segments"), [None], "segments[0]' must be"),
+        (("tasks", 0, "frames", "demos", 0, "segments"), [None], "segments[0]' has type null"),
     ],
 )
 def test_the_issues_manifest_edits(library, tmp_path, path, value, message) -> None:

@@ -75,7 +75,8 @@ def test_an_array_file_linked_outside_is_not_read(saved, tmp_path) -> None:
     link.symlink_to(outside)
     clean = SkillLibrary.load(saved["library"])
     store.save_library(clean, lib2)
-    assert not link.is_symlink() and link.is_file()
+    assert not link.is_symlink()  # replaced by a file, or removed as unreferenced
+    assert all(p.is_file() and not p.is_symlink() for p in (lib2 / "arrays").iterdir())
     assert outside.read_bytes() == before
     assert len(SkillLibrary.load(lib2).tasks) == 2
 

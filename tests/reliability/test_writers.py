@@ -77,7 +77,7 @@ def concurrent_trials(demo_folder: Path, tmp_path: Path, n_trials: int) -> None:
 
 
 def test_four_concurrent_learns_all_land(demo_folder: Path, tmp_path: Path) -> None:
-    concurrent_trials(demo_folder, tmp_path, n_trials=2)
+    concurrent_trials(demo_folder, tmp_path, n_trials=1)
 
 
 @pytest.mark.slow

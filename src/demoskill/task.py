@@ -59,7 +59,7 @@ from demoskill.demo import (
 )
 from demoskill.dmp import DMP, min_segment_rows
 from demoskill.dmp.state import dmp_from_state, dmp_to_state
-from demoskill.exceptions import DemoskillError, LibraryError, ReplayError
+from demoskill.exceptions import DemoskillError, DMPError, LibraryError, ReplayError
 from demoskill.frames import FrameAssignment, detect_frames, frames_for_replay
 from demoskill.preprocess import DifferenceNormalizer, decide_preprocessing, preprocess_paper
 from demoskill.replay import (
@@ -818,7 +818,29 @@ def _read_dmps(
 
 def _dmp(meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray], prefix: str) -> Any:
     mine = {k[len(prefix) :]: a for k, a in arrays.items() if k.startswith(prefix)}
-    return dmp_from_state(meta, mine)
+    dmp = dmp_from_state(meta, mine)
+    _check_dmp_plans(dmp)
+    return dmp
+
+
+def _check_dmp_plans(dmp: Any) -> None:
+    """A DMP read back plans its own movement to a finite trajectory.
+
+    The state of a DMP is its attributes, restored as written (:mod:`demoskill.dmp.state`);
+    an edited value (a string for a stiffness, a basis size of 10**30, a missing attribute)
+    surfaces only when the DMP runs. Running it once here turns every such edit into one
+    error naming the field, before the task is used.
+    """
+    try:
+        with np.errstate(all="ignore"):
+            trajectory = dmp.plan()
+        finite = bool(np.all(np.isfinite(trajectory.positions)))
+    except DemoskillError:
+        raise
+    except Exception as exc:  # an edited state: any error of the DMP's code is possible
+        raise DMPError(f"does not plan its movement ({type(exc).__name__}: {exc})") from None
+    if not finite:
+        raise DMPError("plans a movement that is not finite")
 
 
 def relabel_task(task: Task, mapping: Mapping[int, int], name: str) -> Task:

@@ -116,7 +116,7 @@ def test_a_symlink_loop_is_named(tmp_path, capsys) -> None:
     assert os.path.islink(tmp_path / "a.npz")
     status = demoskill.cli.main(["info", str(tmp_path / "a.npz")])
     err = capsys.readouterr().err.strip()
-    assert status == 2 and "\n" not in err and "a.npz" in err
+    assert status == 2 and "\n" not in err and "a.npz" in err and "symbolic link loop" in err
 
 
 def test_a_known_skill_merged_away_does_not_break_the_addition(tmp_path) -> None:

@@ -6,7 +6,7 @@ Usage: python _writer.py ID N_WRITERS INPUT TRIALS_DIR N_TRIALS
 For every trial k the writer announces itself (``TRIALS_DIR/k/ready-ID``), waits until all
 ``N_WRITERS`` have, then runs ``demoskill learn INPUT --library TRIALS_DIR/k/lib --task wID``
 through :func:`demoskill.cli.main` (the sampler's run is the window in which another writer
-saves) and prints ``trial k status S``.
+saves) and prints ``trial k status S from T0 to T1`` (wall-clock seconds of the run).
 """
 
 from __future__ import annotations
@@ -35,8 +35,9 @@ def run() -> None:
         wait_for_all(folder, ident, int(n_writers))
         argv = ["learn", source, "--library", str(folder / "lib"), "--task", f"w{ident}"]
         argv += ["--chains", "1", "--iters", "3", "--jobs", "1", "--quiet"]
+        start = time.time()
         status = main(argv)
-        print(f"trial {k} status {status}", flush=True)
+        print(f"trial {k} status {status} from {start:.3f} to {time.time():.3f}", flush=True)
 
 
 if __name__ == "__main__":

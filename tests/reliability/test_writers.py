@@ -70,10 +70,18 @@ def check_trial(lib: Path) -> None:
 
 def concurrent_trials(demo_folder: Path, tmp_path: Path, n_trials: int) -> None:
     outputs = run_writers(demo_folder, tmp_path / "trials", n_trials)
-    for lines in outputs:
-        assert [line for line in lines if line] == [f"trial {k} status 0" for k in range(n_trials)]
+    spans = np.zeros((n_trials, N_WRITERS, 2))
+    for w, lines in enumerate(outputs):
+        words = [line.split() for line in lines if line]
+        assert [(int(x[1]), x[3]) for x in words] == [(k, "0") for k in range(n_trials)], lines
+        spans[:, w] = [(float(x[5]), float(x[7])) for x in words]
     for k in range(n_trials):
         check_trial(tmp_path / "trials" / str(k) / "lib")
+    # the runs of a trial overlapped in time (else the lock was never contended): the
+    # latest start came before the earliest end
+    overlapped = spans[:, :, 0].max(axis=1) < spans[:, :, 1].min(axis=1)
+    print(f"{overlapped.sum()} of {n_trials} trials: all {N_WRITERS} learn runs overlapped")
+    assert overlapped.mean() >= 0.5
 
 
 def test_four_concurrent_learns_all_land(demo_folder: Path, tmp_path: Path) -> None:

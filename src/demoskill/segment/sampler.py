@@ -7,10 +7,14 @@ in :attr:`SamplerSettings.moves`:
 2. ``unique_features``: a reversible-jump birth or death per demo;
 3. ``modes``: FFBS of every demo's mode sequence;
 4. ``split_merge``: sequentially-allocated split-merge trials (collapsed);
-5. ``eta``: transition weights (Dirichlet directions, prior scale);
+5. ``eta``: transition weights (the Dirichlet directions here; the scales and auxiliary
+   entries, which carry no data, at the start of the sweep: :mod:`demoskill.segment.params`);
 6. ``theta``: AR parameters from their MNIW posterior;
 7. ``hyper``: ``gamma`` (Gibbs), ``alpha``, ``kappa``, ``c`` (Metropolis);
 8. skills no demo owns are dropped (always).
+
+Moves 5-7 are one compiled kernel call fed by random numbers drawn before it
+(:func:`demoskill.segment.params.update_parameters`).
 
 The per-skill log-likelihood matrix is computed once per sweep and shared by moves 1–3.
 """
@@ -25,22 +29,27 @@ import numpy as np
 
 from demoskill._random import SeedLike, as_generator
 from demoskill.exceptions import DemoskillError
-from demoskill.segment import kernels
+from demoskill.segment import forward, kernels
 from demoskill.segment.ardata import ARData
 from demoskill.segment.features import sample_shared_features, sample_unique_features
-from demoskill.segment.hyper import sample_hyper
-from demoskill.segment.known import (
-    init_known_state,
-    sample_known_features,
-    sample_known_theta,
-)
+from demoskill.segment.known import init_known_state, sample_known_features
 from demoskill.segment.mniw import MNIWPrior
 from demoskill.segment.modes import sample_modes
-from demoskill.segment.params import sample_eta, sample_theta_all
+from demoskill.segment.params import refresh_eta, update_parameters
 from demoskill.segment.splitmerge import split_merge
 from demoskill.segment.state import ChainState, compute_stats
 
 MOVES = ("shared_features", "unique_features", "modes", "split_merge", "eta", "theta", "hyper")
+#: Moves that leave other variables stale and need these moves in the same sweep: the feature
+#: moves sum the modes out (a switched-off skill may still be in use until FFBS redraws the
+#: modes); births leave the other demos' auxiliary weights of a newborn to the eta move;
+#: split-merge integrates ``theta`` and ``eta`` out, so both must be redrawn given the new
+#: features and modes before any move conditions on them.
+REQUIRED_MOVES = {
+    "shared_features": ("modes",),
+    "unique_features": ("modes", "eta"),
+    "split_merge": ("eta", "theta"),
+}
 HYPERPARAMETERS = ("gamma", "alpha", "kappa", "c")
 BIRTH_PROPOSALS = ("prior", "data")
 INITS = ("one_shared", "unique_blocks")
@@ -69,6 +78,9 @@ class SamplerSettings:
     birth_proposal : {"data", "prior"}
         Proposal of a newborn skill's ``theta``: the 50/50 prior / windowed-posterior mixture,
         or the prior.
+    birth_window : (int, int)
+        Shortest and longest window (AR steps, inclusive) of the data-driven birth proposal;
+        a window never exceeds its demo.
     max_skills : int or None
         Cap on ``K+``: births and splits beyond it are rejected (exact enumeration).
     init : {"unique_blocks", "one_shared"}
@@ -83,6 +95,10 @@ class SamplerSettings:
     known : KnownSkills or None
         Library skills used as the first ``n_known`` fixed features
         (:mod:`demoskill.segment.known`); ``None`` for none.
+    trace_every : int
+        :func:`run_chain` records :math:`\\log p(y \\mid F, \\theta, \\eta)` after every
+        ``trace_every``-th sweep and after the last (a forward pass per demo each time; only
+        the final value selects chains).
     """
 
     prior: MNIWPrior
@@ -99,12 +115,14 @@ class SamplerSettings:
     moves: tuple[str, ...] = MOVES
     split_merge_trials: int = 5
     birth_proposal: str = "data"
+    birth_window: tuple[int, int] = (15, 100)
     max_skills: int | None = None
     init: str = "unique_blocks"
     init_blocks: int = 5
     hyper_step: float = 0.3
     hyper_mh_steps: int = 3
     known: Any = None
+    trace_every: int = 10
 
     def validate(self) -> None:
         """Raise :class:`DemoskillError` naming the first bad setting."""
@@ -123,6 +141,18 @@ class SamplerSettings:
         bad = [m for m in self.moves if m not in MOVES]
         if bad:
             raise DemoskillError(f"unknown moves {bad}; choose from {MOVES}")
+        if not self.moves or len(set(self.moves)) != len(self.moves):
+            raise DemoskillError(
+                f"moves must name each move at most once and at least one; got {self.moves!r}"
+            )
+        for move, needs in REQUIRED_MOVES.items():
+            missing = [m for m in needs if move in self.moves and m not in self.moves]
+            if missing:
+                raise DemoskillError(
+                    f"moves has {move!r} without {', '.join(map(repr, missing))}: {move} leaves "
+                    f"{' and '.join(needs)} stale, so the sweep must redraw them; add "
+                    f"{' and '.join(missing)} to moves (got {self.moves!r})"
+                )
         bad = [h for h in self.sample_hyper if h not in HYPERPARAMETERS]
         if bad:
             raise DemoskillError(f"unknown hyperparameters {bad}; choose from {HYPERPARAMETERS}")
@@ -130,8 +160,24 @@ class SamplerSettings:
             raise DemoskillError(
                 f"birth_proposal must be one of {BIRTH_PROPOSALS}; got {self.birth_proposal!r}"
             )
+        window = tuple(self.birth_window)
+        if (
+            len(window) != 2
+            or not all(isinstance(w, int | np.integer) for w in window)
+            or not (1 <= window[0] <= window[1])
+        ):
+            raise DemoskillError(
+                f"birth_window must be two integers 1 <= shortest <= longest; got "
+                f"{self.birth_window!r}"
+            )
         if self.init not in INITS:
             raise DemoskillError(f"init must be one of {INITS}; got {self.init!r}")
+        if isinstance(self.trace_every, bool) or not (
+            isinstance(self.trace_every, int | np.integer) and self.trace_every >= 1
+        ):
+            raise DemoskillError(
+                f"trace_every must be a positive integer; got {self.trace_every!r}"
+            )
         if int(self.split_merge_trials) < 0:
             raise DemoskillError(
                 f"split_merge_trials must be >= 0; got {self.split_merge_trials!r}"
@@ -161,7 +207,12 @@ class SamplerSettings:
 
 @dataclass(frozen=True, eq=False)
 class ChainResult:
-    """A finished chain: its final state and per-sweep traces."""
+    """A finished chain: its final state and traces.
+
+    ``n_skills_trace[s]`` is ``K+`` after sweep ``s``; ``log_likelihood_trace[j]`` is
+    :func:`log_likelihood` after sweep ``trace_sweeps[j]`` (every ``trace_every``-th sweep and
+    the last, 1-based).
+    """
 
     state: ChainState
     log_likelihood_trace: np.ndarray
@@ -180,7 +231,7 @@ def skill_log_likelihoods(state: ChainState, data: ARData) -> np.ndarray:
     cached = state.cache.get("log_lik")
     if cached is not None and cached[0] is data and cached[1] == state.theta_version:
         return cached[2]
-    log_lik = kernels.ar_log_likelihoods(data.Y, data.X, state.A, state.L_sigma)
+    log_lik = kernels.ar_log_likelihoods(data.design, state.A, state.L_sigma)
     state.cache["log_lik"] = (data, state.theta_version, log_lik)
     return log_lik
 
@@ -193,7 +244,7 @@ def log_likelihood(state: ChainState, data: ARData) -> float:
     log_lik = skill_log_likelihoods(state, data)
     return float(
         sum(
-            kernels.forward_log_likelihood(
+            forward.forward_log_likelihood(
                 log_lik[data.demo_slice(i)], state.eta[i], state.active(i).astype(np.int64)
             )
             for i in range(state.n_demos)
@@ -235,9 +286,9 @@ def init_state(data: ARData, settings: SamplerSettings, rng: np.random.Generator
         kappa=float(settings.kappa),
         c=float(settings.c),
     )
-    state.stats = compute_stats(state, data.Y, data.X)
-    sample_eta(state, rng)
-    sample_theta_all(state, settings.prior, rng)
+    state.stats = compute_stats(state, data)
+    update_parameters(state, settings, rng, hyper=False)
+    refresh_eta(state, rng)
     return state
 
 
@@ -255,28 +306,27 @@ def sweep(
 ) -> ChainState:
     """One sweep of the moves in ``settings.moves`` (mutates and returns ``state``)."""
     moves = settings.moves
+    if "eta" in moves:
+        refresh_eta(state, rng)
     if {"shared_features", "unique_features", "modes"} & set(moves):
         log_lik = skill_log_likelihoods(state, data)
-        demo_ll = None
+        flips, messages = None, None
         if "shared_features" in moves:
             if state.n_known:
                 sample_known_features(state, data, settings, rng, log_lik)
-            demo_ll = sample_shared_features(state, data, settings, rng, log_lik)
+            flips = sample_shared_features(state, data, settings, rng, log_lik)
+            messages = flips.messages
         if "unique_features" in moves:
-            log_lik = sample_unique_features(state, data, settings, rng, log_lik, demo_ll)
+            messages = sample_unique_features(state, data, settings, rng, log_lik, flips)
         if "modes" in moves:
-            sample_modes(state, data, rng, log_lik)
-        state.stats = compute_stats(state, data.Y, data.X)
+            sample_modes(state, data, rng, log_lik, messages)
+        state.stats = compute_stats(state, data)
     if "split_merge" in moves:
         split_merge(state, data, settings, rng)
-    if "eta" in moves:
-        sample_eta(state, rng)
-    if "theta" in moves:
-        sample_theta_all(state, settings.prior, rng)
-        if state.n_known:
-            sample_known_theta(state, settings, rng)
-    if "hyper" in moves:
-        sample_hyper(state, settings, rng)
+    if {"eta", "theta", "hyper"} & set(moves):
+        update_parameters(
+            state, settings, rng, eta="eta" in moves, theta="theta" in moves, hyper="hyper" in moves
+        )
     owned = state.features.any(axis=0)
     owned[: state.n_known] = True
     state.keep_skills(owned)
@@ -302,17 +352,29 @@ def run_chain(
     Returns
     -------
     ChainResult
-        Final state, ``log_likelihood`` (:func:`log_likelihood`) and ``K+`` after each sweep.
+        Final state, ``log_likelihood`` (:func:`log_likelihood`) every
+        ``settings.trace_every`` sweeps and at the last (:func:`trace_sweeps`), and ``K+``
+        after each sweep.
     """
     settings.validate()
     rng = as_generator(seed)
     state = init_state(data, settings, rng)
-    ll_trace = np.empty(int(iters))
+    recorded = set(trace_sweeps(int(iters), settings.trace_every).tolist())
+    ll_trace = []
     k_trace = np.empty(int(iters), dtype=np.int64)
     for it in range(int(iters)):
         sweep(state, data, settings, rng)
-        ll_trace[it] = log_likelihood(state, data)
+        if it + 1 in recorded:
+            ll_trace.append(log_likelihood(state, data))
         k_trace[it] = state.n_skills
         if callback is not None:
             callback(it, state)
-    return ChainResult(state, ll_trace, k_trace)
+    return ChainResult(state, np.array(ll_trace), k_trace)
+
+
+def trace_sweeps(iters: int, every: int) -> np.ndarray:
+    """The sweeps (1-based) after which :func:`run_chain` records the log likelihood."""
+    sweeps = np.arange(every, iters + 1, every)
+    if iters >= 1 and (sweeps.size == 0 or sweeps[-1] != iters):
+        sweeps = np.append(sweeps, iters)
+    return sweeps.astype(np.int64)

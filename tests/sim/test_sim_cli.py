@@ -1,4 +1,4 @@
-"""``demoskill sim collect pick-place``."""
+"""``demoskill sim collect TASK``."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ pytest.importorskip("mujoco")
 from demoskill.cli import main
 from demoskill.demo import CARTESIAN_CHANNELS
 from demoskill.io import load_demonstration
-from demoskill.sim import pickplace as pp
+from demoskill.sim.pickplace import PickPlace
 
 pytestmark = pytest.mark.sim
 
@@ -34,20 +34,24 @@ def test_collect_random_configuration(tmp_path, capsys):
         ]
     )
     assert code == 0
-    configs = pp.load_configurations(out / "configs.json")
-    assert configs == pp.random_configurations(1, seed=4)
+    task = PickPlace()
+    configs = task.load_configurations(out / "configs.json")
+    assert configs == task.random_configurations(1, seed=4)
     demo = load_demonstration(out / "random1.npz")
     assert demo.channels == CARTESIAN_CHANNELS
-    assert demo.rate == pytest.approx(10.0)
-    np.testing.assert_allclose(demo.scene.position("red_block")[:2], configs[0].red, atol=2e-3)
-    assert len(demo.metadata["phase_boundaries"]) == 9
+    assert demo.rate == pytest.approx(100.0)  # raw, as a robot records it
+    np.testing.assert_allclose(demo.scene.position("red_block")[:2], configs[0]["red_block"])
+    assert len(demo.metadata["phases"]) == 10
     summary = json.loads((out / "summary.json").read_text())
     assert [s["file"] for s in summary] == ["random1.npz"]
 
 
 def test_collect_from_a_configs_file(tmp_path):
     path = tmp_path / "mine.json"
-    pp.save_configurations([pp.PickPlaceConfig((0.5, 0.12), (0.42, -0.1), 1.2, "mine")], path)
+    task = PickPlace()
+    task.save_configurations(
+        [task.layout_configuration((0.5, 0.12), (0.42, -0.1), 1.2, "mine")], path
+    )
     out = tmp_path / "out"
     assert (
         main(
@@ -69,7 +73,7 @@ def test_collect_from_a_configs_file(tmp_path):
     demo = load_demonstration(out / "mine.json")
     assert demo.n_dims == 8
     assert demo.joints.shape == (demo.n_steps, 7)
-    assert demo.duration == pytest.approx(sum(d for _, d in pp.PHASES) / 1.2, abs=0.1)
+    assert demo.duration == pytest.approx(13.2 / 1.2, abs=0.01)
 
 
 @pytest.mark.parametrize("option", ["random:x", "no-such-file.json"])

@@ -1,4 +1,4 @@
-"""The MuJoCo scene: assets, model, gravity compensation, rendering."""
+"""The shared scene: the robot included from robot/, the table, the servos, rendering."""
 
 from __future__ import annotations
 
@@ -10,63 +10,74 @@ pytest.importorskip("mujoco")
 import mujoco
 
 from demoskill.exceptions import SimulationError
-from demoskill.sim import assets, scene
+from demoskill.robot import panda_model
+from demoskill.sim.pickplace import GREEN, RED, PickPlace
+from demoskill.sim.scene import TIMESTEP, RobotIndex
 
 pytestmark = pytest.mark.sim
+TASK = PickPlace()
 
 
 def test_missing_sim_extra_is_a_clear_error(monkeypatch):
-    assets.panda_asset_dir.cache_clear()
-    monkeypatch.setattr(assets.importlib.util, "find_spec", lambda name: None)
+    panda_model.panda_asset_dir.cache_clear()
+    monkeypatch.setattr(panda_model.importlib.util, "find_spec", lambda name: None)
     try:
         with pytest.raises(SimulationError, match=r"demoskill\[sim\]"):
-            assets.panda_asset_dir()
+            panda_model.panda_asset_dir()
     finally:
         monkeypatch.undo()
-        assets.panda_asset_dir.cache_clear()
+        panda_model.panda_asset_dir.cache_clear()
 
 
 def test_model_contents():
-    model = scene.build_model()
-    assert model.opt.timestep == scene.TIMESTEP
+    model = TASK.model()
+    assert model.opt.timestep == TIMESTEP
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    index = scene.model_index()
+    index = RobotIndex.of(model)
     assert len(index.arm_qpos) == 7 and len(index.finger_ctrl) == 2
     for name in ("panda0_link1", "panda0_link7", "panda0_leftfinger"):
         assert model.body_gravcomp[model.body(name).id] == 1.0
-    red = model.geom(scene.RED_BLOCK)
-    green = model.geom(scene.GREEN_BLOCK)
-    np.testing.assert_allclose(red.size, scene.RED_SIZE / 2)
-    np.testing.assert_allclose(green.size, scene.GREEN_SIZE / 2)
-    assert model.geom_type[red.id] == mujoco.mjtGeom.mjGEOM_BOX
-    assert {model.camera(i).name for i in range(model.ncam)} == set(scene.CAMERAS)
+    np.testing.assert_allclose(model.dof_damping[index.arm_dof], panda_model.ARM_DAMPING)
+    assert model.geom_type[model.geom("red_block").id] == mujoco.mjtGeom.mjGEOM_BOX
+    np.testing.assert_allclose(model.geom("red_block").size, RED.size / 2)
+    np.testing.assert_allclose(model.geom("green_block").size, GREEN.size / 2)
+    assert {model.camera(i).name for i in range(model.ncam)} == set(TASK.cameras)
+    assert set(TASK.free_bodies()) == {"red_block", "green_block"}
+
+
+def test_the_robot_alone_is_the_same_arm():
+    robot = panda_model.compile_with_panda(panda_model.panda_xml())
+    scene = TASK.model()
+    assert robot.nq == 9 and robot.nu == scene.nu == 9  # 7 arm joints and 2 fingers, no objects
+    for name in panda_model.ARM_JOINTS:
+        np.testing.assert_array_equal(robot.joint(name).range, scene.joint(name).range)
+    assert robot.nbody == scene.nbody - 2  # the scene adds the two blocks
 
 
 def test_arm_holds_home_and_blocks_rest():
     """Gravity compensation + servos: the arm stays at home, blocks stay where put."""
-    model, index = scene.build_model(), scene.model_index()
+    model, index = TASK.model(), TASK.robot_index()
     data = mujoco.MjData(model)
-    red_xy, green_xy = np.array([0.5, 0.1]), np.array([0.45, -0.15])
-    scene.reset_data(model, data, red_xy, green_xy)
-    mujoco.mj_step(model, data, nstep=int(1.0 / scene.TIMESTEP))
-    np.testing.assert_allclose(data.qpos[index.arm_qpos], scene.HOME_Q, atol=2e-3)
-    red = data.qpos[index.block_qpos[scene.RED_BLOCK] : index.block_qpos[scene.RED_BLOCK] + 3]
-    np.testing.assert_allclose(red, scene.block_centre(scene.RED_BLOCK, red_xy), atol=1e-3)
-    np.testing.assert_allclose(data.qpos[index.finger_qpos], scene.FINGER_OPEN, atol=1e-3)
+    config = TASK.layout_configuration((0.5, 0.1), (0.45, -0.15))
+    TASK.reset(data, config)
+    mujoco.mj_step(model, data, nstep=int(1.0 / TIMESTEP))
+    np.testing.assert_allclose(data.qpos[index.arm_qpos], panda_model.HOME_Q, atol=2e-3)
+    adr = TASK.free_bodies()["red_block"]
+    np.testing.assert_allclose(data.qpos[adr : adr + 3], [0.5, 0.1, RED.size / 2], atol=1e-3)
+    np.testing.assert_allclose(data.qpos[index.finger_qpos], panda_model.FINGER_OPEN, atol=1e-3)
 
 
 def test_finger_command_mapping():
     np.testing.assert_allclose(
-        scene.finger_command(np.array([0.0, 0.5, 1.0, 1.3])), [0.04, 0.02, 0.0, 0.0]
+        panda_model.finger_command(np.array([0.0, 0.5, 1.0, 1.3])), [0.04, 0.02, 0.0, 0.0]
     )
 
 
 def test_render_shows_the_blocks(tmp_path):
-    from demoskill.sim.render import render_state, save_png
+    from demoskill.sim.render import render_states, save_png
 
-    rgb = render_state(
-        red=np.array([0.5, 0.1]), green=np.array([0.5, -0.1]), camera="top", width=160, height=120
-    )
+    config = TASK.layout_configuration((0.5, 0.1), (0.5, -0.1))
+    (rgb,) = render_states(TASK, config, camera="top", width=160, height=120)
     assert rgb.shape == (120, 160, 3) and rgb.dtype == np.uint8
     r, g, b = (rgb[..., i].astype(int) for i in range(3))
     red = (r > g + 60) & (r > b + 60)
@@ -78,5 +89,23 @@ def test_render_shows_the_blocks(tmp_path):
     import matplotlib.image
 
     np.testing.assert_array_equal((matplotlib.image.imread(path)[..., :3] * 255).round(), rgb)
-    with pytest.raises(SimulationError, match="unknown camera"):
-        render_state(camera="nowhere")
+    with pytest.raises(SimulationError, match="unknown camera 'nowhere'"):
+        render_states(TASK, config, camera="nowhere")
+    with pytest.raises(SimulationError, match=r"states\[0\] has shape \(3,\)"):
+        render_states(TASK, config, [np.zeros(3)])
+
+
+def test_render_run_shows_the_block_lifted(pick_place_recording):
+    from demoskill.sim.render import render_run
+
+    task, recording = pick_place_recording
+    lift = next(p for p in recording.plan.phases if p.name == "lift_red")
+    images = render_run(task, recording.run, [0.0, lift.end], "front", width=320, height=240)
+
+    def red_rows(image):
+        r, g, b = (image[..., i].astype(int) for i in range(3))
+        rows = np.nonzero((r > g + 60) & (r > b + 60))[0]
+        assert len(rows) > 3
+        return rows.mean()
+
+    assert red_rows(images[1]) < red_rows(images[0]) - 5  # higher in the image once lifted

@@ -1,18 +1,14 @@
-"""``demoskill sim collect pick-place``: scripted demonstrations in the MuJoCo simulation."""
+"""``demoskill sim collect TASK``: scripted demonstrations recorded in the MuJoCo simulation."""
 
 from __future__ import annotations
 
 import argparse
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
-from demoskill.exceptions import KinematicsError, OutputError, SimulationError
-
-if TYPE_CHECKING:
-    from demoskill.sim.pickplace import PickPlaceConfig
-
-TASKS = ("pick-place",)
+from demoskill.exceptions import OutputError, SimulationError
+from demoskill.sim.tasks import TASKS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -22,14 +18,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "collect",
         help="record scripted demonstrations of a task",
         description="Run the scripted demonstrator (the paper's hand-coded controllers) in "
-        "each configuration, with physics, and save one 8-D demonstration (x y z qx qy qz qw "
-        "gripper, 10 Hz, smoothed) per configuration, plus configs.json.",
+        "each configuration, with physics, and save one raw recording per configuration, as a "
+        "robot records it: x y z qx qy qz qw gripper at the 100 Hz control rate, the joint "
+        "angles, the scene at the start and the true phases; plus configs.json. "
+        "`demoskill learn` preprocesses them.",
     )
-    collect.add_argument("task", choices=TASKS)
+    collect.add_argument("task", choices=tuple(TASKS))
     collect.add_argument(
         "--configs",
         default="demo",
-        help="'demo' (the 5 demonstration configurations), 'novel' (the 5 test ones), "
+        help="'demo' (the task's demonstration configurations), 'novel' (its fixed test ones), "
         "'random:N' (N random ones, see --seed) or a JSON file of configurations",
     )
     collect.add_argument("--out", required=True, type=Path, help="output folder")
@@ -45,14 +43,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=lambda args: parser.print_help() or 1)
 
 
-def configurations_from_option(option: str, seed: int) -> list[PickPlaceConfig]:
-    """The configurations named by ``--configs``."""
-    from demoskill.sim import pickplace
-
+def configurations_from_option(task: Any, option: str, seed: int) -> list[Any]:
+    """The configurations of ``task`` named by ``--configs``."""
     if option == "demo":
-        return pickplace.demonstration_configurations()
+        return task.demonstration_configurations()
     if option == "novel":
-        return pickplace.novel_configurations()
+        return task.novel_configurations()
     if option.startswith("random:"):
         try:
             n = int(option.split(":", 1)[1])
@@ -60,21 +56,13 @@ def configurations_from_option(option: str, seed: int) -> list[PickPlaceConfig]:
             raise SimulationError(
                 f"--configs {option!r}: expected random:N with an integer N"
             ) from None
-        return pickplace.random_configurations(n, seed=seed)
+        return task.random_configurations(n, seed=seed)
     path = Path(option)
     if not path.is_file():
         raise SimulationError(
             f"--configs {option!r} is neither demo, novel, random:N nor an existing JSON file"
         )
-    return pickplace.load_configurations(path)
-
-
-def _save(demo, path: Path) -> None:
-    try:
-        from demoskill.io import save_demonstration
-    except ImportError:  # pragma: no cover - io is part of the package
-        raise SimulationError("demoskill.io is unavailable") from None
-    save_demonstration(demo, path)
+    return task.load_configurations(path)
 
 
 def _collect(args: argparse.Namespace) -> int:
@@ -82,38 +70,35 @@ def _collect(args: argparse.Namespace) -> int:
 
     from demoskill._atomic import write_text_atomic
     from demoskill.cli._common import show_progress
-    from demoskill.sim import pickplace
+    from demoskill.io import save_demonstration
+    from demoskill.sim.tasks import get_task
 
-    configs = configurations_from_option(args.configs, args.seed)
+    task = get_task(args.task)
+    configs = configurations_from_option(task, args.configs, args.seed)
     if not configs:
         raise SimulationError(f"--configs {args.configs!r}: no configurations to record")
     try:
         args.out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"--out {args.out}: cannot create the folder ({exc.strerror})") from None
-    pickplace.save_configurations(configs, args.out / "configs.json")
+    task.save_configurations(configs, args.out / "configs.json")
     summary = []
     for i, config in enumerate(
         tqdm(configs, desc="demonstrations", disable=not show_progress(args))
     ):
-        try:
-            recording = pickplace.record_demonstration(config)
-        except KinematicsError as exc:
-            raise SimulationError(
-                f"configuration {config.name or i + 1!r} (red {config.red}, green "
-                f"{config.green}): the arm cannot follow the demonstrator's path: {exc}"
-            ) from None
-        demo = pickplace.demonstration_from_recording(recording)
+        recording = task.record_demonstration(config)
         name = config.name or f"config{i + 1}"
+        demo = task.demonstration(recording).replace(name=name)
         path = args.out / f"{name}.{args.format}"
-        _save(demo.replace(name=name), path)
+        save_demonstration(demo, path)
         summary.append(
             {
                 "name": name,
                 "file": path.name,
                 "steps": demo.n_steps,
+                "rate_hz": round(demo.rate, 3),
                 "duration_s": demo.duration,
-                "phase_boundaries": list(demo.metadata["phase_boundaries"]),
+                "phases": demo.metadata["phases"],
                 "wall_time_s": sum(recording.timings.values()),
             }
         )

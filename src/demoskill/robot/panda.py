@@ -1,25 +1,40 @@
-"""Kinematics of the Franka Panda on its MuJoCo model (the pick-and-place scene's arm).
+"""Kinematics of the Franka Panda on its MuJoCo model (the robot alone, no scene).
 
 Forward kinematics and the site Jacobian come from MuJoCo (``mj_kinematics``, ``mj_comPos``,
-``mj_jacSite``) on a private ``MjData``; the inverse is the damped least-squares solver of
+``mj_jacSite``) on a private ``MjData`` of :func:`~demoskill.robot.panda_model.panda_xml`; the
+inverse is the damped least-squares solver of
 :mod:`demoskill.robot.ik` with the home pose as null-space posture. Quaternions are x y z w at
 this interface (MuJoCo's w x y z stays inside).
 """
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from demoskill.exceptions import KinematicsError
 from demoskill.robot.ik import IKSettings, inverse_or_raise
+from demoskill.robot.panda_model import (
+    ARM_JOINTS,
+    EE_SITE,
+    HOME_Q,
+    compile_with_panda,
+    panda_xml,
+    require_mujoco,
+)
 from demoskill.rotations import make_quaternions_continuous, quaternion_from_rotation_matrix
-from demoskill.sim.assets import require_mujoco
-from demoskill.sim.scene import ARM_JOINTS, HOME_Q, build_model, model_index
 
 #: Null-space posture weights: the base yaw (joint 1) and the wrist roll (joint 7) are set by
 #: the target's direction and orientation; pulling them to home would swing them through the
 #: shoulder singularity (joint 2 = 0), so only the elbow and wrist joints prefer home.
 POSTURE_WEIGHTS = np.array([0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0])
+
+
+@functools.cache
+def _robot_model():  # -> mujoco.MjModel
+    """The robot alone, compiled once per process (shared read-only)."""
+    return compile_with_panda(panda_xml())
 
 
 class PandaKinematics:
@@ -46,14 +61,14 @@ class PandaKinematics:
 
     def __init__(self, ik_settings: IKSettings | None = None, posture: np.ndarray | None = None):
         self._mujoco = require_mujoco()
-        self._model = build_model()
+        self._model = _robot_model()
         self._data = self._mujoco.MjData(self._model)
-        index = model_index()
-        self._qpos = index.arm_qpos
-        self._dof = index.arm_dof
-        self._site = index.site
-        self._lower = self._model.jnt_range[[self._model.joint(n).id for n in ARM_JOINTS], 0]
-        self._upper = self._model.jnt_range[[self._model.joint(n).id for n in ARM_JOINTS], 1]
+        joints = [self._model.joint(name) for name in ARM_JOINTS]
+        self._qpos = np.array([int(j.qposadr[0]) for j in joints])
+        self._dof = np.array([int(j.dofadr[0]) for j in joints])
+        self._site = int(self._model.site(EE_SITE).id)
+        self._lower = self._model.jnt_range[[j.id for j in joints], 0]
+        self._upper = self._model.jnt_range[[j.id for j in joints], 1]
         self.ik_settings = ik_settings or IKSettings()
         self.max_joint_speed = 5.0
         self.posture = HOME_Q.copy() if posture is None else np.asarray(posture, dtype=float)

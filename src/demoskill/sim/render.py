@@ -1,94 +1,126 @@
-"""Offscreen rendering of the pick-and-place scene (``MUJOCO_GL=egl``, works on the CPU).
+"""Offscreen rendering of a task's scene (``MUJOCO_GL=egl`` works without a display, on the CPU).
 
-Used for the paper's Figure 4 (start pose and the final point of each executed DMP).
+One renderer for every task, figure and video: :func:`render_states` draws simulator states
+(``qpos``) of a configuration, from a camera of the scene or a free view
+(:data:`DEFAULT_VIEW`); :func:`render_run` draws a recorded :class:`~demoskill.sim.task.Run` at
+given times. The configuration places what ``qpos`` does not hold (mocap bodies such as the
+whiteboard); the states move the rest.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from demoskill.exceptions import SimulationError
-from demoskill.sim.assets import require_mujoco
+from demoskill.robot.panda_model import require_mujoco
+from demoskill.sim.task import Configuration, Run, SimTask
 
-if TYPE_CHECKING:  # mujoco is an optional dependency (the sim extra)
-    import mujoco
+#: The default view: a free camera in front of the table, looking at the robot, high enough to
+#: show the arm's home pose (lookat in metres, angles in degrees).
+DEFAULT_VIEW: Mapping[str, Any] = {
+    "lookat": (0.35, -0.1, 0.3),
+    "distance": 1.6,
+    "azimuth": 180.0,
+    "elevation": -30.0,
+}
 
-    from demoskill.sim.pickplace import ExecutionResult
-from demoskill.sim.scene import (
-    CAMERAS,
-    HOME_Q,
-    RED_BLOCK,
-    build_model,
-    finger_command,
-    model_index,
-    reset_data,
-)
+Camera = str | Mapping[str, Any]
 
 
-def render_state(
-    arm_q: np.ndarray | None = None,
-    red: np.ndarray | None = None,
-    green: np.ndarray | None = None,
-    gripper: float = 0.0,
-    camera: str = "front",
-    width: int = 640,
-    height: int = 480,
-    red_position: np.ndarray | None = None,
-) -> np.ndarray:
-    """An RGB image ``(height, width, 3)`` uint8 of the scene in a given state.
+def _camera(mujoco: Any, task: SimTask, camera: Camera) -> Any:
+    """A camera of the task's scene (by name) as is, or a free ``MjvCamera`` from a view."""
+    if not isinstance(camera, Mapping):
+        if camera not in task.cameras:
+            raise SimulationError(
+                f"unknown camera {camera!r} in the {task.name} scene; expected one of "
+                f"{', '.join(task.cameras)} or a view mapping (lookat, distance, azimuth, "
+                "elevation)"
+            )
+        return camera
+    free = mujoco.MjvCamera()
+    free.type = mujoco.mjtCamera.mjCAMERA_FREE
+    free.lookat[:] = camera["lookat"]
+    free.distance = float(camera["distance"])
+    free.azimuth = float(camera["azimuth"])
+    free.elevation = float(camera["elevation"])
+    return free
+
+
+def render_states(
+    task: SimTask,
+    config: Configuration,
+    states: Sequence[np.ndarray] | None = None,
+    camera: Camera = DEFAULT_VIEW,
+    width: int = 320,
+    height: int = 240,
+    shadows: bool = False,
+) -> list[np.ndarray]:
+    """RGB images ``(height, width, 3)`` uint8 of simulator states in ``config``.
 
     Parameters
     ----------
-    arm_q : (7,), optional
-        Arm joint angles (default home).
-    red, green : (2,), optional
-        Block positions (x, y) on the table; default the scene's.
-    gripper : float
-        0 open, 1 closed.
-    camera : one of :data:`~demoskill.sim.scene.CAMERAS`.
-    red_position : (3,), optional
-        Put the red block's centre here instead (e.g. in the hand or on the green block).
+    task, config
+        The scene and what places its objects (mocap bodies are not part of ``qpos``).
+    states : sequence of (nq,) arrays, optional
+        ``qpos`` to draw (velocities do not change the picture); default the one state after
+        :meth:`~demoskill.sim.task.SimTask.reset`.
+    camera : str or mapping
+        A camera of the scene (:attr:`~demoskill.sim.task.SimTask.cameras`) or a free view
+        ``{"lookat": (x, y, z), "distance": m, "azimuth": deg, "elevation": deg}``.
+    width, height : int
+        Pixels (at most the scene's offscreen buffer, 1280 x 960).
+    shadows : bool
+        Shadows cost about three times the rendering time on a CPU renderer; off by default.
+
+    Raises
+    ------
+    SimulationError
+        MuJoCo cannot render offscreen (set ``MUJOCO_GL=egl`` before importing mujoco), the
+        camera is unknown, or a state has the wrong size.
     """
-    if camera not in CAMERAS:
-        raise SimulationError(f"unknown camera {camera!r}; expected one of {', '.join(CAMERAS)}")
     mujoco = require_mujoco()
-    model, index = build_model(), model_index()
+    model = task.model()
     data = mujoco.MjData(model)
-    red = np.array([0.5, 0.1]) if red is None else np.asarray(red, dtype=float)
-    green = np.array([0.5, -0.1]) if green is None else np.asarray(green, dtype=float)
-    reset_data(model, data, red, green, HOME_Q if arm_q is None else arm_q)
-    data.qpos[index.finger_qpos] = finger_command(gripper)
-    if red_position is not None:
-        adr = index.block_qpos[RED_BLOCK]
-        data.qpos[adr : adr + 3] = red_position
-    mujoco.mj_forward(model, data)
-    return render_data(model, data, camera, width, height)
-
-
-def render_data(
-    model: mujoco.MjModel,
-    data: mujoco.MjData,
-    camera: str = "front",
-    width: int = 640,
-    height: int = 480,
-) -> np.ndarray:
-    """Render an existing ``(MjModel, MjData)`` pair from ``camera``; RGB uint8 array."""
-    mujoco = require_mujoco()
+    task.reset(data, config)
+    view = _camera(mujoco, task, camera)
+    states = [data.qpos.copy()] if states is None else states
     try:
         renderer = mujoco.Renderer(model, height=height, width=width)
-    except Exception as exc:  # the GL back end is missing or has no display
+    except Exception as exc:  # MuJoCo raises plain exceptions for GL problems
         raise SimulationError(
             f"offscreen rendering is unavailable ({exc}); set MUJOCO_GL=egl (or osmesa) before "
             "importing mujoco"
         ) from None
+    images = []
     try:
-        renderer.update_scene(data, camera=camera)
-        return renderer.render().copy()
+        for i, qpos in enumerate(states):
+            qpos = np.asarray(qpos, dtype=float)
+            if qpos.shape != (model.nq,):
+                raise SimulationError(
+                    f"states[{i}] has shape {qpos.shape}; the {task.name} scene needs "
+                    f"({model.nq},) qpos"
+                )
+            data.qpos[:] = qpos
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera=view)
+            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
+            images.append(renderer.render().copy())
     finally:
         renderer.close()
+    return images
+
+
+def render_run(
+    task: SimTask, run: Run, times: Sequence[float], camera: Camera = DEFAULT_VIEW, **kwargs: Any
+) -> list[np.ndarray]:
+    """Images of ``run`` at ``times`` (s; the recorded sample at or before each), as measured:
+    the arm, the fingers and every free body where the physics had them."""
+    states = [run.qpos[run.sample(t)] for t in times]
+    return render_states(task, run.config, states, camera, **kwargs)
 
 
 def save_png(rgb: np.ndarray, path: str | Path) -> Path:
@@ -104,34 +136,3 @@ def save_png(rgb: np.ndarray, path: str | Path) -> Path:
     with atomic_path(path) as tmp:
         matplotlib.image.imsave(tmp, rgb, format="png")
     return path
-
-
-def render_execution_frame(
-    result: ExecutionResult,
-    time: float,
-    camera: str = "front",
-    width: int = 640,
-    height: int = 480,
-) -> np.ndarray:
-    """An RGB image of an executed run at ``time`` seconds (the recorded sample at or before).
-
-    Arm joints, finger opening and both blocks' poses are those measured in the run, so e.g.
-    the paper's Figure 4 (the state at the end of each executed DMP) is a few calls of this.
-    """
-    if camera not in CAMERAS:
-        raise SimulationError(f"unknown camera {camera!r}; expected one of {', '.join(CAMERAS)}")
-    from demoskill.rotations import quaternion_wxyz_from_xyzw
-
-    mujoco = require_mujoco()
-    model, index = build_model(), model_index()
-    data = mujoco.MjData(model)
-    k = int(
-        np.clip(np.searchsorted(result.times, time, side="right") - 1, 0, len(result.times) - 1)
-    )
-    data.qpos[index.arm_qpos] = result.joints[k]
-    data.qpos[index.finger_qpos] = result.finger_width[k] / 2
-    for name, adr in index.block_qpos.items():
-        data.qpos[adr : adr + 3] = result.object_positions[name][k]
-        data.qpos[adr + 3 : adr + 7] = quaternion_wxyz_from_xyzw(result.object_quaternions[name][k])
-    mujoco.mj_forward(model, data)
-    return render_data(model, data, camera, width, height)

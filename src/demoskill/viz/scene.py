@@ -2,9 +2,8 @@
 
 Figure 4 of Niekum et al. (2012) shows a novel test configuration: the robot's starting pose and
 the state after each executed DMP, each panel captioned with the coordinate frame its segment
-used. :func:`render_states` renders simulator states offscreen with MuJoCo (``MUJOCO_GL=egl``
-works without a display); :func:`plot_snapshots` lays the images out in a row with captions;
-:func:`replay_captions` writes the captions from a replay plan.
+used. The images come from :mod:`demoskill.sim.render`; :func:`plot_snapshots` lays them out in
+a row with captions; :func:`replay_captions` writes the captions from a replay plan.
 
 :func:`plot_configurations` is the counterpart of the paper's Figure 2: the block positions of
 the demonstrations and of the novel test scenes seen from above (x forward from the robot base,
@@ -25,23 +24,18 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
-from demoskill._atomic import atomic_path
 from demoskill.demo import Scene
 from demoskill.exceptions import SimulationError
+from demoskill.viz._save import save_figure
 
 #: Default drawing style per object name: (edge length in metres, colour). Objects not listed
 #: are drawn as 3 cm grey squares.
 DEFAULT_OBJECT_STYLES: Mapping[str, tuple[float, str]] = {
     "red_block": (0.04, "tab:red"),
     "green_block": (0.07, "tab:green"),
+    "blue_block": (0.04, "tab:blue"),
 }
 _FALLBACK_STYLE = (0.03, "0.5")
-
-
-def _save(fig: Figure, path: str | os.PathLike[str], dpi: int = 110) -> None:
-    suffix = os.path.splitext(os.fspath(path))[1].lstrip(".") or "png"
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format=suffix, dpi=dpi)
 
 
 # -- Figure 2: configurations seen from above ----------------------------------------------
@@ -94,7 +88,7 @@ def plot_configurations(
     axes[0].set_ylabel("x (m, away from the robot)")
     fig.tight_layout()
     if path is not None:
-        _save(fig, path)
+        save_figure(fig, path, dpi=110)
     return fig
 
 
@@ -113,93 +107,6 @@ def _draw_scene(ax: Any, scene: Scene, styles: dict, number: int | None, alpha: 
 
 
 # -- Figure 4: snapshots of an executed task -------------------------------------------------
-#: The default view of :func:`render_states`: a free camera in front of the table, looking at
-#: the robot, high enough to show the arm's home pose (lookat in metres, angles in degrees).
-DEFAULT_VIEW: Mapping[str, Any] = {
-    "lookat": (0.35, -0.1, 0.3),
-    "distance": 1.6,
-    "azimuth": 180.0,
-    "elevation": -30.0,
-}
-
-
-def _camera(mujoco: Any, camera: str | int | Mapping[str, Any]) -> Any:
-    """A model camera (name or id) as is, or a free ``MjvCamera`` from a view mapping."""
-    if not isinstance(camera, Mapping):
-        return camera
-    free = mujoco.MjvCamera()
-    free.type = mujoco.mjtCamera.mjCAMERA_FREE
-    free.lookat[:] = camera["lookat"]
-    free.distance = float(camera["distance"])
-    free.azimuth = float(camera["azimuth"])
-    free.elevation = float(camera["elevation"])
-    return free
-
-
-def render_states(
-    model: Any,
-    states: Sequence[np.ndarray],
-    camera: str | int | Mapping[str, Any] = DEFAULT_VIEW,
-    width: int = 400,
-    height: int = 300,
-    shadows: bool = False,
-) -> list[np.ndarray]:
-    """Offscreen RGB images of simulator states.
-
-    Parameters
-    ----------
-    model : mujoco.MjModel
-        The scene the states belong to.
-    states : sequence of arrays (model.nq,)
-        Joint positions ``qpos`` to render (velocities do not change the picture).
-    camera : str, int or mapping
-        A camera of the model (name or id), or a free view ``{"lookat": (x, y, z),
-        "distance": m, "azimuth": deg, "elevation": deg}``; default :data:`DEFAULT_VIEW`.
-    width, height : int
-        Image size in pixels (at most the model's offscreen buffer size).
-    shadows : bool
-        Shadows cost about three times the rendering time on a CPU renderer; off by default.
-
-    Returns
-    -------
-    list of uint8 arrays (height, width, 3)
-
-    Raises
-    ------
-    SimulationError
-        If MuJoCo cannot render offscreen (set ``MUJOCO_GL=egl`` before importing mujoco) or a
-        state has the wrong size.
-    """
-    from demoskill.sim.assets import require_mujoco
-
-    mujoco = require_mujoco()
-    data = mujoco.MjData(model)
-    view = _camera(mujoco, camera)
-    try:
-        renderer = mujoco.Renderer(model, height=height, width=width)
-    except Exception as exc:  # MuJoCo raises plain exceptions for GL problems
-        raise SimulationError(
-            f"offscreen rendering failed ({exc}); set MUJOCO_GL=egl (or osmesa) before "
-            "importing mujoco"
-        ) from None
-    images = []
-    try:
-        for i, qpos in enumerate(states):
-            qpos = np.asarray(qpos, dtype=float)
-            if qpos.shape != (model.nq,):
-                raise SimulationError(
-                    f"states[{i}] has shape {qpos.shape}; the model needs ({model.nq},) qpos"
-                )
-            data.qpos[:] = qpos
-            mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera=view)
-            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
-            images.append(renderer.render().copy())
-    finally:
-        renderer.close()
-    return images
-
-
 def replay_captions(frames: Sequence[str | None], skills: Sequence[int]) -> list[str]:
     """Panel captions of Figure 4: the start, then one per executed segment with its frame.
 
@@ -253,5 +160,5 @@ def plot_snapshots(
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     if path is not None:
-        _save(fig, path)
+        save_figure(fig, path, dpi=110)
     return fig

@@ -3,8 +3,7 @@
 :func:`plot_ink` draws one board as the robot sees it (``u`` to the right, ``v`` up the slope,
 metres from the centre of the board's surface): its outline, the three checkboxes with their
 names and fiducials, and the ink points the marker's nib left, one colour per stroke.
-:func:`plot_ink_grid` lays out one such panel per trial. :func:`render_whiteboard_states`
-renders simulator states of a configuration offscreen (``MUJOCO_GL=egl``).
+:func:`plot_ink_grid` lays out one such panel per trial.
 
 Figures are drawn on an Agg canvas without pyplot.
 """
@@ -20,33 +19,23 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
-from demoskill._atomic import atomic_path
 from demoskill.exceptions import SimulationError
-from demoskill.sim.whiteboard import (
-    BOARD_HALF,
-    BOX_NAMES,
-    BOX_SIZE,
-    FIDUCIAL_SIZE,
-    WhiteboardConfig,
-    split_strokes,
-)
+from demoskill.sim.drawing import split_strokes
+from demoskill.sim.task import Configuration
+from demoskill.sim.whiteboard import BOARD_HALF, BOX_NAMES, BOX_SIZE, FIDUCIAL_SIZE, fiducial_uv
+from demoskill.viz._save import save_figure
 
 _STROKE_COLOURS = ("tab:red", "tab:blue", "tab:purple", "tab:orange", "tab:brown", "tab:olive")
 
 
-def _save(fig: Figure, path: str | os.PathLike[str], dpi: int = 110) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
-
-
-def draw_ink(ax: Any, ink: np.ndarray, config: WhiteboardConfig, title: str = "") -> None:
+def draw_ink(ax: Any, ink: np.ndarray, config: Configuration, title: str = "") -> None:
     """Draw the board of ``config`` and the ink ``(m, 3)`` ``t u v`` on a matplotlib axis."""
     ink = np.asarray(ink, dtype=float).reshape(-1, 3)
     bu, bv, _ = BOARD_HALF
     ax.add_patch(Rectangle((-bu, -bv), 2 * bu, 2 * bv, facecolor="0.97", edgecolor="0.3"))
     half = BOX_SIZE / 2
     for box in BOX_NAMES:
-        u, v = config.boxes[box]
+        u, v = config[f"box_{box}"]
         target = box == "robot"
         ax.add_patch(
             Rectangle(
@@ -58,7 +47,7 @@ def draw_ink(ax: Any, ink: np.ndarray, config: WhiteboardConfig, title: str = ""
                 linewidth=1.6 if target else 1.0,
             )
         )
-        fu, fv = config.box_fiducial_uv(box)
+        fu, fv = fiducial_uv(config, box)
         s = FIDUCIAL_SIZE / 2
         ax.add_patch(Rectangle((fu - s, fv - s), 2 * s, 2 * s, facecolor="0.2"))
         ax.text(u, v - half - 0.006, box, ha="center", va="top", fontsize=6)
@@ -76,7 +65,7 @@ def draw_ink(ax: Any, ink: np.ndarray, config: WhiteboardConfig, title: str = ""
 
 def plot_ink(
     ink: np.ndarray,
-    config: WhiteboardConfig,
+    config: Configuration,
     path: str | os.PathLike[str] | None = None,
     title: str = "",
 ) -> Figure:
@@ -86,12 +75,12 @@ def plot_ink(
     draw_ink(fig.add_subplot(1, 1, 1), ink, config, title)
     fig.tight_layout()
     if path is not None:
-        _save(fig, path)
+        save_figure(fig, path, dpi=110)
     return fig
 
 
 def plot_ink_grid(
-    panels: Sequence[tuple[np.ndarray, WhiteboardConfig, str]],
+    panels: Sequence[tuple[np.ndarray, Configuration, str]],
     path: str | os.PathLike[str] | None = None,
     columns: int = 5,
     title: str | None = None,
@@ -113,49 +102,5 @@ def plot_ink_grid(
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     if path is not None:
-        _save(fig, path)
+        save_figure(fig, path, dpi=110)
     return fig
-
-
-def render_whiteboard_states(
-    config: WhiteboardConfig,
-    states: Sequence[np.ndarray],
-    camera: str = "front",
-    width: int = 400,
-    height: int = 300,
-) -> list[np.ndarray]:
-    """Offscreen RGB images of simulator states ``qpos`` (nq,) in configuration ``config``.
-
-    The board, checkboxes and holder (mocap bodies, not part of ``qpos``) are placed as in
-    ``config``.
-    """
-    from demoskill.sim.assets import require_mujoco
-    from demoskill.sim.whiteboard import CAMERAS, build_model, reset_data
-
-    if camera not in CAMERAS:
-        raise SimulationError(f"unknown camera {camera!r}; expected one of {', '.join(CAMERAS)}")
-    mujoco = require_mujoco()
-    model = build_model()
-    data = mujoco.MjData(model)
-    reset_data(model, data, config)
-    try:
-        renderer = mujoco.Renderer(model, height=height, width=width)
-    except Exception as exc:  # MuJoCo raises plain exceptions for GL problems
-        raise SimulationError(
-            f"offscreen rendering failed ({exc}); set MUJOCO_GL=egl before importing mujoco"
-        ) from None
-    images = []
-    try:
-        for i, qpos in enumerate(states):
-            qpos = np.asarray(qpos, dtype=float)
-            if qpos.shape != (model.nq,):
-                raise SimulationError(
-                    f"states[{i}] has shape {qpos.shape}; the model needs ({model.nq},) qpos"
-                )
-            data.qpos[:] = qpos
-            mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera=camera)
-            images.append(renderer.render().copy())
-    finally:
-        renderer.close()
-    return images

@@ -15,8 +15,7 @@ from demoskill.experiments.library import (
     expected_skills,
     given_library,
     run_library_experiment,
-    score_segments,
-    score_steps,
+    score_recognition,
     step_labels,
 )
 from demoskill.segment.result import Segmentation
@@ -68,7 +67,7 @@ def test_score_segments_by_majority_overlap():
     labels = np.array([5] * 18 + [6] * 2 + [7] * 47 + [8] * 66)
     seg = Segmentation.from_labels([labels], names=[demo.name],
                                    settings={"known_skills": {"5": 0, "7": 1}})  # fmt: skip
-    scored = score_segments(demo, seg, {0: [0], 1: [1], 2: [2]}, LIBRARY_STEPS)
+    scored = score_recognition(demo, seg, {0: [0], 1: [1], 2: [2]}, LIBRARY_STEPS)[1]
     assert [(s["start"], s["end"], s["true_step"]) for s in scored] == [
         (0, 18, "reach"), (18, 20, "reach"), (20, 67, "manipulate"), (67, 133, "manipulate")
     ]  # fmt: skip
@@ -82,7 +81,7 @@ def test_score_steps_uses_the_majority_label_of_each_true_segment():
     labels = np.array([5] * 18 + [6] * 2 + [7] * 47 + [8] * 66)
     seg = Segmentation.from_labels([labels], names=[demo.name],
                                    settings={"known_skills": {"5": 0, "7": 1}})  # fmt: skip
-    scored = score_steps(demo, seg, {0: [0], 1: [1], 2: [2, 3]}, LIBRARY_STEPS)
+    scored = score_recognition(demo, seg, {0: [0], 1: [1], 2: [2, 3]}, LIBRARY_STEPS)[0]
     assert [(s["step"], s["start"], s["end"]) for s in scored] == [
         ("reach", 0, 20), ("manipulate", 20, 47), ("home", 47, 67), ("reach", 67, 87),
         ("manipulate", 87, 112), ("home", 112, 133),

@@ -9,22 +9,36 @@ import pytest
 
 from demoskill.demo import CARTESIAN_CHANNELS, Demonstration
 from demoskill.exceptions import SimulationError
-from demoskill.experiments.pickplace import run_pick_place, run_trials
-from demoskill.experiments.pickplace_scoring import (
-    ORACLE_STEPS,
-    PHASE_FRAMES,
-    TASK_STEPS,
+from demoskill.experiments.pickplace import ORACLE_STEPS, run_pick_place
+from demoskill.experiments.scoring import (
     estimated_boundaries,
     expected_frame,
+    phase_frames,
     phase_index_of_rows,
     phase_skills,
     phase_waypoints,
     score_boundaries,
+    step_boundaries,
     task_boundaries,
     truth_labels,
     truth_segmentation,
 )
 from demoskill.segment.result import Segmentation
+
+#: The task's steps (as the simulated task declares them).
+TASK_STEPS = (
+    ("pick_red", ("reach_red", "descend_red", "grasp", "lift_red")),
+    ("home", ("home_1",)),
+    ("place_green", ("reach_green", "descend_green", "release", "lift_green")),
+    ("home", ("home_2",)),
+)
+#: The frame each phase acts in (as the demonstrator records it).
+PHASE_FRAMES = {
+    "reach_red": "red_block", "descend_red": "red_block", "grasp": "red_block",
+    "lift_red": "red_block", "home_1": "robot", "reach_green": "green_block",
+    "descend_green": "green_block", "release": "green_block", "lift_green": "green_block",
+    "home_2": "robot",
+}  # fmt: skip
 
 #: The demonstrator's phases at speed 1 (name, start, end), as its metadata records them.
 PHASES = [
@@ -41,21 +55,26 @@ PHASES = [
 ]
 
 
+def _metadata(phases=PHASES) -> dict:
+    from demoskill.sim.motion import Phase
+    from demoskill.sim.task import task_steps
+
+    spans = [Phase(n, s, e, PHASE_FRAMES.get(n, "robot")) for n, s, e in phases]
+    return {"phases": [p.to_dict() for p in spans], "task_steps": task_steps(spans, TASK_STEPS)}
+
+
 def _demo(name: str = "d", phases=PHASES, rate: float = 10.0) -> Demonstration:
     end = phases[-1][2]
     times = np.arange(0.0, end + 1e-9, 1.0 / rate)
     return Demonstration(
-        times=times,
-        values=np.zeros((times.size, 1)),
-        name=name,
-        metadata={"phases": [{"name": n, "start": s, "end": e} for n, s, e in phases]},
+        times=times, values=np.zeros((times.size, 1)), name=name, metadata=_metadata(phases)
     )
 
 
 # -- scoring helpers (no simulator) -----------------------------------------------------------
 def test_task_boundaries_are_where_the_task_steps_change():
-    assert [name for name, _ in TASK_STEPS] == ["pick_red", "home", "place_green", "home"]
-    assert task_boundaries(PHASES) == [4.7, 6.7, 11.2]
+    assert task_boundaries(PHASES, TASK_STEPS) == [4.7, 6.7, 11.2]
+    assert step_boundaries(_demo()) == [4.7, 6.7, 11.2]
     assert task_boundaries(PHASES, ORACLE_STEPS) == [2.0, 4.7, 6.7, 8.7, 11.2]
     every_phase = task_boundaries(PHASES, ())
     assert every_phase == [end for _, _, end in PHASES[:-1]]
@@ -68,7 +87,7 @@ def test_phase_of_rows_follows_half_open_intervals():
 
 def test_truth_labels_give_one_skill_per_step_and_share_the_returns():
     demo = _demo()
-    labels = truth_labels(demo)
+    labels = truth_labels(demo, ORACLE_STEPS)
     segments = [(s.start, s.end, s.skill) for s in Segmentation.from_labels([labels]).segments(0)]
     assert segments == [
         (0, 20, 0),
@@ -83,10 +102,10 @@ def test_truth_labels_give_one_skill_per_step_and_share_the_returns():
 def test_truth_labels_reject_demonstrations_without_phases():
     demo = Demonstration(times=[0.0, 0.1], values=[[0.0], [1.0]], name="plain")
     with pytest.raises(SimulationError, match="'plain' has no true phases"):
-        truth_labels(demo)
+        truth_labels(demo, ORACLE_STEPS)
     odd = _demo(phases=[("wave", 0.0, 1.0)])
     with pytest.raises(SimulationError, match="phases \\['wave'\\]"):
-        truth_labels(odd)
+        truth_labels(odd, ORACLE_STEPS)
 
 
 def test_score_boundaries_uses_the_one_second_tolerance():
@@ -106,7 +125,7 @@ def test_score_boundaries_uses_the_one_second_tolerance():
 
 def test_phase_skills_detects_a_phase_labelled_differently():
     demos = [_demo("a"), _demo("b")]
-    truth = truth_segmentation(demos)
+    truth = truth_segmentation(demos, ORACLE_STEPS)
     assert all(v["shared"] for v in phase_skills(truth, demos).values())
     labels = [truth.demos[0].labels, truth.demos[1].labels.copy()]
     labels[1][labels[1] == 0] = 7  # demo b reaches with another skill
@@ -129,8 +148,7 @@ def _waypoint_demo() -> Demonstration:
     positions = np.array([goals[PHASES[r][0]] for r in rows])
     positions[times < 0.05] = goals["home_1"]  # starts at home
     values = np.column_stack([positions, np.tile([0.0, 0.0, 0.0, 1.0, 0.0], (times.size, 1))])
-    meta = {"phases": [{"name": n, "start": a, "end": e} for n, a, e in PHASES]}
-    return Demonstration(times, values, CARTESIAN_CHANNELS, name="w", metadata=meta)
+    return Demonstration(times, values, CARTESIAN_CHANNELS, name="w", metadata=_metadata())
 
 
 def test_expected_frame_is_the_nearer_goal_of_the_phase_a_segment_stops_in():
@@ -140,8 +158,10 @@ def test_expected_frame_is_the_nearer_goal_of_the_phase_a_segment_stops_in():
     np.testing.assert_allclose(points[0][1], [0.3, 0.0, 0.4])
     np.testing.assert_allclose(dict(points)["lift_red"], [0.5, 0.2, 0.2])
 
+    assert phase_frames(demo) == PHASE_FRAMES
+
     def judge(t, p):
-        return expected_frame(t, p, PHASES, points)
+        return expected_frame(t, p, PHASES, points, PHASE_FRAMES)
 
     assert judge(1.9, [0.5, 0.2, 0.19]) == ("reach_red", "red_block")  # a little early
     assert judge(2.1, [0.5, 0.2, 0.195]) == ("reach_red", "red_block")  # a little late
@@ -151,12 +171,11 @@ def test_expected_frame_is_the_nearer_goal_of_the_phase_a_segment_stops_in():
     assert judge(6.2, [0.33, 0.02, 0.37]) == ("home_1", "robot")  # nearly home
     assert judge(12.0, [0.45, -0.15, 0.25]) == ("lift_green", "green_block")
     assert judge(20.0, [0.3, 0.0, 0.4]) == ("home_2", "robot")  # past the last phase
-    assert set(PHASE_FRAMES) == {name for name, _, _ in PHASES}
 
 
 def test_bad_settings_are_reported_before_any_work(tmp_path):
     with pytest.raises(SimulationError, match="segmentation must be one of bparhmm, truth"):
-        run_pick_place(tmp_path, segmentation="guess")
+        run_pick_place(tmp_path, segmentation="guess", jobs=1)
     with pytest.raises(SimulationError, match="n_random must be an integer >= 0"):
         run_pick_place(tmp_path, n_random=-1)
     assert not any(tmp_path.iterdir())
@@ -184,6 +203,7 @@ def test_cli_passes_its_options_through(monkeypatch, tmp_path, capsys):
         "jobs": 1,
         "segmentation": "bparhmm",
         "progress": False,
+        "video": True,
     }
     assert capsys.readouterr().out == ""
     with pytest.raises(SystemExit):
@@ -193,108 +213,99 @@ def test_cli_passes_its_options_through(monkeypatch, tmp_path, capsys):
 # -- the reduced experiment (simulator) -------------------------------------------------------
 #: The frames of the oracle's six segments: reach and pick (red), home, reach and place (green),
 #: home.
-ORACLE_FRAMES = ("red_block", "red_block", "robot", "green_block", "green_block", "robot")
-REQUIRED_KEYS = {
-    "experiment",
-    "demos",
-    "skills",
-    "segments_per_demo",
-    "frames",
-    "novel",
-    "success_rate",
-    "random_trials",
-    "random_success_rate",
-    "wall_time_s",
-    "boundaries_within_1s",
-}
+ORACLE_FRAMES = ["red_block", "red_block", "robot", "green_block", "green_block", "robot"]
 
 
 @pytest.fixture(scope="module")
 def truth_run(tmp_path_factory):
     """The oracle experiment with 2 random scenes, run once for the tests below."""
     out = tmp_path_factory.mktemp("pick_place_truth")
-    results = run_pick_place(out, n_random=2, seed=3, segmentation="truth", jobs=2, progress=False)
+    results = run_pick_place(
+        out, n_random=2, seed=3, segmentation="truth", jobs=2, progress=False, video=False
+    )
     return out, results
 
 
 @pytest.mark.sim
-def test_truth_run_writes_results_json_with_the_required_keys(truth_run):
+def test_truth_run_writes_results_json(truth_run):
     out, results = truth_run
     on_disk = json.loads((out / "results.json").read_text())
-    assert REQUIRED_KEYS <= set(on_disk)
-    assert on_disk["experiment"] == "pick-place"
-    assert on_disk["segmentation_method"].startswith("truth (oracle")
+    assert on_disk == json.loads(json.dumps(results))
+    assert on_disk["experiment"] == "pick-place" and on_disk["segmentation_method"] == "truth"
     assert [d["name"] for d in on_disk["demos"]] == [f"demo{i}" for i in range(1, 6)]
-    assert on_disk["demos"][4]["speed"] > on_disk["demos"][0]["speed"]
+    assert on_disk["demos"][4]["config"]["speed"] == 1.5
     assert on_disk["segments_per_demo"] == [6, 6, 6, 6, 6]
     assert on_disk["skills"] == [0, 1, 2, 3, 4]
-    assert on_disk["boundaries_within_1s"] == [True] * 5
-    assert on_disk["random_trials"] == 2
-    assert on_disk["wall_time_s"] > 0
-    assert on_disk["novel"] == results["novel"]
+    assert on_disk["demos_with_boundaries_within_1s"] == 5
+    assert on_disk["random"]["trials"] == 2 and on_disk["wall_time_s"] > 0
+    # the raw recordings the task was learned from are kept, at the control rate
+    from demoskill.io import load_demonstrations
+
+    saved = load_demonstrations(out / "demos")
+    assert [d.name for d in saved] == [f"demo{i}" for i in range(1, 6)]
+    assert saved[0].rate == pytest.approx(100.0)
 
 
 @pytest.mark.sim
-def test_truth_run_finds_the_meaningful_frames(truth_run):
+def test_truth_run_finds_the_meaningful_frames_and_solves_the_novel_scenes(truth_run):
     _, results = truth_run
     frames = {(r["demo"], r["segment"]): r["frame"] for r in results["frames"]}
     for demo in (f"demo{i}" for i in range(1, 6)):
-        assert [frames[(demo, j)] for j in range(6)] == list(ORACLE_FRAMES)
-    assert results["frames_meaningful"] and results["frames_assigned"]
+        assert [frames[(demo, j)] for j in range(6)] == ORACLE_FRAMES
     assert results["frames_wrong"] == 0 and results["frames_missing"] == 0
-
-
-@pytest.mark.sim
-def test_truth_run_solves_the_fixed_novel_scenes(truth_run):
-    _, results = truth_run
-    assert [t["scene"] for t in results["novel"]] == [f"novel{i}" for i in range(1, 6)]
-    assert [t["success"] for t in results["novel"]] == [True] * 5, results["novel"]
-    assert results["success_rate"] == 1.0
-    for trial in results["novel"]:
-        assert trial["reason"] == "ok"
-        assert trial["frames"] == list(ORACLE_FRAMES)
-        assert max(abs(v) for v in trial["offset_m"][:2]) < 0.035  # inside the green footprint
-    rate = results["random_success_rate"]
-    assert rate == np.mean([t["success"] for t in results["random"]])
+    novel = results["novel"]["records"]
+    assert [t["scene"] for t in novel] == [f"novel{i}" for i in range(1, 6)]
+    assert [t["success"] for t in novel] == [True] * 5, novel
+    for trial in novel:
+        assert trial["reason"] == "ok" and trial["frames"] == ORACLE_FRAMES
+        offset = trial["check"]["offsets"]["red_block"]
+        assert max(abs(v) for v in offset[:2]) < 0.035  # inside the green footprint
+    assert results["random"]["success_rate"] == np.mean(
+        [t["success"] for t in results["random"]["records"]]
+    )
 
 
 @pytest.mark.sim
 def test_truth_run_writes_the_report_and_figures(truth_run):
     out, results = truth_run
     report = (out / "report.md").read_text()
-    assert "oracle ablation" in report
-    for name in ["figure3_segmentation.png", "configurations.png", "figure4_novel1.png"]:
+    assert "oracle ablation" in report and "## Timings" in report
+    for name in ["figure3_segmentation.png", "configurations.png", "figure4_novel5.png"]:
         assert (out / name).stat().st_size > 10_000
         assert f"({name})" in report
-    assert "### novel5" in report and "## Timings" in report
-    assert set(results["timings_s"]) >= {"demonstrate", "segment", "replay and execute"}
+    assert ".gif" not in report and not list(out.glob("*.mp4"))  # asked for no videos
+    assert set(results["timings_s"]) >= {"demonstrate", "learn", "replay and execute"}
 
 
 @pytest.mark.sim
 def test_trial_results_do_not_depend_on_the_number_of_jobs(truth_run):
-    from demoskill.frames import FrameAssignment
+    from demoskill.experiments._learn import learn
+    from demoskill.experiments.runner import run_trials
     from demoskill.io import load_demonstrations
-    from demoskill.sim.pickplace import novel_configurations
+    from demoskill.sim.pickplace import PickPlace
 
     out, results = truth_run
     demos = load_demonstrations(out / "demos")
-    assert [d.name for d in demos] == [d["name"] for d in results["demos"]]
     seg = Segmentation.load(out / "segmentation.json")
-    frames = FrameAssignment.load(out / "frames.json")
-    again = run_trials(demos, seg, frames, novel_configurations()[:1], jobs=1)  # run had jobs=2
-    assert again[0]["success"] == results["novel"][0]["success"]
-    assert again[0]["offset_m"] == results["novel"][0]["offset_m"]
+    learned = learn(demos, segmentation=seg)
+    task = PickPlace()
+    again = run_trials(task, learned, task.novel_configurations()[:1], jobs=1)  # run: jobs=2
+    assert again[0]["success"] == results["novel"]["records"][0]["success"]
+    assert again[0]["check"] == results["novel"]["records"][0]["check"]
 
 
 @pytest.mark.sim
 @pytest.mark.slow
 def test_reduced_bparhmm_experiment(tmp_path):
     results = run_pick_place(tmp_path, n_random=5, seed=0, chains=4, iters=500, progress=False)
-    on_disk = json.loads((tmp_path / "results.json").read_text())
-    assert REQUIRED_KEYS <= set(on_disk)
-    assert on_disk["segmentation_method"] == "bparhmm"
-    assert len(on_disk["chains"]) == 4
-    assert len(on_disk["boundaries_within_1s"]) == 5
-    assert sum(on_disk["boundaries_within_1s"]) >= 4, on_disk["boundaries"]
-    assert results["frames_meaningful"], results["frames"]
-    assert results["success_rate"] >= 0.8, results["novel"]
+    assert results["segmentation_method"] == "bparhmm" and len(results["chains"]) == 4
+    report = (tmp_path / "report.md").read_text()
+    for video in ("demonstrations", "replay_novel1"):
+        assert f"({video}.gif)" in report and f"({video}.mp4)" in report
+    from demoskill.viz.video import read_video
+
+    frames = read_video(tmp_path / "replay_novel1.mp4")
+    assert frames.shape[1:] == (240, 320, 3) and len(frames) > 50
+    assert results["demos_with_boundaries_within_1s"] >= 4, results["boundaries"]
+    assert results["frames_wrong"] == 0, results["frames"]
+    assert results["novel"]["success_rate"] >= 0.8, results["novel"]

@@ -96,20 +96,17 @@ def test_reduced_experiment_writes_its_results(tmp_path):
         tmp_path, n_random=2, chains=2, iters=150, jobs=2, progress=False, robust_runs=2
     )
     saved = json.loads((tmp_path / "results.json").read_text())
-    for key in ("novel", "success_rate", "random_success_rate", "overhead_unique_rate"):
-        assert saved[key] == results[key]
+    assert saved == json.loads(json.dumps(results))
     assert saved["wall_time_s"] > 0
-    assert [t["scene"] for t in saved["novel"]] == ["novel1", "novel2", "novel3"]
-    assert saved["random_trials"] == 2 and len(saved["robustness"]) == 2
-    for run in saved["robustness"]:  # each run keeps the best of its own two chains
-        group = [2 * run["run"], 2 * run["run"] + 1]
-        assert run["chain"] == group[int(np.argmax(run["chain_log_posteriors"]))]
-        assert run["passed"] == run["chains_passed"][group.index(run["chain"])]
-    passed = sum(sum(run["chains_passed"]) for run in saved["robustness"])
-    assert saved["overhead_unique_chains"] == passed
-    assert 0.0 <= saved["success_rate"] <= 1.0
-    for figure in saved["figures"].values():
-        assert (tmp_path / figure).stat().st_size > 1000
+    assert [t["scene"] for t in saved["novel"]["records"]] == ["novel1", "novel2", "novel3"]
+    assert saved["random"]["trials"] == 2 and len(saved["robustness"]) == 2
+    assert saved["overhead_unique_runs"] == sum(r["passed"] for r in saved["robustness"])
+    for record in saved["novel"]["records"]:  # the ink is what the check judged
+        assert record["check"].get("n_ink", 0) == len(record["sensed"])
+    for name, figure in saved["figures"].items():
+        files = figure.values() if isinstance(figure, dict) else [figure]
+        for file in files:
+            assert (tmp_path / file).stat().st_size > 1000, name
     report = (tmp_path / "report.md").read_text()
-    assert "Figure 6" in report and "Figure 7" in report
+    assert "Figure 6" in report and "(demonstrations.gif)" in report
     assert len(list((tmp_path / "demos").glob("*.npz"))) == 7

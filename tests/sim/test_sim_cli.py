@@ -50,7 +50,7 @@ def test_collect_from_a_configs_file(tmp_path):
     path = tmp_path / "mine.json"
     task = PickPlace()
     task.save_configurations(
-        [task.layout_configuration((0.5, 0.12), (0.42, -0.1), 1.2, "mine")], path
+        [task.arrangement([(0.5, 0.12), (0.42, -0.1)], "mine", speed=1.2)], path
     )
     out = tmp_path / "out"
     assert (

@@ -11,8 +11,9 @@ pytest.importorskip("mujoco")
 
 from demoskill.exceptions import SimulationError
 from demoskill.robot.panda_model import HOME_Q
-from demoskill.sim.blocks import GRASP_OFFSET
-from demoskill.sim.pickplace import GREEN, MIN_SEPARATION, RED, TABLE_REGION, PickPlace
+from demoskill.sim.blocks import GRASP_OFFSET, GREEN, MIN_SEPARATION, RED
+from demoskill.sim.pickplace import PickPlace
+from demoskill.sim.scene import TABLE_REGION
 from demoskill.sim.task import Run
 
 pytestmark = pytest.mark.sim
@@ -53,7 +54,7 @@ def test_random_configurations_follow_the_stated_distribution():
 
 
 def test_scene_is_the_blocks_centres_upright():
-    config = TASK.layout_configuration((0.5, 0.1), (0.45, -0.15))
+    config = TASK.arrangement([(0.5, 0.1), (0.45, -0.15)])
     scene = TASK.scene(config)
     np.testing.assert_allclose(scene.position("red_block"), [0.5, 0.1, RED.size / 2])
     np.testing.assert_allclose(scene.position("green_block"), [0.45, -0.15, GREEN.size / 2])
@@ -64,7 +65,7 @@ def test_scene_is_the_blocks_centres_upright():
 # -- the scripted plan -----------------------------------------------------------------------
 @pytest.mark.parametrize("speed", [1.0, 1.5])
 def test_scripted_plan_phases(speed):
-    config = TASK.layout_configuration((0.45, 0.15), (0.55, -0.12), speed)
+    config = TASK.arrangement([(0.45, 0.15), (0.55, -0.12)], speed=speed)
     plan = TASK.scripted_plan(config)
     moves = TASK.moves(config)
     assert [p.name for p in plan.phases] == [m.name for m in moves]
@@ -96,7 +97,7 @@ def _constructed_run(red_offset, drift=0.0) -> Run:
     red = green + np.asarray(red_offset)
     red[:, 0] += drift * times / times[-1]
     identity = np.tile([0.0, 0.0, 0.0, 1.0], (len(times), 1))
-    config = TASK.layout_configuration((0.5, 0.2), (0.5, 0.0))
+    config = TASK.arrangement([(0.5, 0.2), (0.5, 0.0)])
     return Run(config, times, np.zeros((len(times), 1)), np.tile(HOME_Q, (len(times), 1)),
                np.zeros(len(times)), np.zeros(len(times)),
                {"red_block": red, "green_block": green},
@@ -140,7 +141,7 @@ def test_recorded_demonstration(pick_place_recording):
     red_z = recording.run.object_positions["red_block"][:, 2]
     assert red_z.max() > RED.size / 2 + 0.08
     assert recording.run.check.success
-    assert np.all(np.abs(recording.run.check.details["offset"][:2]) < 0.01)
+    assert np.all(np.abs(recording.run.check.details["offsets"]["red_block"][:2]) < 0.01)
 
 
 def test_executing_the_demonstrators_trajectory_again_gives_the_same_run(pick_place_recording):

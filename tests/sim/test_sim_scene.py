@@ -11,7 +11,8 @@ import mujoco
 
 from demoskill.exceptions import SimulationError
 from demoskill.robot import panda_model
-from demoskill.sim.pickplace import GREEN, RED, PickPlace
+from demoskill.sim.blocks import GREEN, RED
+from demoskill.sim.pickplace import PickPlace
 from demoskill.sim.scene import TIMESTEP, RobotIndex
 
 pytestmark = pytest.mark.sim
@@ -58,7 +59,7 @@ def test_arm_holds_home_and_blocks_rest():
     """Gravity compensation + servos: the arm stays at home, blocks stay where put."""
     model, index = TASK.model(), TASK.robot_index()
     data = mujoco.MjData(model)
-    config = TASK.layout_configuration((0.5, 0.1), (0.45, -0.15))
+    config = TASK.arrangement([(0.5, 0.1), (0.45, -0.15)])
     TASK.reset(data, config)
     mujoco.mj_step(model, data, nstep=int(1.0 / TIMESTEP))
     np.testing.assert_allclose(data.qpos[index.arm_qpos], panda_model.HOME_Q, atol=2e-3)
@@ -76,7 +77,7 @@ def test_finger_command_mapping():
 def test_render_shows_the_blocks(tmp_path):
     from demoskill.sim.render import render_states, save_png
 
-    config = TASK.layout_configuration((0.5, 0.1), (0.5, -0.1))
+    config = TASK.arrangement([(0.5, 0.1), (0.5, -0.1)])
     (rgb,) = render_states(TASK, config, camera="top", width=160, height=120)
     assert rgb.shape == (120, 160, 3) and rgb.dtype == np.uint8
     r, g, b = (rgb[..., i].astype(int) for i in range(3))

@@ -8,14 +8,16 @@ import pytest
 pytest.importorskip("mujoco")
 
 from demoskill.exceptions import SimulationError
-from demoskill.sim.stack import BLOCKS, BLUE, GREEN, MIN_SEPARATION, RED, TABLE_REGION, Stack
+from demoskill.sim.blocks import BLUE, GREEN, MIN_SEPARATION, RED
+from demoskill.sim.scene import TABLE_REGION
+from demoskill.sim.stack import Stack
 
 pytestmark = pytest.mark.sim
 TASK = Stack()
 
 
 def _separations(config) -> list[float]:
-    points = [config[b.name] for b in BLOCKS]
+    points = [config[b.name] for b in Stack.blocks]
     return [np.linalg.norm(a - b) for i, a in enumerate(points) for b in points[i + 1 :]]
 
 
@@ -28,7 +30,7 @@ def test_configurations_keep_the_blocks_apart_on_the_table():
     (x0, x1), (y0, y1) = TABLE_REGION
     for config in configs:
         assert min(_separations(config)) >= MIN_SEPARATION
-        for block in BLOCKS:
+        for block in Stack.blocks:
             x, y = config[block.name]
             assert x0 <= x <= x1 and y0 <= y <= y1
     # the demonstrations are not in one arrangement: the red block is left of the green one in
@@ -42,8 +44,9 @@ def test_the_demonstrator_stacks_the_blocks_by_physics():
     recording = TASK.record_demonstration(config)  # raises if the check fails
     run = recording.run
     details = run.check.details
-    assert run.success and np.all(np.abs(details["red_offset"][:2]) < 0.01)
-    assert np.all(np.abs(details["blue_offset"][:2]) < 0.01)
+    assert run.success and set(details["offsets"]) == {"red_block", "blue_block"}
+    for offset in details["offsets"].values():  # placed near the centre below
+        assert np.all(np.abs(offset[:2]) < 0.01)
     top = GREEN.size + RED.size + BLUE.size / 2
     assert run.object_positions["blue_block"][-1, 2] == pytest.approx(top, abs=0.003)
     demo = TASK.demonstration(recording)

@@ -14,7 +14,8 @@ from demoskill.exceptions import SimulationError
 from demoskill.robot.panda_model import ARM_JOINTS, HOME_Q
 from demoskill.sim.motion import Waypoint, minimum_jerk, minimum_jerk_plan, rolled
 from demoskill.sim.pickplace import PickPlace
-from demoskill.sim.task import CONTROL_RATE, Configuration, Move, sample_separated, task_steps
+from demoskill.sim.stack import Stack
+from demoskill.sim.task import CONTROL_RATE, Configuration, Move, task_steps
 from demoskill.sim.tasks import TASKS, get_task, task_for_scene
 
 pytestmark = pytest.mark.sim
@@ -58,11 +59,9 @@ def test_configuration_files_round_trip_and_name_the_bad_entry(tmp_path):
         task.load_configurations(tmp_path / "other.json")
 
 
-def test_sample_separated_keeps_every_pair_apart_and_is_uniform():
-    rng = np.random.default_rng(5)
-    region = ((0.35, 0.65), (-0.25, 0.25))
-    draws = [sample_separated(rng, ("a", "b", "c"), region, 0.15) for _ in range(400)]
-    points = np.array([[d[k] for k in "abc"] for d in draws])  # (400, 3, 2)
+def test_random_arrangements_keep_every_pair_apart_and_are_uniform():
+    configs = Stack().random_configurations(400, seed=5)
+    points = np.array([[c[k] for k in Stack.layout] for c in configs])  # (400, 3, 2)
     for i, j in ((0, 1), (0, 2), (1, 2)):
         assert np.min(np.linalg.norm(points[:, i] - points[:, j], axis=1)) >= 0.15
     assert np.all((points[..., 0] >= 0.35) & (points[..., 0] <= 0.65))
@@ -102,7 +101,7 @@ def test_minimum_jerk_plan_moves_phase_by_phase_and_rolls_the_hand():
 
 def test_moves_resolve_in_their_object_frames():
     task = PickPlace()
-    config = task.layout_configuration((0.45, 0.15), (0.55, -0.12))
+    config = task.arrangement([(0.45, 0.15), (0.55, -0.12)])
     home = np.array([0.3, -0.2, 0.5])
     points = {w.name: w for w in task.waypoints(config, home)}
     np.testing.assert_allclose(points["descend_red"].position, [0.45, 0.15, 0.02 + 0.038])

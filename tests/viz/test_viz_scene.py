@@ -58,29 +58,3 @@ def test_snapshots_figure_has_one_panel_per_image(tmp_path):
     assert (tmp_path / "snap.png").stat().st_size > 0
     with pytest.raises(SimulationError, match="2 images for 1 captions"):
         plot_snapshots(images[:2], captions[:1])
-
-
-@pytest.mark.sim
-def test_render_states_shows_the_red_block_where_it_is():
-    from demoskill.sim.scene import build_model, model_index, reset_data
-    from demoskill.viz.scene import render_states
-
-    mujoco = pytest.importorskip("mujoco")
-    model = build_model()
-    data = mujoco.MjData(model)
-    reset_data(model, data, np.array([0.5, 0.2]), np.array([0.5, -0.2]))
-    near = data.qpos.copy()
-    adr = model_index().block_qpos["red_block"]
-    away = near.copy()
-    away[adr + 2] = -5.0  # under the floor: out of sight
-    images = render_states(model, [near, away], width=160, height=120)
-    assert [im.shape for im in images] == [(120, 160, 3)] * 2
-
-    def reddish(im):
-        im = im.astype(int)
-        return int(np.sum((im[..., 0] > 120) & (im[..., 1] < 60) & (im[..., 2] < 60)))
-
-    assert reddish(images[0]) > 5
-    assert reddish(images[1]) == 0
-    with pytest.raises(SimulationError, match="states\\[0\\] has shape"):
-        render_states(model, [np.zeros(3)])

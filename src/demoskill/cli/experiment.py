@@ -2,12 +2,14 @@
 
     demoskill experiment pick-place --out DIR [--random N] [--seed S] [--chains C] [--iters I]
                                     [--jobs J] [--segmentation bparhmm|truth] [--quiet]
+    demoskill experiment whiteboard --out DIR [--random N] [--robust-runs R] [...]
+    demoskill experiment stack --out DIR [--random N] [--seed S] [--chains C] [--iters I] [...]
     demoskill experiment library --out DIR [--seeds 10] [--seed S] [--chains C] [--iters I]
                                  [--jobs J] [--grouping motion|oracle]
                                  [--variants given learned] [--exp1 DIR] [--quiet]
 
 Each experiment is a sub-command of ``experiment`` with its own options; it writes
-``DIR/results.json``, ``DIR/report.md`` and its figures, and prints one line per stage on
+``DIR/results.json``, ``DIR/report.md``, its figures and videos, and prints one line per stage on
 standard error (nothing with ``--quiet``).
 """
 
@@ -39,6 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _register_pick_place(experiments)
     _register_whiteboard(experiments)
     _register_library(experiments)
+    _register_stack(experiments)
 
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
@@ -52,6 +55,15 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
         help=f"worker processes (default: the CPU count, {os.cpu_count()})",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def _add_video(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--no-video",
+        dest="video",
+        action="store_false",
+        help="no videos (rendering is slow on a machine without a GPU)",
+    )
 
 
 def _add_sampling(
@@ -90,6 +102,7 @@ def _register_pick_place(experiments: argparse._SubParsersAction) -> None:
         default="bparhmm",
         help="'truth': use the demonstrator's true phases (an oracle ablation)",
     )
+    _add_video(parser)
     parser.set_defaults(func=_run_pick_place)
 
 
@@ -105,14 +118,21 @@ def _run_pick_place(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         segmentation=args.segmentation,
         progress=not args.quiet,
+        video=args.video,
     )
-    if not args.quiet:
-        print(
-            f"pick-place: fixed novel scenes {results['success_rate']:.0%}, random "
-            f"{results['random_successes']}/{results['random_trials']}, "
-            f"{results['wall_time_s']:.0f} s; report: {os.path.join(args.out, 'report.md')}"
-        )
+    _print_trials("pick-place", results, args)
     return 0
+
+
+def _print_trials(name: str, results: dict, args: argparse.Namespace, extra: str = "") -> None:
+    """One line: fixed and random novel scenes solved, wall time, where the report is."""
+    if not args.quiet:
+        novel, random = results["novel"], results["random"]
+        print(
+            f"{name}: fixed novel {novel['successes']}/{novel['trials']}, random "
+            f"{random['successes']}/{random['trials']}{extra}, {results['wall_time_s']:.0f} s; "
+            f"report: {os.path.join(args.out, 'report.md')}"
+        )
 
 
 def _register_whiteboard(experiments: argparse._SubParsersAction) -> None:
@@ -133,6 +153,7 @@ def _register_whiteboard(experiments: argparse._SubParsersAction) -> None:
         metavar="R",
         help="independent segmentations of the robustness check (20)",
     )
+    _add_video(parser)
     parser.set_defaults(func=_run_whiteboard)
 
 
@@ -148,14 +169,10 @@ def _run_whiteboard(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         progress=not args.quiet,
         robust_runs=args.robust_runs,
+        video=args.video,
     )
-    if not args.quiet:
-        print(
-            f"whiteboard: fixed novel {results['novel_successes']}/{len(results['novel'])}, "
-            f"random {results['random_successes']}/{results['random_trials']}, over-head "
-            f"unique {results['overhead_unique_runs']}/{args.robust_runs}, "
-            f"{results['wall_time_s']:.0f} s; report: {os.path.join(args.out, 'report.md')}"
-        )
+    unique = f", over-head unique {results['overhead_unique_runs']}/{args.robust_runs}"
+    _print_trials("whiteboard", results, args, unique)
     return 0
 
 
@@ -212,4 +229,35 @@ def _run_library(args: argparse.Namespace) -> int:
                 f"{args.seeds} seeds ({v['recognition_rate']:.0%} of segments)"
             )
         print(f"{results['wall_time_s']:.0f} s; report: {os.path.join(args.out, 'report.md')}")
+    return 0
+
+
+def _register_stack(experiments: argparse._SubParsersAction) -> None:
+    parser = experiments.add_parser(
+        "stack",
+        help="stack three blocks (red on green, blue on red) learned from 5 demonstrations",
+        description="Learn to stack three blocks from 5 scripted demonstrations in random "
+        "arrangements through the same pipeline as Experiment 1, and replay it with physics in "
+        "5 fixed and N random novel arrangements.",
+    )
+    _add_common(parser)
+    _add_sampling(parser, chains=10, iters=1000, random=100)
+    _add_video(parser)
+    parser.set_defaults(func=_run_stack)
+
+
+def _run_stack(args: argparse.Namespace) -> int:
+    from demoskill.experiments.stack import run_stack
+
+    results = run_stack(
+        args.out,
+        n_random=args.random,
+        seed=args.seed,
+        chains=args.chains,
+        iters=args.iters,
+        jobs=args.jobs,
+        progress=not args.quiet,
+        video=args.video,
+    )
+    _print_trials("stack", results, args)
     return 0

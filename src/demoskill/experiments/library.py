@@ -13,7 +13,7 @@ the MuJoCo pick-and-place scene of :mod:`demoskill.sim.pickplace`:
    both skills, the arm moves down toward an object, changes the gripper pose, and moves back
    upward"); reaching for the red and for the green block are the same motion in different
    frames, which one demonstration cannot tell apart by dynamics. The finer 5-skill
-   grouping of Experiment 1's oracle (:data:`~demoskill.experiments.pickplace_scoring.
+   grouping of Experiment 1's oracle (:data:`~demoskill.experiments.pickplace.
    ORACLE_STEPS`) is an option (``grouping="oracle"``).
 2. *Library* (``learned``): the library Experiment 1 learns: its 5 demonstrations segmented by
    the BP-AR-HMM (a reduced run, or Experiment 1's ``segmentation.json``), added as a task;
@@ -29,16 +29,14 @@ the MuJoCo pick-and-place scene of :mod:`demoskill.sim.pickplace`:
    its step: a skill the library itself gave that step (:func:`expected_skills`; ``given``:
    the step's one skill; ``learned``: for each of Experiment 1's demonstrations, the library
    label covering most of the step's rows there). A seed passes when every segment is recognised
-   (:func:`score_steps`). The stricter view per *estimated* segment, where a fragment of one
+   (:func:`score_recognition`). The stricter view per *estimated* segment, where a fragment of one
    or two rows at a boundary counts as a segment of its own, is reported too
-   (:func:`score_segments`).
+   (the same function).
 """
 
 from __future__ import annotations
 
-import json
 import os
-import platform
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -46,44 +44,27 @@ from typing import Any
 
 import numpy as np
 
-from demoskill import __version__
-from demoskill._atomic import write_text_atomic
 from demoskill._random import spawn_seeds
 from demoskill.demo import Demonstration
 from demoskill.exceptions import SimulationError
-from demoskill.experiments.pickplace_scoring import (
-    ORACLE_STEPS,
-    phase_index_of_rows,
-    true_phases,
-)
-from demoskill.experiments.report import StageTimer, load_average
+from demoskill.experiments.pickplace import ORACLE_STEPS
+from demoskill.experiments.runner import ExperimentRun, check_choice, check_settings, demonstrate
+from demoskill.experiments.scoring import phase_index_of_rows, true_phases
 from demoskill.library import SkillLibrary
 from demoskill.preprocess import DifferenceNormalizer
 from demoskill.segment.result import Segmentation
 
 EXPERIMENT = "library"
 
-#: The library's skills: the demonstrator's phases grouped by kind of motion (see the module
-#: docstring). Steps with the same name are one skill.
-LIBRARY_STEPS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("reach", ("reach_red",)),
-    ("manipulate", ("descend_red", "grasp", "lift_red")),
-    ("home", ("home_1",)),
-    ("reach", ("reach_green",)),
-    ("manipulate", ("descend_green", "release", "lift_green")),
-    ("home", ("home_2",)),
-)
-
+#: The kind of motion of each step of Experiment 1's oracle (see the module docstring).
+MOTION = {"reach_red": "reach", "pick_red": "manipulate", "home": "home",
+          "reach_green": "reach", "place_green": "manipulate"}  # fmt: skip
+#: The library's skills: the oracle steps grouped by kind of motion; steps with the same name
+#: are one skill.
+LIBRARY_STEPS = tuple((MOTION[name], phases) for name, phases in ORACLE_STEPS)
 #: Every step of Experiment 1's oracle on its own (the two returns home apart): the steps whose
 #: expected skill the ``learned`` library is asked for (each by its majority library label).
-FINE_STEPS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("reach_red", ("reach_red",)),
-    ("pick_red", ("descend_red", "grasp", "lift_red")),
-    ("home_1", ("home_1",)),
-    ("reach_green", ("reach_green",)),
-    ("place_green", ("descend_green", "release", "lift_green")),
-    ("home_2", ("home_2",)),
-)
+FINE_STEPS = tuple((phases[0] if name == "home" else name, phases) for name, phases in ORACLE_STEPS)
 
 GROUPINGS = {"motion": LIBRARY_STEPS, "oracle": ORACLE_STEPS}
 VARIANTS = ("given", "learned")
@@ -143,73 +124,44 @@ def expected_skills(
 
 
 # -- scoring ------------------------------------------------------------------------------------
-def _known(seg: Segmentation) -> dict[int, int]:
-    return {int(k): int(v) for k, v in seg.settings.get("known_skills", {}).items()}
-
-
-def score_steps(
+def score_recognition(
     demo: Demonstration,
     seg: Segmentation,
     expected: dict[int, list[int]],
     steps: Sequence[tuple[str, Sequence[str]]],
-) -> list[dict[str, Any]]:
-    """Per true segment (a run of one step of ``steps``): its majority label, that label's
-    library skill (``None`` = a new skill), the expected library skill, recognised.
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Which segments of the new demonstration got an expected library skill, in two views.
 
-    ``overlap`` is the share of the true segment's rows that carry the majority label.
+    Per true segment (a run of one step of ``steps``): its majority label, that label's
+    library skill (``None`` = a new skill), the expected library skills, recognised;
+    ``overlap`` is the share of its rows that carry the majority label. And the stricter view,
+    per *estimated* segment (a fragment of a few rows at a boundary counts as a segment here):
+    its rows, label, library skill, the true step covering most of its rows, that step's
+    expected skills, recognised. Returns ``(per true segment, per estimated segment)``.
     """
-    known = _known(seg)
-    truth = step_labels(demo, steps)
-    labels = seg.demos[0].labels
+    known = {int(k): int(v) for k, v in seg.settings.get("known_skills", {}).items()}
+    truth, labels, names = step_labels(demo, steps), seg.demos[0].labels, _names(steps)
     cuts = np.flatnonzero(np.diff(truth)) + 1
-    out = []
+    per_step = []
     for a, b in zip([0, *cuts], [*cuts, truth.size], strict=True):
         values, counts = np.unique(labels[a:b], return_counts=True)
-        label = int(values[np.argmax(counts)])
-        step = int(truth[a])
-        out.append(
-            {
-                "step": _names(steps)[step],
-                "start": int(a),
-                "end": int(b),
-                "label": label,
-                "overlap": round(float(counts.max() / (b - a)), 3),
-                "library_skill": known.get(label),
-                "expected_skills": list(expected[step]),
-                "recognised": known.get(label) in expected[step],
-            }
-        )
-    return out
-
-
-def score_segments(
-    demo: Demonstration,
-    seg: Segmentation,
-    expected: dict[int, list[int]],
-    steps: Sequence[tuple[str, Sequence[str]]],
-) -> list[dict[str, Any]]:
-    """The stricter view, per *estimated* segment: rows, label, library skill (``None`` =
-    new), the true step covering most of its rows, its expected library skill, recognised.
-    A fragment of a few rows at a boundary counts as a segment here."""
-    known = _known(seg)
-    truth = step_labels(demo, steps)
-    out = []
+        label, step = int(values[np.argmax(counts)]), int(truth[a])
+        per_step.append({
+            "step": names[step], "start": int(a), "end": int(b), "label": label,
+            "overlap": round(float(counts.max() / (b - a)), 3),
+            "library_skill": known.get(label), "expected_skills": list(expected[step]),
+            "recognised": known.get(label) in expected[step],
+        })  # fmt: skip
+    per_segment = []
     for s in seg.segments(0):
         values, counts = np.unique(truth[s.start : s.end], return_counts=True)
-        step = int(values[np.argmax(counts)])
-        assigned = known.get(int(s.skill))
-        out.append(
-            {
-                "start": int(s.start),
-                "end": int(s.end),
-                "label": int(s.skill),
-                "library_skill": assigned,
-                "true_step": _names(steps)[step],
-                "expected_skills": list(expected[step]),
-                "recognised": assigned in expected[step],
-            }
-        )
-    return out
+        step, assigned = int(values[np.argmax(counts)]), known.get(int(s.skill))
+        per_segment.append({
+            "start": int(s.start), "end": int(s.end), "label": int(s.skill),
+            "library_skill": assigned, "true_step": names[step],
+            "expected_skills": list(expected[step]), "recognised": assigned in expected[step],
+        })  # fmt: skip
+    return per_step, per_segment
 
 
 def _names(steps: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
@@ -259,99 +211,67 @@ def run_library_experiment(
         ``segmentations/<variant>_seed<i>.json``): per variant ``runs`` (per seed ``segments``,
         ``recognised``, ``recognition_rate``, ``wall_time_s``), ``seeds_all_recognised``.
     """
-    _check(seeds, chains, iters, grouping, variants)
     jobs = jobs or os.cpu_count() or 1
-    from demoskill.sim.pickplace import demonstration_configurations, random_configurations
+    check_settings(seeds=(seeds, 1), chains=(chains, 1), iters=(iters, 1), jobs=(jobs, 1))
+    check_choice("grouping", grouping, tuple(GROUPINGS))
+    if not variants or any(v not in VARIANTS for v in variants):
+        raise SimulationError(f"variants must be a non-empty subset of {VARIANTS}; got {variants}")
+    from demoskill.experiments._learn import preprocessed
+    from demoskill.sim.pickplace import PickPlace
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    timer = StageTimer(verbose=progress)
-    load_start = load_average()
+    settings = dict(seeds=seeds, seed=seed, chains=chains, iters=iters, jobs=jobs,
+                    grouping=grouping, variants=list(variants),
+                    exp1_dir=None if exp1_dir is None else str(exp1_dir),
+                    exp1_chains=exp1_chains, exp1_iters=exp1_iters)  # fmt: skip
+    run = ExperimentRun(EXPERIMENT, out_dir, settings, progress)
+    task = PickPlace()
     steps = GROUPINGS[grouping]
     scene_seed, sampler_seed, exp1_seed = spawn_seeds(seed, 3)
     # in the arrangement the libraries were shown: an AR skill is a direction of motion
-    configs = random_configurations(seeds, seed=scene_seed, red_left_of_green=True)
-    with timer.stage("demonstrate", f"({seeds} new demonstrations)"):
-        new_demos = _demonstrate(configs, jobs)
+    configs = task.random_configurations(seeds, seed=scene_seed, red_left_of_green=True)
+    with run.stage("demonstrate", f"({seeds} new demonstrations)"):
+        new_demos = demonstrate(task, configs, jobs)[0]
     libraries = {}
     if "given" in variants:
-        with timer.stage("library given", "(one pre-segmented demonstration)"):
-            first = _demonstrate(demonstration_configurations()[:1], 1)[0]
-            libraries["given"] = (given_library(first, steps), steps)
+        with run.stage("library given", "(one pre-segmented demonstration)"):
+            first = demonstrate(task, task.demonstration_configurations()[:1])[0]
+            libraries["given"] = (given_library(preprocessed(first)[0], steps), steps)
     if "learned" in variants:
-        with timer.stage("library learned", "(Experiment 1's segmentation)"):
-            libraries["learned"] = (
-                _experiment1_library(exp1_dir, exp1_chains, exp1_iters, exp1_seed, jobs),
-                FINE_STEPS,
-            )
+        with run.stage("library learned", "(Experiment 1's segmentation)"):
+            library = _experiment1_library(task, exp1_dir, exp1_chains, exp1_iters, exp1_seed, jobs)
+            libraries["learned"] = (library, FINE_STEPS)
     sampler_seeds = spawn_seeds(sampler_seed, seeds)
-    results: dict[str, Any] = {
-        "experiment": EXPERIMENT,
-        "settings": {
-            "seeds": seeds,
-            "seed": seed,
-            "chains": chains,
-            "iters": iters,
-            "jobs": jobs,
-            "grouping": grouping,
-            "variants": list(variants),
-            "exp1_dir": None if exp1_dir is None else str(exp1_dir),
-            "exp1_chains": exp1_chains,
-            "exp1_iters": exp1_iters,
-        },
-        "variants": {},
-    }
+    results: dict[str, Any] = run.header() | {"variants": {}}
     for name, (library, lib_steps) in libraries.items():
         expected = expected_skills(library, lib_steps)
-        with timer.stage(f"segment ({name})", f"({seeds} x {chains} chains x {iters} sweeps)"):
-            runs, segs = _runs(
-                library, new_demos, configs, sampler_seeds, expected, lib_steps, chains, iters,
-                jobs,
-            )  # fmt: skip
-        (out / "segmentations").mkdir(exist_ok=True)
+        with run.stage(f"segment ({name})", f"({seeds} x {chains} chains x {iters} sweeps)"):
+            runs, segs, demos = _runs(library, new_demos, configs, sampler_seeds, expected,
+                                      lib_steps, chains, iters, jobs)  # fmt: skip
+        (run.out / "segmentations").mkdir(exist_ok=True)
         for index, seg in enumerate(segs):
-            seg.save(out / "segmentations" / f"{name}_seed{index}.json")
+            seg.save(run.out / "segmentations" / f"{name}_seed{index}.json")
         results["variants"][name] = _variant_summary(library, expected, lib_steps, runs)
     from demoskill.experiments.library_report import write_figures, write_report
 
-    with timer.stage("figures"):
-        figures = write_figures(out, new_demos, results)
-    results["figures"] = {k: v.name for k, v in figures.items()}
-    results.update(_run_info(timer, load_start))
-    write_text_atomic(out / "results.json", json.dumps(results, indent=1) + "\n")
-    write_report(out, results, figures, timer)
+    with run.stage("figures"):
+        results["figures"] = write_figures(run.out, demos, results)
+    run.finish(results, write_report)
     for name, v in results["variants"].items():
-        timer.say(
+        run.timer.say(
             f"{name}: every segment recognised in {v['seeds_all_recognised']}/{seeds} seeds, "
             f"segment recognition {v['recognition_rate']:.0%}"
         )
     return results
 
 
-def _check(seeds, chains, iters, grouping, variants) -> None:
-    for name, value in (("seeds", seeds), ("chains", chains), ("iters", iters)):
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-            raise SimulationError(f"{name} must be a positive integer; got {value!r}")
-    if grouping not in GROUPINGS:
-        raise SimulationError(f"grouping must be one of {sorted(GROUPINGS)}; got {grouping!r}")
-    bad = [v for v in variants if v not in VARIANTS]
-    if bad or not variants:
-        raise SimulationError(f"variants must be a non-empty subset of {VARIANTS}; got {variants}")
-
-
-def _demonstrate(configs: Sequence[Any], jobs: int) -> list[Demonstration]:
-    from demoskill.experiments.pickplace import demonstrate
-
-    return demonstrate(configs, jobs)
-
-
-def _experiment1_library(exp1_dir, chains, iters, seed, jobs) -> SkillLibrary:
+def _experiment1_library(task, exp1_dir, chains, iters, seed, jobs) -> SkillLibrary:
     if exp1_dir is not None:
+        from demoskill.experiments._learn import preprocessed
         from demoskill.io import load_demonstrations
 
         root = Path(exp1_dir)
         seg = Segmentation.load(root / "segmentation.json")
-        by_name = {d.name: d for d in load_demonstrations(root / "demos")}
+        by_name = {d.name: d for d in preprocessed(load_demonstrations(root / "demos"))}
         try:
             demos = [by_name[d.name] for d in seg.demos]
         except KeyError as exc:
@@ -359,30 +279,28 @@ def _experiment1_library(exp1_dir, chains, iters, seed, jobs) -> SkillLibrary:
                 f"{root / 'demos'}: no demonstration {exc} of {root / 'segmentation.json'}"
             ) from None
         return learned_library(demos, seg)
-    from demoskill.segment.estimator import BPARHMM
-    from demoskill.sim.pickplace import demonstration_configurations
+    from demoskill.experiments._learn import learn
 
-    demos = _demonstrate(demonstration_configurations(), jobs)
-    model = BPARHMM(equalize_speed=True)  # as Experiment 1
-    seg = model.fit(demos, chains=chains, iters=iters, seed=seed, jobs=jobs)
-    return learned_library(demos, seg)
+    demos = demonstrate(task, task.demonstration_configurations(), jobs)[0]
+    learned = learn(demos, chains, iters, seed, jobs, equalize_speed=True)  # as Experiment 1
+    return learned_library(learned.demos, learned.segmentation)
 
 
 def _runs(library, demos, configs, seeds, expected, steps, chains, iters, jobs):
-    from demoskill.segment.estimator import BPARHMM
+    from demoskill.experiments._learn import learn
 
-    runs, segs = [], []
+    runs, segs, segmented = [], [], []
     for index, (demo, config, s) in enumerate(zip(demos, configs, seeds, strict=True)):
         began = time.perf_counter()
-        seg = BPARHMM().fit([demo], chains=chains, iters=iters, seed=s, jobs=jobs, library=library)
+        learned = learn([demo], chains, iters, s, jobs, library=library)
         wall = time.perf_counter() - began
-        segments = score_steps(demo, seg, expected, steps)
+        demo, seg = learned.demos[0], learned.segmentation
+        segments, estimated = score_recognition(demo, seg, expected, steps)
         recognised = [s["recognised"] for s in segments]
-        estimated = score_segments(demo, seg, expected, steps)
         runs.append(
             {
                 "seed_index": index,
-                "configuration": {"red": list(config.red), "green": list(config.green)},
+                "configuration": config.to_dict(),
                 "segments": segments,
                 "recognised": recognised,
                 "all_recognised": bool(all(recognised)),
@@ -393,7 +311,8 @@ def _runs(library, demos, configs, seeds, expected, steps, chains, iters, jobs):
             }
         )
         segs.append(seg)
-    return runs, segs
+        segmented.append(demo)
+    return runs, segs, segmented
 
 
 def _variant_summary(library, expected, steps, runs) -> dict[str, Any]:
@@ -412,18 +331,4 @@ def _variant_summary(library, expected, steps, runs) -> dict[str, Any]:
         "seeds_all_estimated_recognised": int(sum(run["estimated_all_recognised"] for run in runs)),
         "recognition_rate": round(float(np.mean(recognised)), 4),
         "wall_time_s": round(float(sum(run["wall_time_s"] for run in runs)), 3),
-    }
-
-
-def _run_info(timer: StageTimer, load_start: Any) -> dict[str, Any]:
-    return {
-        "timings_s": timer.to_dict(),
-        "wall_time_s": round(timer.total, 2),
-        "machine": {
-            "cpus": os.cpu_count(),
-            "load_average_start": load_start,
-            "load_average_end": load_average(),
-            "python": platform.python_version(),
-            "demoskill": __version__,
-        },
     }

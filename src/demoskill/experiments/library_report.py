@@ -8,6 +8,7 @@ from typing import Any
 
 from demoskill.demo import Demonstration
 from demoskill.experiments.report import MarkdownReport, StageTimer
+from demoskill.viz._save import save_figure
 
 NEW_SKILL_COLOUR = (0.75, 0.75, 0.75)
 
@@ -16,7 +17,7 @@ def write_figures(
     out: Path,
     demos: Sequence[Demonstration],
     results: Mapping[str, Any],
-) -> dict[str, Path]:
+) -> dict[str, str]:
     """One figure per library variant: per seed, the expected library skill of every true
     segment (upper bar) and the estimated segmentation coloured by library skill (lower bar;
     grey: a new skill; red edge: an estimated segment not recognised)."""
@@ -56,24 +57,20 @@ def write_figures(
                   fontsize=8)  # fmt: skip
         ax.set_title(f"library '{name}': expected (upper) and estimated (lower) library skill")
         fig.tight_layout()
-        path = out / f"segmentation_{name}.png"
-        fig.savefig(path, dpi=110)
+        figures[name] = f"segmentation_{name}.png"
+        save_figure(fig, out / figures[name], dpi=110)
         plt.close(fig)
-        figures[name] = path
     return figures
 
 
-def write_report(
-    out: Path, results: Mapping[str, Any], figures: Mapping[str, Path], timer: StageTimer
-) -> Path:
+def write_report(out: Path, results: Mapping[str, Any], timer: StageTimer) -> Path:
     """``report.md``: protocol, per variant the per-seed recognition table and the figure."""
     settings = results["settings"]
-    report = MarkdownReport("Experiment 2: segmenting a new demonstration with a skill library",
-                            out)  # fmt: skip
+    report = MarkdownReport("Experiment 2: a new demonstration segmented with a library", out)
     report.paragraph(
         "Niekum et al. (2012), section V-B. A library of skills is given; one new scripted "
-        "pick-and-place demonstration in a random configuration is segmented with it "
-        "(`BPARHMM.fit([demo], library=library)`). Its segments are the demonstrator's true "
+        "pick-and-place demonstration in a random configuration is learned with it "
+        "(`demoskill.learn([demo], library=library)`). Its segments are the demonstrator's true "
         "steps; a segment is *recognised* when the label covering most of its rows (majority "
         "overlap) is the step's library skill. Repeated over "
         f"{settings['seeds']} seeds (configuration and sampler seed), {settings['chains']} "
@@ -89,10 +86,8 @@ def write_report(
             + (f", from `{settings['exp1_dir']}`)." if settings["exp1_dir"] else
                f", a reduced run of {settings['exp1_chains']} chains x "
                f"{settings['exp1_iters']} sweeps).")
-            + " Expected skills of a step: those the library gave it, the label covering "
-            "most of its rows in each of the library's demonstrations. When Experiment 1's "
-            "segmentation splits a step differently in different demonstrations this set is "
-            "broad, and recognising the step is correspondingly easier (see the table).",
+            + " A step's expected skills: the label covering most of its rows in each library "
+            "demonstration (a broad set when Experiment 1 split the step differently).",
         ]
     )  # fmt: skip
     for name, variant in results["variants"].items():
@@ -107,25 +102,23 @@ def write_report(
             + f". **Every segment recognised in {variant['seeds_all_recognised']} of "
             f"{len(variant['runs'])} seeds; {variant['recognition_rate']:.0%} of all segments.**"
         )
-        rows = []
-        for run in variant["runs"]:
-            got = " ".join("new" if s["library_skill"] is None else str(s["library_skill"])
-                           for s in run["segments"])  # fmt: skip
-            want = " ".join("/".join(map(str, s["expected_skills"])) for s in run["segments"])
-            rows.append([run["seed_index"], len(run["segments"]), want, got,
-                         f"{run['recognition_rate']:.0%}", "yes" if run["all_recognised"]
-                         else "no", len(run["estimated_segments"]),
-                         "yes" if run["estimated_all_recognised"] else "no",
-                         run["wall_time_s"]])  # fmt: skip
-        report.table(["seed", "segments", "expected", "recognised as", "rate", "all",
-                      "estimated segments", "all estimated", "wall s"], rows)  # fmt: skip
+        report.records(variant["runs"], {
+            "seed": "seed_index", "segments": lambda r: len(r["segments"]),
+            "expected": lambda r: " ".join("/".join(map(str, x["expected_skills"]))
+                                           for x in r["segments"]),
+            "recognised as": lambda r: " ".join(
+                "new" if x["library_skill"] is None else str(x["library_skill"])
+                for x in r["segments"]),
+            "rate": lambda r: f"{r['recognition_rate']:.0%}", "all": "all_recognised",
+            "estimated segments": lambda r: len(r["estimated_segments"]),
+            "all estimated": "estimated_all_recognised", "wall s": "wall_time_s",
+        })  # fmt: skip
         report.paragraph(
-            "*Estimated segments* is the stricter view: every segment of the estimated "
-            "segmentation, fragments of one or two rows at a boundary included, checked "
-            "against the true step covering most of its rows; every one recognised in "
+            "*Estimated segments*, the stricter view: every estimated segment (fragments at a "
+            "boundary too) against the true step covering most of its rows; all recognised in "
             f"{variant['seeds_all_estimated_recognised']} of {len(variant['runs'])} seeds."
         )
-        if name in figures:
-            report.figure(figures[name], f"Library '{name}': the new demonstrations by seed")
+        if name in results["figures"]:
+            report.figure(out / results["figures"][name], f"Library '{name}': by seed")
     report.timings(timer)
     return report.write()

@@ -12,7 +12,7 @@ import contextlib
 import os
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -175,6 +175,58 @@ class MarkdownReport:
             link = path.as_posix()
         self._parts.append(f"![{caption}]({link})\n\n*{caption}*")
 
+    def records(
+        self, rows: Sequence[Mapping[str, Any]], columns: Mapping[str, str | Callable[..., Any]]
+    ) -> None:
+        """A table with one row per record: ``columns`` maps a header to the record's key, or
+        to a function of the record."""
+        self.table(
+            list(columns),
+            [[c(r) if callable(c) else r.get(c) for c in columns.values()] for r in rows],
+        )
+
+    def video(self, files: Mapping[str, str] | None, caption: str) -> None:
+        """A video: the GIF shown inline (every Markdown viewer plays it), the MP4 linked;
+        nothing when there is none (a run without videos)."""
+        if files is None:
+            return
+        self._parts.append(
+            f"![{caption}]({files['gif']})\n\n*{caption}* ([MP4, full size]({files['mp4']}))"
+        )
+
+    def task_results(self, results: Mapping[str, Any], scenes: str = "scenes") -> None:
+        """The results table of a task experiment: the novel ``scenes`` solved, how the
+        learned task scores against the true phases, the skills, the wall time."""
+        self.heading("Results")
+        self.table(["measure", "value"], [
+            [f"fixed novel {scenes} solved", fraction(results["novel"])],
+            [f"random novel {scenes} solved", fraction(results["random"])],
+            *scoring_rows(results),
+            ["skills; segments per demo",
+             f"{len(results['skills'])}; {', '.join(map(str, results['segments_per_demo']))}"],
+            ["wall time (s)", results["wall_time_s"]],
+        ])  # fmt: skip
+
+    def scoring(self, results: Mapping[str, Any]) -> None:
+        """The tables of :func:`demoskill.experiments.scoring.score_task`: step boundaries, the
+        skill of every demonstrator phase, and every segment's frame against the expected."""
+        self.records(results["boundaries"], {
+            "demo": "demo", "true step boundaries (s)": lambda b: ", ".join(
+                f"{t:.1f}" for t in b["true_s"]),
+            "nearest estimated - true (s)": lambda b: ", ".join(
+                "–" if e is None else f"{e:+.1f}" for e in b["nearest_error_s"]),
+            "all within 1 s": "all_recovered", "extra": "extra",
+        })  # fmt: skip
+        self.records(
+            [{"phase": p, **v} for p, v in results["phase_skills"].items()],
+            {"phase": "phase", "skill per demo": "skills", "same in all": "shared"},
+        )
+        self.records(results["frames"], {
+            "demo": "demo", "seg": "segment", "end (s)": "end_s", "skill": "skill",
+            "frame": "frame", "true phase": "true_phase", "expected": "expected_frame",
+            "meaningful": lambda r: r["meaningful"] if r["needs_frame"] else "(one demo)",
+        })  # fmt: skip
+
     def timings(self, timer: StageTimer, note: str = "") -> None:
         """The timing table of ``timer`` under a "Timings" heading."""
         self.heading("Timings")
@@ -195,3 +247,27 @@ class MarkdownReport:
         path = self.directory / name
         write_text_atomic(path, self.text())
         return path
+
+
+def fraction(summary: Mapping[str, Any]) -> str:
+    """``"successes / trials"`` of a :func:`~demoskill.experiments.runner.trial_summary`."""
+    return f"{summary['successes']} / {summary['trials']}"
+
+
+def xy(values: Sequence[float]) -> str:
+    """A position as ``(0.45, 0.15)``."""
+    return "(" + ", ".join(f"{v:.2f}" for v in values) + ")"
+
+
+def scoring_rows(results: Mapping[str, Any]) -> list[list[Any]]:
+    """Summary rows (measure, value) of :func:`demoskill.experiments.scoring.score_task`."""
+    return [
+        ["demos with every true step boundary within 1 s",
+         f"{results['demos_with_boundaries_within_1s']} / {len(results['boundaries'])}"],
+        ["demonstrator phases with one skill in every demo",
+         f"{results['phases_with_a_shared_skill']} / {len(results['phase_skills'])}"],
+        ["segments of a repeated skill without a frame / with a wrong frame",
+         f"{results['frames_missing']} / {results['frames_wrong']} of {results['frames_needed']}"],
+        ["demos with a frame for every segment", ", ".join(results["usable_demos"]) or "none"],
+        ["frameless segments joined to the next for replay", results["replay_absorbed_segments"]],
+    ]  # fmt: skip

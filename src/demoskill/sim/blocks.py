@@ -1,22 +1,25 @@
 """Blocks on the table: the props of the block tasks and the demonstrator's moves with them.
 
 A :class:`Block` is a cube, a free body moved only by physics (the gripper holds it by
-friction, no welds), with a site at its centre that perception reports. :func:`pick` and
-:func:`put_down` are the demonstrator's hand-coded controllers (the paper's): reach above a
-block, descend, close the gripper, lift; reach above a place, descend, open, lift. Every target
-is in an object's frame (:class:`~demoskill.sim.task.Move`). :func:`resting_on` checks that one
-block rests on another's top face.
+friction, no welds), with a site at its centre that perception reports. :class:`BlockTask` is
+the base of the tasks whose objects are blocks on the table (configurations: each block's
+``(x, y)``). :func:`pick` and :func:`put_down` are the demonstrator's hand-coded controllers
+(the paper's): reach above a block, descend, close the gripper, lift; reach above a place,
+descend, open, lift. Every target is in an object's frame (:class:`~demoskill.sim.task.Move`).
+:func:`resting_on` checks that one block rests on another's top face.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
-from demoskill.sim.task import Move, Run
+from demoskill._random import SeedLike, as_generator
+from demoskill.sim.scene import TABLE_CAMERAS, TABLE_REGION
+from demoskill.sim.task import Check, Configuration, Move, Run, SimTask, random_count
 
 #: Height of the end-effector site above a grasped block's centre (fingertips ~1 cm above its
 #: bottom), metres.
@@ -78,6 +81,63 @@ class Block:
         """Put the block upright on the table at ``xy`` (its free joint at ``qpos_address``)."""
         data.qpos[qpos_address : qpos_address + 3] = self.centre(xy)
         data.qpos[qpos_address + 3 : qpos_address + 7] = (1.0, 0.0, 0.0, 0.0)
+
+
+#: Smallest distance between two block centres in generated configurations, metres.
+MIN_SEPARATION = 0.15
+#: The block set: a small red and blue cube, a larger green one.
+RED = Block("red_block", 0.04, 0.05, ".85 .1 .1 1")
+GREEN = Block("green_block", 0.07, 0.3, ".1 .7 .2 1")
+BLUE = Block("blue_block", 0.04, 0.05, ".15 .3 .9 1")
+
+
+class BlockTask(SimTask):
+    """A task whose objects are :attr:`blocks` on the table: a configuration holds each
+    block's centre ``(x, y)``; perception reports each block's centre and orientation."""
+
+    #: The task's blocks (set by a subclass).
+    blocks: ClassVar[tuple[Block, ...]] = ()
+    cameras: ClassVar[Mapping[str, str]] = TABLE_CAMERAS
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.layout = {b.name: 2 for b in cls.blocks}
+        cls.perceived = tuple(b.name for b in cls.blocks)
+
+    def objects_xml(self) -> str:
+        return "".join(b.xml() for b in self.blocks)
+
+    def place(self, data: Any, config: Configuration) -> None:
+        bodies = self.free_bodies()
+        for block in self.blocks:
+            block.place(data, bodies[block.name], config[block.name])
+
+    def arrangement(self, centres: Sequence[Sequence[float]], name: str = "", speed=1.0):
+        """The configuration with the blocks (in :attr:`blocks` order) at ``centres``."""
+        return self.configuration(dict(zip(self.layout, centres, strict=True)), speed, name)
+
+    def random_configurations(
+        self, n: int, seed: SeedLike = None, accept: Callable[[dict], bool] | None = None
+    ) -> list[Configuration]:
+        """``n`` configurations: every block centre independent and uniform on
+        :data:`~demoskill.sim.scene.TABLE_REGION`, every two at least
+        :data:`MIN_SEPARATION` apart, and ``accept(centres)`` true if given (rejection
+        sampling; ``centres``: name -> (2,)). Speed 1; the same seed, the same draws."""
+        rng = as_generator(seed)
+        (x0, x1), (y0, y1) = TABLE_REGION
+        low, high = np.array([x0, y0]), np.array([x1, y1])
+        configs: list[Configuration] = []
+        while len(configs) < random_count(n):
+            draw = {name: rng.uniform(low, high) for name in self.layout}
+            points = list(draw.values())
+            apart = all(
+                np.linalg.norm(a - b) >= MIN_SEPARATION
+                for i, a in enumerate(points)
+                for b in points[i + 1 :]
+            )
+            if (accept is None or accept(draw)) and apart:
+                configs.append(self.configuration(draw, name=f"random{len(configs) + 1}"))
+        return configs
 
 
 def pick(block: Block, label: str, grasp: str = "grasp") -> list[Move]:
@@ -146,6 +206,28 @@ def resting_on(run: Run, top: Block, bottom: Block) -> tuple[str | None, np.ndar
     else:
         failure = None
     return failure, offsets[-1], drift
+
+
+def stacked(run: Run, pairs: Sequence[tuple[Block, Block]]) -> Check:
+    """Success when every ``(top, bottom)`` pair rests stacked for the hold window
+    (:func:`resting_on`) and the arm is within :data:`HOME_TOLERANCE` of home when the commands
+    end. ``details``: ``offsets`` (top block name -> its offset in the bottom block's frame at
+    the end, m), ``drift`` (the largest, m), ``home_error`` (m)."""
+    failures, offsets, drifts = [], {}, []
+    for top, bottom in pairs:
+        failure, offsets[top.name], drift = resting_on(run, top, bottom)
+        failures.append(failure)
+        drifts.append(drift)
+    error = home_error(run)
+    failure = next((f for f in failures if f is not None), None)
+    if failure is None and error > HOME_TOLERANCE:
+        failure = f"arm ended {error * 1e3:.0f} mm from home"
+    details = {
+        "offsets": {k: v.tolist() for k, v in offsets.items()},
+        "drift": max(drifts),
+        "home_error": error,
+    }
+    return Check(failure is None, failure or "ok", details)
 
 
 def home_error(run: Run) -> float:

@@ -20,14 +20,16 @@ from demoskill.rotations import quaternion_multiply
 
 @dataclass(frozen=True)
 class Phase:
-    """One phase of a scripted demonstration: ``name`` over ``[start, end)`` seconds."""
+    """One phase of a scripted demonstration: ``name`` over ``[start, end)`` seconds, acting
+    in ``frame`` (the object its target is fixed to, or ``"robot"``)."""
 
     name: str
     start: float
     end: float
+    frame: str = "robot"
 
     def to_dict(self) -> dict[str, float | str]:
-        return {"name": self.name, "start": self.start, "end": self.end}
+        return {"name": self.name, "start": self.start, "end": self.end, "frame": self.frame}
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,7 @@ class Waypoint:
     gripper : float, gripper command at the end (0 open, 1 closed)
     roll : float, the hand's turn about its own axis at the end, relative to the start
         orientation (radians)
+    frame : str, the object the target is fixed to (``"robot"``: the base frame)
     """
 
     name: str
@@ -50,6 +53,7 @@ class Waypoint:
     position: np.ndarray
     gripper: float
     roll: float = 0.0
+    frame: str = "robot"
 
 
 @dataclass(frozen=True)
@@ -112,7 +116,7 @@ def minimum_jerk_plan(
         positions.append(position + s[:, None] * (target - position))
         grippers.append(gripper + s * (waypoint.gripper - gripper))
         rolls.append(roll + s * (waypoint.roll - roll))
-        phases.append(Phase(waypoint.name, t, t + duration))
+        phases.append(Phase(waypoint.name, t, t + duration, waypoint.frame))
         t += duration
         position, gripper, roll = target, waypoint.gripper, waypoint.roll
     return ScriptedPlan(

@@ -32,6 +32,15 @@ from demoskill.robot.panda_model import (
 
 #: Physics timestep (s): 2 ms with the implicit-fast integrator keeps finger contacts stable.
 TIMESTEP = 0.002
+#: The cameras around the table: name -> MJCF attributes.
+TABLE_CAMERAS = {
+    "front": 'pos="1.75 0 1.05" xyaxes="0 1 0 -0.5 0 0.87" fovy="50"',
+    "side": 'pos="0.4 -1.5 0.9" xyaxes="1 0 0 0 0.5 0.87" fovy="50"',
+    "top": 'pos="0.5 0 1.4" xyaxes="0 -1 0 1 0 0" fovy="45"',
+}
+#: The table region (x, y ranges, metres) objects are placed in: 0.35–0.65 m ahead of the
+#: base and ±0.25 m to the side, all reachable with the hand pointing down.
+TABLE_REGION = ((0.35, 0.65), (-0.25, 0.25))
 
 
 def scene_xml(name: str, objects: str, cameras: str, assets: str = "") -> str:

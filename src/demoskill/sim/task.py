@@ -223,12 +223,15 @@ class SimTask:
     layout: ClassVar[Mapping[str, int]] = {}
     #: The objects a perception system reports: sites (or bodies) of the model of these names.
     perceived: ClassVar[tuple[str, ...]] = ()
-    #: The fixed cameras of the scene (names in :meth:`cameras_xml`).
-    cameras: ClassVar[tuple[str, ...]] = ()
+    #: The fixed cameras of the scene: name -> MJCF attributes (``pos``, ``xyaxes``, ``fovy``).
+    cameras: ClassVar[Mapping[str, str]] = {}
     #: The task's steps as runs of the demonstrator's phases, for scoring.
     steps: ClassVar[tuple[tuple[str, tuple[str, ...]], ...]] = ()
     #: Seconds simulated after the last command (the success check's window).
     hold_time: ClassVar[float] = 1.0
+    #: The view of figures and videos: a camera name or a free view mapping (``None``: the
+    #: renderer's default, :data:`demoskill.sim.render.DEFAULT_VIEW`).
+    view: ClassVar[str | Mapping[str, Any] | None] = None
 
     # -- what a task declares ----------------------------------------------------------------
     def objects_xml(self) -> str:
@@ -236,8 +239,8 @@ class SimTask:
         raise NotImplementedError
 
     def cameras_xml(self) -> str:
-        """MJCF cameras named by :attr:`cameras`."""
-        raise NotImplementedError
+        """The MJCF cameras of :attr:`cameras`."""
+        return "".join(f'<camera name="{n}" {attrs}/>' for n, attrs in self.cameras.items())
 
     def assets_xml(self) -> str:
         """Extra MJCF assets the objects use (default none)."""
@@ -417,7 +420,9 @@ class SimTask:
                 pose = scene[move.frame]
                 rotation = rotation_matrix_from_quaternion(pose.orientation)
                 target = pose.position + rotation @ np.asarray(move.offset, dtype=float)
-            out.append(Waypoint(move.name, move.duration, target, move.gripper, move.roll))
+            out.append(
+                Waypoint(move.name, move.duration, target, move.gripper, move.roll, move.frame)
+            )
         return out
 
     def scripted_plan(self, config: Configuration, rate: float = CONTROL_RATE) -> ScriptedPlan:
@@ -540,7 +545,8 @@ class SimTask:
 
         Only the command period is kept (the hold window is the success check's). ``metadata``
         holds the task, the configuration and, for scoring only, the true phases
-        (``"phases"``: name, start, end in seconds) and the task's steps (``"task_steps"``);
+        (``"phases"``: name, start and end in seconds, the frame the phase acts in) and the
+        task's steps (``"task_steps"``);
         the learner must not read them. Nothing is resampled or smoothed.
         """
         from demoskill.robot.panda import PandaKinematics
@@ -590,30 +596,6 @@ def task_steps(
         if inside:
             out.append({"name": step, "start": inside[0].start, "end": inside[-1].end})
     return sorted(out, key=lambda s: s["start"])
-
-
-def sample_separated(
-    rng: np.random.Generator,
-    names: Sequence[str],
-    region: tuple[tuple[float, float], tuple[float, float]],
-    min_separation: float,
-    accept: Any = None,
-) -> dict[str, tuple[float, float]]:
-    """One draw of ``(x, y)`` per name, uniform on ``region``, at least ``min_separation``
-    apart (and ``accept(draw)`` true if given), by rejection sampling."""
-    (x0, x1), (y0, y1) = region
-    low, high = np.array([x0, y0]), np.array([x1, y1])
-    while True:
-        draw = {name: rng.uniform(low, high) for name in names}
-        if accept is not None and not accept(draw):
-            continue
-        points = list(draw.values())
-        if all(
-            np.linalg.norm(a - b) >= min_separation
-            for i, a in enumerate(points)
-            for b in points[i + 1 :]
-        ):
-            return {name: (float(p[0]), float(p[1])) for name, p in draw.items()}
 
 
 def random_count(n: Any) -> int:

@@ -276,7 +276,11 @@ class Whiteboard(SimTask):
     name = "whiteboard"
     layout: ClassVar[dict[str, int]] = {"board": 3, "holder": 2} | {b: 2 for b in BOX_OBJECTS}
     perceived = (HOLDER, *BOX_OBJECTS)
-    cameras = ("front", "side", "board")
+    cameras: ClassVar[dict[str, str]] = {
+        "front": 'pos="1.6 -0.1 0.9" xyaxes="0.1 1 0 -0.45 0.05 0.9" fovy="50"',
+        "side": 'pos="0.45 -1.4 0.7" xyaxes="1 0 0 0 0.45 0.9" fovy="50"',
+        "board": 'pos="0.3 0.08 0.75" xyaxes="0 -1 0 0.94 0 0.34" fovy="45"',
+    }
     steps = STEPS
     hold_time = 0.5
 
@@ -293,12 +297,6 @@ class Whiteboard(SimTask):
             f'size="{bu} {bv} {bt}" rgba=".96 .96 .96 1" friction="0.1 0.005 0.0001"/></body>'
         )
         return board + boxes + _holder_xml() + _marker_xml()
-
-    def cameras_xml(self) -> str:
-        return """
-    <camera name="front" pos="1.6 -0.1 0.9" xyaxes="0.1 1 0 -0.45 0.05 0.9" fovy="50"/>
-    <camera name="side" pos="0.45 -1.4 0.7" xyaxes="1 0 0 0 0.45 0.9" fovy="50"/>
-    <camera name="board" pos="0.3 0.08 0.75" xyaxes="0 -1 0 0.94 0 0.34" fovy="45"/>"""
 
     def place(self, data: Any, config: Configuration) -> None:
         """Board, boxes and holder (mocap bodies) placed; the marker standing in the cup."""

@@ -1,68 +1,28 @@
-"""Scoring Experiment 1 against the scripted demonstrator's true phases (never seen by the learner).
+"""Scoring a learned task against the scripted demonstrator's truth (never seen by the learner).
 
-The demonstrator records its phases (reach_red, descend_red, grasp, lift_red, home_1,
-reach_green, descend_green, release, lift_green, home_2) in each demonstration's metadata. Here
-they are grouped into the task's steps (:data:`TASK_STEPS`: pick up the red block, return home,
-place it on the green block, return home), whose boundaries a segmentation should recover
-within :data:`BOUNDARY_TOLERANCE_S`; each phase's majority skill should be the same in every
+The demonstrator records in each demonstration's metadata its phases (name, start, end, and the
+frame each acts in: the object its target is fixed to) and the task's steps, each a run of
+phases. A segmentation should recover the boundaries between the steps within
+:data:`BOUNDARY_TOLERANCE_S`; each phase's majority skill should be the same in every
 demonstration; and each segment's detected frame should be the frame of the phase it completes
-(:data:`PHASE_FRAMES`, :func:`expected_frame`). A finer grouping (:data:`ORACLE_STEPS`) gives
-the oracle segmentation of the ``truth`` ablation (:func:`truth_segmentation`).
+(:func:`expected_frame`). :func:`score_task` gathers these for an experiment's results.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from demoskill.demo import POSITION_CHANNELS, Demonstration
 from demoskill.exceptions import SimulationError
-from demoskill.frames import ROBOT_FRAME, FrameAssignment
+from demoskill.frames import ROBOT_FRAME, FrameAssignment, frames_for_replay
 from demoskill.segment.result import Segmentation
 
 #: An estimated boundary this close (seconds) to a true one recovers it (the issue's 1 s).
 BOUNDARY_TOLERANCE_S = 1.0
-
-#: The task as the issue states it, each step a run of the demonstrator's phases: pick up the
-#: red block, return home, place it on the green block, return home. The *true task
-#: boundaries* a segmentation must recover are where these steps change.
-TASK_STEPS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("pick_red", ("reach_red", "descend_red", "grasp", "lift_red")),
-    ("home", ("home_1",)),
-    ("place_green", ("reach_green", "descend_green", "release", "lift_green")),
-    ("home", ("home_2",)),
-)
-
-#: The oracle segmentation of the ``truth`` ablation: the task steps split where the hand
-#: stops above a block, so that every segment ends at a pose fixed in one frame (above the
-#: red block, home, above the green block) and its DMP needs no goal inside the segment.
-#: Steps with the same name (the two returns home) share a skill.
-ORACLE_STEPS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("reach_red", ("reach_red",)),
-    ("pick_red", ("descend_red", "grasp", "lift_red")),
-    ("home", ("home_1",)),
-    ("reach_green", ("reach_green",)),
-    ("place_green", ("descend_green", "release", "lift_green")),
-    ("home", ("home_2",)),
-)
-
-#: The frame each phase of the demonstrator acts in: the frame a segment ending with that
-#: phase should get.
-PHASE_FRAMES: Mapping[str, str] = {
-    "reach_red": "red_block",
-    "descend_red": "red_block",
-    "grasp": "red_block",
-    "lift_red": "red_block",
-    "home_1": ROBOT_FRAME,
-    "reach_green": "green_block",
-    "descend_green": "green_block",
-    "release": "green_block",
-    "lift_green": "green_block",
-    "home_2": ROBOT_FRAME,
-}
 
 
 # -- the true phases (scoring only) -----------------------------------------------------------
@@ -83,12 +43,22 @@ def true_phases(demo: Demonstration) -> list[tuple[str, float, float]]:
     return [(str(p["name"]), float(p["start"]), float(p["end"])) for p in phases]
 
 
+def phase_frames(demo: Demonstration) -> dict[str, str]:
+    """Phase name -> the frame it acts in, from ``demo.metadata["phases"]``."""
+    return {str(p["name"]): str(p.get("frame", ROBOT_FRAME)) for p in demo.metadata["phases"]}
+
+
+def step_boundaries(demo: Demonstration) -> list[float]:
+    """Times (s) where one of the task's steps (``demo.metadata["task_steps"]``) ends and the
+    next begins."""
+    return [float(s["end"]) for s in demo.metadata["task_steps"][:-1]]
+
+
 def task_boundaries(
-    phases: Sequence[tuple[str, float, float]],
-    steps: Sequence[tuple[str, Sequence[str]]] = TASK_STEPS,
+    phases: Sequence[tuple[str, float, float]], steps: Sequence[tuple[str, Sequence[str]]]
 ) -> list[float]:
-    """Times (s) where one step of ``steps`` (default :data:`TASK_STEPS`) ends and the next
-    begins; phases no step names count as steps of their own."""
+    """Times (s) where one step of ``steps`` ends and the next begins; phases no step names
+    count as steps of their own."""
     step_of = {phase: step for step, (_, members) in enumerate(steps) for phase in members}
     boundaries = []
     for (name, _, end), (next_name, _, _) in itertools.pairwise(phases):
@@ -108,34 +78,33 @@ def phase_index_of_rows(
     return np.minimum(np.searchsorted(ends, times, side="right"), len(phases) - 1)
 
 
-def truth_labels(demo: Demonstration) -> np.ndarray:
-    """The oracle labels of ``demo``: one skill per step of :data:`ORACLE_STEPS`.
+def truth_labels(demo: Demonstration, steps: Sequence[tuple[str, Sequence[str]]]) -> np.ndarray:
+    """The oracle labels of ``demo``: one skill per step of ``steps``.
 
-    Steps with the same name (the two returns home) share a skill; skill ids are the order of
-    first appearance in :data:`ORACLE_STEPS` (reach_red 0, pick_red 1, home 2, reach_green 3,
-    place_green 4).
+    Steps with the same name (two returns home) share a skill; skill ids are the order of
+    first appearance in ``steps``.
     """
     phases = true_phases(demo)
-    names = list(dict.fromkeys(name for name, _ in ORACLE_STEPS))
-    skill_of_phase = {
-        phase: names.index(step) for step, members in ORACLE_STEPS for phase in members
-    }
+    names = list(dict.fromkeys(name for name, _ in steps))
+    skill_of_phase = {phase: names.index(step) for step, members in steps for phase in members}
     missing = [name for name, _, _ in phases if name not in skill_of_phase]
     if missing:
         raise SimulationError(
-            f"demonstration {demo.name!r} has phases {missing} that the pick-place task steps "
-            f"do not name (known: {sorted(skill_of_phase)})"
+            f"demonstration {demo.name!r} has phases {missing} that the steps do not name "
+            f"(known: {sorted(skill_of_phase)})"
         )
     rows = phase_index_of_rows(demo.times, phases)
     return np.array([skill_of_phase[phases[i][0]] for i in rows], dtype=np.int64)
 
 
-def truth_segmentation(demos: Sequence[Demonstration]) -> Segmentation:
-    """The demonstrator's true task steps as a :class:`Segmentation` (the oracle ablation)."""
+def truth_segmentation(
+    demos: Sequence[Demonstration], steps: Sequence[tuple[str, Sequence[str]]]
+) -> Segmentation:
+    """The demonstrator's true steps as a :class:`Segmentation` (an oracle ablation)."""
     return Segmentation.from_labels(
-        [truth_labels(d) for d in demos],
+        [truth_labels(d, steps) for d in demos],
         names=[d.name for d in demos],
-        settings={"method": "truth", "steps": [name for name, _ in ORACLE_STEPS]},
+        settings={"method": "truth", "steps": [name for name, _ in steps]},
     )
 
 
@@ -245,6 +214,7 @@ def expected_frame(
     end_position: np.ndarray,
     phases: Sequence[tuple[str, float, float]],
     waypoints: Sequence[tuple[str, np.ndarray]],
+    frames: dict[str, str],
 ) -> tuple[str, str | None]:
     """The true phase a segment ending at ``end_time`` and ``end_position`` completes, and
     that phase's frame.
@@ -255,14 +225,15 @@ def expected_frame(
     So an estimated boundary a little early or late names the phase it is next to, a fragment
     that ends before the arm has left home ends at home, and a segment that stops
     mid-movement is judged by the nearer of the two goals it is between. ``waypoints`` are
-    :func:`phase_waypoints` (the start, then one end point per phase).
+    :func:`phase_waypoints` (the start, then one end point per phase); ``frames`` the frame
+    of each phase (:func:`phase_frames`).
     """
     point = np.asarray(end_position, dtype=float)
     k = int(phase_index_of_rows(np.array([end_time]), phases)[0])
     before, after = waypoints[k], waypoints[k + 1]
     nearer_end = np.linalg.norm(point - after[1]) <= np.linalg.norm(point - before[1])
     name = after[0] if nearer_end else before[0]
-    return name, ROBOT_FRAME if name == START else PHASE_FRAMES.get(name)
+    return name, ROBOT_FRAME if name == START else frames.get(name)
 
 
 def frame_report(
@@ -280,12 +251,12 @@ def frame_report(
             demos_of_skill.setdefault(seg.skill, set()).add(i)
     records = []
     for i, demo in enumerate(demos):
-        phases, waypoints = true_phases(demo), phase_waypoints(demo)
+        phases, waypoints, frame_of = true_phases(demo), phase_waypoints(demo), phase_frames(demo)
         positions = demo.select(POSITION_CHANNELS)
         for j, seg_frame in enumerate(frames.demos[i].segments):
             end_time = float(demo.times[seg_frame.end - 1])
             end = positions[seg_frame.end - 1]
-            phase, wanted = expected_frame(end_time, end, phases, waypoints)
+            phase, wanted = expected_frame(end_time, end, phases, waypoints, frame_of)
             records.append(
                 {
                     "demo": demo.name,
@@ -302,3 +273,40 @@ def frame_report(
                 }
             )
     return records
+
+
+def score_task(
+    demos: Sequence[Demonstration], seg: Segmentation, frames: FrameAssignment
+) -> dict[str, Any]:
+    """The segmentation and frames of a learned task scored against the true phases."""
+    boundaries = [
+        score_boundaries(
+            seg.demos[i].labels,
+            d.times,
+            step_boundaries(d),
+            phase_ends=[end for _, _, end in true_phases(d)[:-1]],
+        )
+        for i, d in enumerate(demos)
+    ]
+    sharing = phase_skills(seg, demos)
+    records = frame_report(seg, frames, demos)
+    needs = [r for r in records if r["needs_frame"]]
+    assigned = [r for r in needs if r["frame"] is not None]
+    replay = frames_for_replay(frames)
+    return {
+        "boundaries": [{"demo": d.name, **b} for d, b in zip(demos, boundaries, strict=True)],
+        "demos_with_boundaries_within_1s": int(sum(b["all_recovered"] for b in boundaries)),
+        "phase_skills": sharing,
+        "phases_with_a_shared_skill": int(sum(v["shared"] for v in sharing.values())),
+        "frames": records,
+        "frames_needed": len(needs),
+        "frames_missing": int(sum(r["frame"] is None for r in needs)),
+        "frames_wrong": int(sum(not r["meaningful"] for r in assigned)),
+        "replay_absorbed_segments": sum(
+            len(a.segments) - len(b.segments)
+            for a, b in zip(frames.demos, replay.demos, strict=True)
+        ),
+        "usable_demos": [
+            d.name for d, f in zip(demos, frames.demos, strict=True) if not f.unassigned
+        ],
+    }

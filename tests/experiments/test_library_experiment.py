@@ -111,7 +111,7 @@ def test_bad_settings_are_refused(tmp_path):
 @pytest.mark.sim
 def test_reduced_run_recognises_the_library_skills(tmp_path):
     results = run_library_experiment(tmp_path, seeds=2, chains=3, iters=150, jobs=1,
-                                     variants=("given",), progress=False)  # fmt: skip
+                                     variants=("given",), progress=False, video=False)  # fmt: skip
     on_disk = json.loads((tmp_path / "results.json").read_text())
     assert on_disk == json.loads(json.dumps(results))
     variant = on_disk["variants"]["given"]

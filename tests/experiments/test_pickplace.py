@@ -270,7 +270,7 @@ def test_truth_run_writes_the_report_and_figures(truth_run):
     out, results = truth_run
     report = (out / "report.md").read_text()
     assert "oracle ablation" in report and "## Timings" in report
-    for name in ["figure3_segmentation.png", "configurations.png", "figure4_novel5.png"]:
+    for name in ["segmentation.png", "configurations.png", "figure4_novel5.png"]:
         assert (out / name).stat().st_size > 10_000
         assert f"({name})" in report
     assert ".gif" not in report and not list(out.glob("*.mp4"))  # asked for no videos

@@ -202,6 +202,7 @@ def _register_library(experiments: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--exp1-chains", type=_positive_int, default=4, help="(4)")
     parser.add_argument("--exp1-iters", type=_positive_int, default=300, help="(300)")
+    _add_video(parser)
     parser.set_defaults(func=_run_library)
 
 
@@ -221,6 +222,7 @@ def _run_library(args: argparse.Namespace) -> int:
         exp1_chains=args.exp1_chains,
         exp1_iters=args.exp1_iters,
         progress=not args.quiet,
+        video=args.video,
     )
     if not args.quiet:
         for name, v in results["variants"].items():

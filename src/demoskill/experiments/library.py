@@ -53,6 +53,7 @@ from demoskill.experiments.scoring import phase_index_of_rows, true_phases
 from demoskill.library import SkillLibrary
 from demoskill.preprocess import DifferenceNormalizer
 from demoskill.segment.result import Segmentation
+from demoskill.viz.video import tile_clips
 
 EXPERIMENT = "library"
 
@@ -68,6 +69,8 @@ FINE_STEPS = tuple((phases[0] if name == "home" else name, phases) for name, pha
 
 GROUPINGS = {"motion": LIBRARY_STEPS, "oracle": ORACLE_STEPS}
 VARIANTS = ("given", "learned")
+#: New demonstrations shown in the report's video.
+VIDEO_DEMOS = 3
 
 
 # -- the true steps -----------------------------------------------------------------------------
@@ -182,6 +185,7 @@ def run_library_experiment(
     exp1_chains: int = 4,
     exp1_iters: int = 300,
     progress: bool = True,
+    video: bool = True,
 ) -> dict[str, Any]:
     """Run Experiment 2 and write ``results.json``, ``report.md`` and figures to ``out_dir``.
 
@@ -230,7 +234,7 @@ def run_library_experiment(
     # in the arrangement the libraries were shown: an AR skill is a direction of motion
     configs = task.random_configurations(seeds, seed=scene_seed, red_left_of_green=True)
     with run.stage("demonstrate", f"({seeds} new demonstrations)"):
-        new_demos = demonstrate(task, configs, jobs)[0]
+        new_demos, clips = demonstrate(task, configs, jobs, video=video)
     libraries = {}
     if "given" in variants:
         with run.stage("library given", "(one pre-segmented demonstration)"):
@@ -255,6 +259,9 @@ def run_library_experiment(
 
     with run.stage("figures"):
         results["figures"] = write_figures(run.out, demos, results)
+        if video:  # the first new demonstrations side by side (Experiment 2 replays nothing)
+            frames = tile_clips(clips[:VIDEO_DEMOS])
+            results["figures"]["demos_video"] = run.save_video(frames, "demonstrations")
     run.finish(results, write_report)
     for name, v in results["variants"].items():
         run.timer.say(

@@ -65,8 +65,7 @@ def write_figures(
 
 def write_report(out: Path, results: Mapping[str, Any], timer: StageTimer) -> Path:
     """``report.md``: protocol, per variant the per-seed recognition table and the figure."""
-    settings = results["settings"]
-    report = MarkdownReport("Experiment 2: a new demonstration segmented with a library", out)
+    settings, report = results["settings"], MarkdownReport("Experiment 2: a skill library", out)
     report.paragraph(
         "Niekum et al. (2012), section V-B. A library of skills is given; one new scripted "
         "pick-and-place demonstration in a random configuration is learned with it "
@@ -90,6 +89,7 @@ def write_report(out: Path, results: Mapping[str, Any], timer: StageTimer) -> Pa
             "demonstration (a broad set when Experiment 1 split the step differently).",
         ]
     )  # fmt: skip
+    report.video(results["figures"].get("demos_video"), "New demonstrations (2x real time)")
     for name, variant in results["variants"].items():
         report.heading(f"Library `{name}`")
         skills = ", ".join(f"{s['id']} {s['name']} ({s['steps']} steps)"

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from demoskill.rotations import quaternion_multiply
+from demoskill.sim.scene import CONTROL_RATE
 
 
 @dataclass(frozen=True)
@@ -91,7 +92,7 @@ def minimum_jerk_plan(
     start: np.ndarray,
     quaternion: np.ndarray,
     speed: float = 1.0,
-    rate: float = 100.0,
+    rate: float = CONTROL_RATE,
 ) -> ScriptedPlan:
     """A path through ``waypoints``, one minimum-jerk move per phase, sampled at ``rate`` Hz.
 

@@ -32,6 +32,8 @@ from demoskill.robot.panda_model import (
 
 #: Physics timestep (s): 2 ms with the implicit-fast integrator keeps finger contacts stable.
 TIMESTEP = 0.002
+#: Rate of the joint commands and of the recordings, Hz (one command every 5 physics steps).
+CONTROL_RATE = 100.0
 #: The cameras around the table: name -> MJCF attributes.
 TABLE_CAMERAS = {
     "front": 'pos="1.75 0 1.05" xyaxes="0 1 0 -0.5 0 0.87" fovy="50"',

@@ -26,6 +26,7 @@ Nothing is preprocessed here: the pipeline's :func:`demoskill.learn` does that.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from collections.abc import Mapping, Sequence
@@ -48,6 +49,7 @@ from demoskill.rotations import (
 )
 from demoskill.sim.motion import ScriptedPlan, Waypoint, minimum_jerk_plan
 from demoskill.sim.scene import (
+    CONTROL_RATE,
     RobotIndex,
     held_commands,
     reset_robot,
@@ -55,8 +57,6 @@ from demoskill.sim.scene import (
     scene_xml,
 )
 
-#: Rate of the joint commands and of the recordings, Hz.
-CONTROL_RATE = 100.0
 #: Largest distance of the first command from the home pose (rad) :meth:`SimTask.execute` takes.
 START_TOLERANCE = 0.1
 
@@ -357,24 +357,29 @@ class SimTask:
     # -- the model ---------------------------------------------------------------------------
     def model(self) -> Any:  # -> mujoco.MjModel
         """The task's scene, compiled once per process (shared read-only)."""
-        cls = type(self)
-        if cls not in _MODELS:
-            xml = scene_xml(self.name, self.objects_xml(), self.cameras_xml(), self.assets_xml())
-            _MODELS[cls] = compile_with_panda(xml)
-        return _MODELS[cls]
+        return self._compiled()[0]
 
     def robot_index(self) -> RobotIndex:
-        return RobotIndex.of(self.model())
+        """The robot's addresses in :meth:`model`."""
+        return self._compiled()[1]
 
     def free_bodies(self) -> dict[str, int]:
         """Free-jointed bodies (by joint name) and their ``qpos`` addresses."""
-        mujoco = require_mujoco()
-        model = self.model()
-        return {
-            model.joint(j).name: int(model.jnt_qposadr[j])
-            for j in range(model.njnt)
-            if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE
-        }
+        return dict(self._compiled()[2])
+
+    def _compiled(self) -> tuple[Any, RobotIndex, dict[str, int]]:
+        cls = type(self)
+        if cls not in _MODELS:
+            mujoco = require_mujoco()
+            xml = scene_xml(self.name, self.objects_xml(), self.cameras_xml(), self.assets_xml())
+            model = compile_with_panda(xml)
+            free = {
+                model.joint(j).name: int(model.jnt_qposadr[j])
+                for j in range(model.njnt)
+                if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE
+            }
+            _MODELS[cls] = (model, RobotIndex.of(model), free)
+        return _MODELS[cls]
 
     def reset(self, data: Any, config: Configuration, q: np.ndarray | None = None) -> None:
         """The arm at ``q`` (default home), gripper open, objects placed; ``mj_forward``."""
@@ -483,7 +488,8 @@ class SimTask:
             check=Check(False, "not checked"),
             wall_time_s=0.0,
         )
-        return _replace(run, check=self.check(run), wall_time_s=time.perf_counter() - started)
+        elapsed = time.perf_counter() - started
+        return dataclasses.replace(run, check=self.check(run), wall_time_s=elapsed)
 
     def execute_plan(self, plan: Any, config: Configuration) -> Run:
         """Execute a Cartesian plan (a replay :class:`~demoskill.replay.Plan`, from home): IK
@@ -587,8 +593,8 @@ def task_steps(
 ) -> list[dict[str, Any]]:
     """The steps present in ``phases``: ``[{"name", "start", "end"}, ...]`` in time order.
 
-    A step spans its first to its last phase; steps with the same name (a return home, done
-    twice) appear once per run of phases.
+    Each declared step spans its first to its last phase present; two declared steps may share
+    a name (two returns home, each declared with its own phase).
     """
     out = []
     for step, names in steps:
@@ -617,9 +623,3 @@ def _check_trajectory(trajectory: JointTrajectory) -> None:
             f"joint trajectory starts {gap:.3f} rad from the home pose (tolerance "
             f"{START_TOLERANCE} rad); runs start at home, so plan from the home pose"
         )
-
-
-def _replace(run: Run, **changes: Any) -> Run:
-    import dataclasses
-
-    return dataclasses.replace(run, **changes)

@@ -80,15 +80,22 @@ def read_video(path: str | os.PathLike[str]) -> np.ndarray:
         import imageio.v3 as iio
 
         return np.asarray(iio.imread(path))[..., :3]
+    import re
+    import subprocess
+
     import imageio_ffmpeg
 
-    # imageio-ffmpeg's own reader, closed explicitly (imageio's leaves its pipes open)
-    frames = imageio_ffmpeg.read_frames(os.fspath(path))
-    try:
-        w, h = next(frames)["size"]
-        return np.stack([np.frombuffer(b, np.uint8).reshape(h, w, 3) for b in frames])
-    finally:
-        frames.close()
+    # the ffmpeg that imageio-ffmpeg ships, run to the end (its readers leave pipes open when
+    # ffmpeg finishes first)
+    command = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", os.fspath(path)]
+    done = subprocess.run(
+        [*command, "-f", "rawvideo", "-pix_fmt", "rgb24", "-"], capture_output=True, check=False
+    )
+    size = re.search(rb"Video: .*?, (\d+)x(\d+)", done.stderr)
+    if done.returncode != 0 or size is None:
+        raise SimulationError(f"{path}: not a readable video ({done.stderr[-300:].decode()})")
+    w, h = int(size.group(1)), int(size.group(2))
+    return np.frombuffer(done.stdout, np.uint8).reshape(-1, h, w, 3)
 
 
 def run_frames(task: Any, run: Any, fps: float = 10.0, speed: float = 1.0, **render: Any) -> list:

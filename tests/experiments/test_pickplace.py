@@ -279,19 +279,38 @@ def test_truth_run_writes_the_report_and_figures(truth_run):
 
 @pytest.mark.sim
 def test_trial_results_do_not_depend_on_the_number_of_jobs(truth_run):
-    from demoskill.experiments._learn import learn
     from demoskill.experiments.runner import run_trials
-    from demoskill.io import load_demonstrations
     from demoskill.sim.pickplace import PickPlace
+    from demoskill.task import Task
 
     out, results = truth_run
-    demos = load_demonstrations(out / "demos")
-    seg = Segmentation.load(out / "segmentation.json")
-    learned = learn(demos, segmentation=seg)
+    learned = Task.load(out / "task")  # the task the run saved and its workers replayed
     task = PickPlace()
     again = run_trials(task, learned, task.novel_configurations()[:1], jobs=1)  # run: jobs=2
     assert again[0]["success"] == results["novel"]["records"][0]["success"]
     assert again[0]["check"] == results["novel"]["records"][0]["check"]
+
+
+@pytest.mark.sim
+def test_replay_command_writes_a_video_of_the_task_in_a_new_scene(truth_run, tmp_path, capsys):
+    from demoskill.cli import main
+    from demoskill.library import SkillLibrary
+    from demoskill.sim.pickplace import PickPlace
+    from demoskill.task import Task
+    from demoskill.viz.video import read_video
+
+    out, _ = truth_run
+    SkillLibrary.open(tmp_path / "lib").add(Task.load(out / "task"))
+    task = PickPlace()
+    scene = task.scene(task.arrangement([(0.5, 0.15), (0.42, -0.12)]))
+    scene.save(tmp_path / "scene.json")
+    argv = ["replay", "--library", str(tmp_path / "lib"), "--scene", str(tmp_path / "scene.json")]
+    assert main([*argv, "--video", str(tmp_path / "replay.mp4")]) == 0
+    assert "simulated: success (ok)" in capsys.readouterr().out
+    frames = read_video(tmp_path / "replay.mp4")
+    assert len(frames) > 50 and frames.shape[1:] == (240, 320, 3)
+    assert main([*argv, "--video", str(tmp_path / "replay.avi")]) == 2  # refused before work
+    assert "cannot write a video as '.avi'" in capsys.readouterr().err
 
 
 @pytest.mark.sim

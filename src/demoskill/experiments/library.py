@@ -15,23 +15,23 @@ the MuJoCo pick-and-place scene of :mod:`demoskill.sim.pickplace`:
    frames, which one demonstration cannot tell apart by dynamics. The finer 5-skill
    grouping of Experiment 1's oracle (:data:`~demoskill.experiments.pickplace.
    ORACLE_STEPS`) is an option (``grouping="oracle"``).
-2. *Library* (``learned``): the library Experiment 1 learns: its 5 demonstrations segmented by
-   the BP-AR-HMM (a reduced run, or Experiment 1's ``segmentation.json``), added as a task;
-   its steps are :data:`FINE_STEPS` (each oracle step on its own).
+2. *Library* (``learned``): the library Experiment 1 learns: the task
+   :func:`demoskill.learn` makes of its 5 demonstrations (a reduced run, or Experiment 1's
+   saved ``task/``), added to an empty library; its steps are :data:`FINE_STEPS` (each oracle
+   step on its own).
 3. *New demonstration*, per seed: the scripted demonstrator in a random configuration in the
    arrangement of the library's demonstrations, the red block to the left of the green one
-   (:func:`demoskill.sim.pickplace.random_configurations`; a reach to the right is another
-   AR skill, docs/segmentation.md), segmented with
-   ``BPARHMM.fit([demo], library=library)`` (:mod:`demoskill.segment.known`).
+   (:meth:`demoskill.sim.pickplace.PickPlace.random_configurations`; a reach to the right is
+   another AR skill, docs/segmentation.md), learned with ``demoskill.learn([demo],
+   library=library)`` (its skills as known features, :mod:`demoskill.segment.known`).
 4. *Score* (majority overlap with the demonstrator's true phases): the new demonstration's
    segments are its true steps (runs of one step of the grouping, 6 of them); a segment is
    *recognised* when the label covering most of its rows is an *expected* library skill of
    its step: a skill the library itself gave that step (:func:`expected_skills`; ``given``:
    the step's one skill; ``learned``: for each of Experiment 1's demonstrations, the library
-   label covering most of the step's rows there). A seed passes when every segment is recognised
-   (:func:`score_recognition`). The stricter view per *estimated* segment, where a fragment of one
-   or two rows at a boundary counts as a segment of its own, is reported too
-   (the same function).
+   label covering most of the step's rows there). A seed passes when every segment is
+   recognised (:func:`score_recognition`, which also gives the stricter view per *estimated*
+   segment, where a fragment of one or two rows at a boundary counts as a segment).
 """
 
 from __future__ import annotations
@@ -100,13 +100,6 @@ def given_library(
     library = SkillLibrary(demo.channels, 1, DifferenceNormalizer().fit([demo]))
     seg = Segmentation.from_labels([step_labels(demo, steps)], names=[demo.name])
     library.add_task("given", [demo], seg, skill_names=dict(enumerate(names)))
-    return library
-
-
-def learned_library(demos: Sequence[Demonstration], seg: Segmentation) -> SkillLibrary:
-    """A library from Experiment 1's demonstrations and their BP-AR-HMM segmentation."""
-    library = SkillLibrary(demos[0].channels, 1, DifferenceNormalizer().fit(list(demos)))
-    library.add_task("pick-place", demos, seg)
     return library
 
 
@@ -220,7 +213,7 @@ def run_library_experiment(
     check_choice("grouping", grouping, tuple(GROUPINGS))
     if not variants or any(v not in VARIANTS for v in variants):
         raise SimulationError(f"variants must be a non-empty subset of {VARIANTS}; got {variants}")
-    from demoskill.experiments._learn import preprocessed
+    from demoskill.preprocess import preprocess_paper
     from demoskill.sim.pickplace import PickPlace
 
     settings = dict(seeds=seeds, seed=seed, chains=chains, iters=iters, jobs=jobs,
@@ -239,7 +232,8 @@ def run_library_experiment(
     if "given" in variants:
         with run.stage("library given", "(one pre-segmented demonstration)"):
             first = demonstrate(task, task.demonstration_configurations()[:1])[0]
-            libraries["given"] = (given_library(preprocessed(first)[0], steps), steps)
+            # a pre-segmented demonstration, preprocessed as learn preprocesses recordings
+            libraries["given"] = (given_library(preprocess_paper(first)[0], steps), steps)
     if "learned" in variants:
         with run.stage("library learned", "(Experiment 1's segmentation)"):
             library = _experiment1_library(task, exp1_dir, exp1_chains, exp1_iters, exp1_seed, jobs)
@@ -272,34 +266,29 @@ def run_library_experiment(
 
 
 def _experiment1_library(task, exp1_dir, chains, iters, seed, jobs) -> SkillLibrary:
+    """The library Experiment 1 learns: its task (saved in ``exp1_dir/task``, or learned
+    here from its 5 demonstrations) added to an empty library."""
+    import demoskill
+    from demoskill.task import Task
+
     if exp1_dir is not None:
-        from demoskill.experiments._learn import preprocessed
-        from demoskill.io import load_demonstrations
-
-        root = Path(exp1_dir)
-        seg = Segmentation.load(root / "segmentation.json")
-        by_name = {d.name: d for d in preprocessed(load_demonstrations(root / "demos"))}
-        try:
-            demos = [by_name[d.name] for d in seg.demos]
-        except KeyError as exc:
-            raise SimulationError(
-                f"{root / 'demos'}: no demonstration {exc} of {root / 'segmentation.json'}"
-            ) from None
-        return learned_library(demos, seg)
-    from demoskill.experiments._learn import learn
-
-    demos = demonstrate(task, task.demonstration_configurations(), jobs)[0]
-    learned = learn(demos, chains, iters, seed, jobs, equalize_speed=True)  # as Experiment 1
-    return learned_library(learned.demos, learned.segmentation)
+        learned = Task.load(Path(exp1_dir) / "task")
+    else:
+        demos = demonstrate(task, task.demonstration_configurations(), jobs)[0]
+        learned = demoskill.learn(demos, chains=chains, iters=iters, seed=seed, jobs=jobs)
+    library = SkillLibrary()
+    library.add(learned, "pick-place")
+    return library
 
 
 def _runs(library, demos, configs, seeds, expected, steps, chains, iters, jobs):
-    from demoskill.experiments._learn import learn
+    import demoskill
 
     runs, segs, segmented = [], [], []
     for index, (demo, config, s) in enumerate(zip(demos, configs, seeds, strict=True)):
         began = time.perf_counter()
-        learned = learn([demo], chains, iters, s, jobs, library=library)
+        learned = demoskill.learn([demo], chains=chains, iters=iters, seed=s, jobs=jobs,
+                                  library=library)  # fmt: skip
         wall = time.perf_counter() - began
         demo, seg = learned.demos[0], learned.segmentation
         segments, estimated = score_recognition(demo, seg, expected, steps)

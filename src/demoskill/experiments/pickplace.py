@@ -49,14 +49,15 @@ class PickPlaceExperiment(TaskExperiment):
         check_choice("segmentation", self.segmentation, SEGMENTATIONS)
 
     def learn(self, demos: Sequence[Any], seeds: dict[str, Any], bars: bool) -> Any:
-        from demoskill.experiments._learn import learn, preprocessed
+        """:func:`demoskill.learn`; for the oracle, with the true steps as the segmentation of
+        the rows it segments (the recordings preprocessed as the paper does)."""
+        if self.segmentation != "truth":
+            return super().learn(demos, seeds, bars)
+        import demoskill
+        from demoskill.preprocess import preprocess_paper
 
-        oracle = None
-        if self.segmentation == "truth":  # labels of the rows learn segments
-            oracle = truth_segmentation(preprocessed(demos), ORACLE_STEPS)
-        return learn(demos, self.chains, self.iters, seeds["learn"], self.jobs, bars,
-                     equalize_speed=True,  # interim: learn's "auto" decides it from the speeds
-                     segmentation=oracle)  # fmt: skip
+        oracle = truth_segmentation(preprocess_paper(demos), ORACLE_STEPS)
+        return demoskill.learn(demos, segmentation=oracle, name=self.name)
 
     @staticmethod
     def write_report(out: Path, results: dict[str, Any], timer: StageTimer) -> Path:

@@ -44,7 +44,8 @@ class TaskExperiment:
     ----------
     out_dir : path
         Receives ``results.json``, ``report.md``, ``configurations.json``, the raw recordings
-        (``demos/*.npz``), ``segmentation.json``, ``frames.json``, the figures and the videos.
+        (``demos/*.npz``), the learned task (``task/``, :meth:`demoskill.Task.load` reads it),
+        the figures and the videos.
     n_random : int
         Random novel configurations besides the fixed ones.
     seed : int
@@ -102,12 +103,15 @@ class TaskExperiment:
         return task.demonstration_configurations()
 
     def learn(self, demos: Sequence[Any], seeds: dict[str, Any], bars: bool) -> Any:
-        from demoskill.experiments._learn import learn
+        """:func:`demoskill.learn` with the run's sampler settings, nothing else."""
+        import demoskill
 
-        return learn(demos, self.chains, self.iters, seeds["learn"], self.jobs, bars)
+        return demoskill.learn(demos, chains=self.chains, iters=self.iters, seed=seeds["learn"],
+                               jobs=self.jobs, progress=bars, name=self.name)  # fmt: skip
 
-    def extra(self, run: ExperimentRun, learned: Any, seeds: dict[str, Any]) -> dict:
-        """Stages of the experiment's own after the replays; their results."""
+    def extra(self, run: ExperimentRun, demos: list, learned: Any, seeds: dict) -> dict:
+        """Stages of the experiment's own after the replays (``demos``: the raw recordings);
+        their results."""
         return {}
 
     def figures(self, run: ExperimentRun, learned: Any, groups: dict, trials: list) -> dict:
@@ -167,14 +171,13 @@ class TaskExperiment:
         results = run.header() | learned_summary(learned) | {
             "novel": trial_summary(trials[: len(novel)]),
             "random": trial_summary(trials[len(novel) :]),
-        } | self.extra(run, learned, seeds)  # fmt: skip
+        } | self.extra(run, demos, learned, seeds)  # fmt: skip
         with run.stage("figures and videos"):
             groups = {"demonstrations": demo_configs, "fixed novel": novel, "random novel": randoms}
             results["figures"] = self.figures(run, learned, groups, trials)
             if self.video:
                 results["figures"] |= run.save_videos(clips, trials[0])
         run.save_demos(demos)
-        run.save_learned(learned)
         task.save_configurations([*demo_configs, *novel, *randoms], run.out / "configurations.json")
         run.finish(results, self.write_report)
         run.timer.say(
@@ -202,4 +205,5 @@ def learned_summary(learned: Any) -> dict[str, Any]:
             for c in seg.chains
         ],
         "best_chain": int(seg.best_chain),
+        "decisions": learned.decisions,
     } | score_task(learned.demos, seg, learned.frames)

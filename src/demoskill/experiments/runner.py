@@ -92,6 +92,10 @@ def parallel_map(
 def _set_worker(state: Mapping[str, Any]) -> None:
     _WORKER.clear()
     _WORKER.update(state)
+    if isinstance(state.get("learned"), str | Path):  # a saved task: what a user replays
+        from demoskill.task import Task
+
+        _WORKER["learned"] = Task.load(state["learned"])
 
 
 # -- demonstrations ---------------------------------------------------------------------------
@@ -197,8 +201,10 @@ def run_trials(
 ) -> list[dict[str, Any]]:
     """:func:`run_trial` in every configuration, in ``jobs`` processes, results in order.
 
-    ``figures``: names of the configurations whose records get Figure 4 images; ``video``: the
-    name of the one whose record gets a video. ``progress``: a bar on a terminal.
+    ``learned``: the task (anything with ``plan(scene)``), or the folder it was saved in
+    (:meth:`demoskill.Task.save`), which every worker loads. ``figures``: names of the
+    configurations whose records get Figure 4 images; ``video``: the name of the one whose
+    record gets a video. ``progress``: a bar on a terminal.
     """
     from tqdm import tqdm
 
@@ -305,11 +311,10 @@ class ExperimentRun:
         for demo in demos:
             save_demonstration(demo, self.out / folder / f"{demo.name}.npz")
 
-    def save_learned(self, learned: Any) -> None:
-        """What was learned: ``segmentation.json`` and ``frames.json`` (of the demonstrations as
-        segmented, i.e. after preprocessing)."""
-        learned.segmentation.save(self.out / "segmentation.json")
-        learned.frames.save(self.out / "frames.json")
+    def save_learned(self, learned: Any) -> Path:
+        """The learned task, ``task/`` (:meth:`demoskill.Task.save`); returns its folder."""
+        learned.save(self.out / "task")
+        return self.out / "task"
 
     def save_video(self, frames: Sequence[np.ndarray], stem: str) -> dict[str, str]:
         """``<stem>.mp4`` and a half-size ``<stem>.gif`` (for viewers that play no MP4)."""

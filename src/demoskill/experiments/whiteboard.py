@@ -125,11 +125,12 @@ def robustness(
     """The paper's robustness check: ``runs`` independent learns, each the best of
     :data:`ROBUST_CHAINS` chains of ``iters`` sweeps with its own seed, scored by
     :func:`overhead_check`."""
-    from demoskill.experiments._learn import learn
+    import demoskill
 
     results = []
     for run, run_seed in enumerate(spawn_seeds(seed, runs)):
-        learned = learn(demos, ROBUST_CHAINS, iters, run_seed, jobs, bars, equalize_speed=False)
+        learned = demoskill.learn(demos, chains=ROBUST_CHAINS, iters=iters, seed=run_seed,
+                                  jobs=jobs, progress=bars)  # fmt: skip
         check = overhead_check(learned.segmentation, learned.demos)
         results.append({"run": run, "n_skills": len(learned.segmentation.skills), **check})
     return results
@@ -148,20 +149,12 @@ class WhiteboardExperiment(TaskExperiment):
     figure_scenes: ClassVar[int | None] = 1
     extra_settings: ClassVar[tuple[str, ...]] = ("robust_runs",)
 
-    def learn(self, demos: Sequence[Any], seeds: dict[str, Any], bars: bool) -> Any:
-        from demoskill.experiments._learn import learn
-
-        return learn(demos, self.chains, self.iters, seeds["learn"], self.jobs, bars,
-                     equalize_speed=False)  # interim: learn's "auto"  # fmt: skip
-
-    def extra(self, run: ExperimentRun, learned: Any, seeds: dict[str, Any]) -> dict:
+    def extra(self, run: ExperimentRun, demos: list, learned: Any, seeds: dict) -> dict:
         """The segments with their true steps, the over-head check, the robustness runs."""
         detail = f"({self.robust_runs} learns x {ROBUST_CHAINS} chains x {self.iters} sweeps)"
         with run.stage("robustness", detail):
-            robust = robustness(
-                learned.demos, self.robust_runs, self.iters, seeds["robustness"], self.jobs,
-                run.bars,
-            )  # fmt: skip
+            robust = robustness(demos, self.robust_runs, self.iters, seeds["robustness"],
+                                self.jobs, run.bars)  # fmt: skip
         seg, frames, demos = learned.segmentation, learned.frames, learned.demos
         segments = [
             {"demo": demo.name, "segments": [

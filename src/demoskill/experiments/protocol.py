@@ -155,13 +155,14 @@ class TaskExperiment:
             demos, clips = demonstrate(task, demo_configs, self.jobs, video=self.video)
         with run.stage("learn", f"({self.chains} chains x {self.iters} sweeps)"):
             learned = self.learn(demos, seeds, run.bars)
+        saved = run.save_learned(learned)  # the workers replay the saved task, as a user would
         novel = task.novel_configurations()
         randoms = task.random_configurations(self.n_random, seeds["scenes"])
         shown = [c.name for c in novel[: self.figure_scenes]]
         with run.stage("replay and execute", f"({len(novel) + len(randoms)} scenes)"):
             trials = run_trials(
                 task,
-                learned,
+                saved,
                 [*novel, *randoms],
                 self.jobs,
                 figures=shown,

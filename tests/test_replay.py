@@ -22,7 +22,6 @@ from demoskill.exceptions import ReplayError
 from demoskill.frames import (
     FrameAssignment,
     detect_frames,
-    workspace_extent,
 )
 from demoskill.replay import (
     Plan,
@@ -62,7 +61,7 @@ class MinimumJerkPrimitive:
     """A stand-in movement primitive with the DMP interface: min-jerk from start to goal over the
     demonstrated duration (componentwise, quaternions renormalised by replay)."""
 
-    def fit(self, times: np.ndarray, values: np.ndarray) -> MinimumJerkPrimitive:
+    def fit(self, times: np.ndarray, values: np.ndarray, name=None) -> MinimumJerkPrimitive:
         self.duration_ = float(times[-1] - times[0])
         return self
 
@@ -103,7 +102,7 @@ def expected_ends(scene: Scene, full_pose: bool = False) -> list[np.ndarray]:
 
 def fitted_task(demos, seg, frames, factory=None) -> Task:
     """A :class:`Task` of the given parts, one DMP of ``factory`` per frame segment."""
-    factory = factory or default_dmp_factory(workspace_extent(demos))
+    factory = factory or default_dmp_factory()
     dmps = [
         fit_segment_dmps(d, frames.demos[i].segments, factory, index=i) for i, d in enumerate(demos)
     ]
@@ -359,11 +358,12 @@ def test_cli_reports_a_missing_object_in_one_line(seed: int, tmp_path, capsys) -
     (line,) = capsys.readouterr().err.splitlines()
     assert code == 2 and f"{tmp_path / 'plan.bmp'}: cannot write a figure as 'bmp'" in line
     assert not (tmp_path / "plan.npz").exists()
-    (tmp_path / "taken").mkdir()
+    (tmp_path / "taken.npz").mkdir()
     code = main(["replay", "--library", str(tmp_path / "lib"), "--scene", str(scene),
-                 "--out", str(tmp_path / "taken"), "--quiet"])  # fmt: skip
+                 "--out", str(tmp_path / "taken.npz"), "--quiet"])  # fmt: skip
     (line,) = capsys.readouterr().err.splitlines()
-    assert code == 2 and line.endswith(f"{tmp_path / 'taken'}: cannot replace it (Is a directory)")
+    assert code == 2
+    assert line.endswith(f"{tmp_path / 'taken.npz'}: cannot replace it (Is a directory)")
 
 
 @needs_pose_dmp

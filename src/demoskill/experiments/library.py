@@ -51,7 +51,6 @@ from demoskill.experiments.pickplace import ORACLE_STEPS
 from demoskill.experiments.runner import ExperimentRun, check_choice, check_settings, demonstrate
 from demoskill.experiments.scoring import phase_index_of_rows, true_phases
 from demoskill.library import SkillLibrary
-from demoskill.preprocess import DifferenceNormalizer
 from demoskill.segment.result import Segmentation
 from demoskill.viz.video import tile_clips
 
@@ -92,14 +91,23 @@ def step_labels(
 def given_library(
     demo: Demonstration, steps: Sequence[tuple[str, Sequence[str]]] = LIBRARY_STEPS
 ) -> SkillLibrary:
-    """A library from one pre-segmented demonstration (labels from its true phases).
+    """A library from one pre-segmented demonstration, through the public path: the task
+    ``demoskill.learn([demo], segmentation=...)`` learns with the labels of the true phases
+    (the paper's "pre-segmented demonstration"), added to an empty library.
 
-    Skill ``k`` of the library is the ``k``-th distinct step name, named after it.
+    ``demo`` is at the rate learn segments at (a recording preprocessed as learn preprocesses
+    it), so that the labels are one per row. Skill ``k`` of the library is the ``k``-th
+    distinct step name, named after it.
     """
-    names = list(dict.fromkeys(name for name, _ in steps))
-    library = SkillLibrary(demo.channels, 1, DifferenceNormalizer().fit([demo]))
+    import demoskill
+
+    names = _names(steps)
     seg = Segmentation.from_labels([step_labels(demo, steps)], names=[demo.name])
-    library.add_task("given", [demo], seg, skill_names=dict(enumerate(names)))
+    task = demoskill.learn([demo], segmentation=seg, name="given")
+    library = SkillLibrary()
+    stored = library.add(task)
+    for skill, library_id in stored.skill_map.items():
+        library.rename_skill(library_id, names[skill])
     return library
 
 

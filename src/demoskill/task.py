@@ -40,6 +40,7 @@ from demoskill import __version__
 from demoskill._archive import file_sha256, read_archive, write_named_archive
 from demoskill._atomic import write_text_atomic
 from demoskill._fields import Fields, join
+from demoskill._json import jsonable
 from demoskill._progress import ProgressLike
 from demoskill._random import SeedLike
 from demoskill.demo import (
@@ -595,7 +596,7 @@ def task_to_document(task: Task) -> tuple[dict[str, Any], dict[str, np.ndarray]]
         "segmentation": {k: seg[k] for k in ("chains", "best_chain", "settings")},
         "frames": None if task.frames is None else task.frames.to_dict(),
         "dmps": None if task.dmps is None else dmps,
-        "settings": _jsonable(dict(task.settings)),
+        "settings": jsonable(dict(task.settings)),
         "normalizer": None if task.normalizer is None else task.normalizer.to_dict(),
         "skill_map": [[k, v] for k, v in task.skill_map.items()],
     }
@@ -751,13 +752,3 @@ def _relabel_frames(data: dict[str, Any], mapping: Mapping[int, int]) -> dict[st
         for segment in demo["segments"]:
             segment["skill"] = int(mapping[int(segment["skill"])])
     return data
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value

@@ -16,19 +16,19 @@ standard error (nothing with ``--quiet``).
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 
+from demoskill.cli._common import add_jobs_and_seed, seed_int
 from demoskill.cli._common import positive_int as _positive_int
 
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0; got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0; got {value}")
-    return value
+#: The experiments on a simulated task (:class:`demoskill.experiments.protocol.
+#: TaskExperiment`): sub-command -> the module, its run function and its own options.
+TASK_EXPERIMENTS = {
+    "pick-place": ("demoskill.experiments.pickplace", "run_pick_place", ("segmentation",)),
+    "whiteboard": ("demoskill.experiments.whiteboard", "run_whiteboard", ("robust_runs",)),
+    "stack": ("demoskill.experiments.stack", "run_stack", ()),
+}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -47,13 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _add_common(parser: argparse.ArgumentParser) -> None:
     """Options every experiment takes."""
     parser.add_argument("--out", required=True, metavar="DIR", help="folder for the results")
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    parser.add_argument(
-        "--jobs",
-        type=_positive_int,
-        default=None,
-        help=f"worker processes (default: the CPU count, {os.cpu_count()})",
-    )
+    add_jobs_and_seed(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress output")
 
 
@@ -73,7 +67,7 @@ def _add_sampling(
     if random is not None:
         parser.add_argument(
             "--random",
-            type=_count,
+            type=seed_int,
             default=random,
             metavar="N",
             help=f"random novel scenes ({random})",
@@ -86,66 +80,76 @@ def _add_sampling(
     )
 
 
-def _register_pick_place(experiments: argparse._SubParsersAction) -> None:
-    parser = experiments.add_parser(
-        "pick-place",
-        help="Experiment 1: pick and place learned from 5 demonstrations",
-        description="Experiment 1 of Niekum et al. (2012): learn pick and place from 5 "
-        "scripted demonstrations (segmentation, frames, DMPs) and replay it with physics in "
-        "5 fixed and N random novel scenes.",
-    )
+def _add_task_experiment(
+    experiments: argparse._SubParsersAction, name: str, random: int, **texts: str
+) -> argparse.ArgumentParser:
+    """The sub-command of a task experiment with the options they share."""
+    parser = experiments.add_parser(name, **texts)
     _add_common(parser)
-    _add_sampling(parser, chains=10, iters=1000, random=100)
-    parser.add_argument(
-        "--segmentation",
-        choices=("bparhmm", "truth"),
-        default="bparhmm",
-        help="'truth': use the demonstrator's true phases (an oracle ablation)",
-    )
+    _add_sampling(parser, chains=10, iters=1000, random=random)
     _add_video(parser)
-    parser.set_defaults(func=_run_pick_place)
+    parser.set_defaults(func=_run_task_experiment)
+    return parser
 
 
-def _run_pick_place(args: argparse.Namespace) -> int:
-    from demoskill.experiments.pickplace import run_pick_place
-
-    results = run_pick_place(
+def _run_task_experiment(args: argparse.Namespace) -> int:
+    """Run the task experiment ``args.experiment`` (:data:`TASK_EXPERIMENTS`); one line:
+    fixed and random novel scenes solved, wall time, where the report is."""
+    module, function, own = TASK_EXPERIMENTS[args.experiment]
+    run = getattr(importlib.import_module(module), function)
+    results = run(
         args.out,
         n_random=args.random,
         seed=args.seed,
         chains=args.chains,
         iters=args.iters,
         jobs=args.jobs,
-        segmentation=args.segmentation,
         progress=not args.quiet,
         video=args.video,
+        **{option: getattr(args, option) for option in own},
     )
-    _print_trials("pick-place", results, args)
-    return 0
-
-
-def _print_trials(name: str, results: dict, args: argparse.Namespace, extra: str = "") -> None:
-    """One line: fixed and random novel scenes solved, wall time, where the report is."""
     if not args.quiet:
         novel, random = results["novel"], results["random"]
+        extra = ""
+        if "overhead_unique_runs" in results:
+            extra = f", over-head unique {results['overhead_unique_runs']}/{args.robust_runs}"
         print(
-            f"{name}: fixed novel {novel['successes']}/{novel['trials']}, random "
+            f"{args.experiment}: fixed novel {novel['successes']}/{novel['trials']}, random "
             f"{random['successes']}/{random['trials']}{extra}, {results['wall_time_s']:.0f} s; "
             f"report: {os.path.join(args.out, 'report.md')}"
         )
+    return 0
+
+
+def _register_pick_place(experiments: argparse._SubParsersAction) -> None:
+    parser = _add_task_experiment(
+        experiments,
+        "pick-place",
+        random=100,
+        help="Experiment 1: pick and place learned from 5 demonstrations",
+        description="Experiment 1 of Niekum et al. (2012): learn pick and place from 5 "
+        "scripted demonstrations (segmentation, frames, DMPs) and replay it with physics in "
+        "5 fixed and N random novel scenes.",
+    )
+    parser.add_argument(
+        "--segmentation",
+        choices=("bparhmm", "truth"),
+        default="bparhmm",
+        help="'truth': use the demonstrator's true phases (an oracle ablation)",
+    )
 
 
 def _register_whiteboard(experiments: argparse._SubParsersAction) -> None:
-    parser = experiments.add_parser(
+    parser = _add_task_experiment(
+        experiments,
         "whiteboard",
+        random=30,
         help="Experiment 3: the whiteboard survey (draw an X in the 'robot' box)",
         description="Experiment 3 of Niekum et al. (2012): learn to pick a marker from its "
         "holder and draw an X in the 'robot' checkbox from 7 scripted demonstrations, replay it "
         "with physics in 3 fixed and N random novel configurations, and check over repeated "
         "segmentations that the over-head lift gets a skill of its own.",
     )
-    _add_common(parser)
-    _add_sampling(parser, chains=10, iters=1000, random=30)
     parser.add_argument(
         "--robust-runs",
         type=_positive_int,
@@ -153,27 +157,6 @@ def _register_whiteboard(experiments: argparse._SubParsersAction) -> None:
         metavar="R",
         help="independent segmentations of the robustness check (20)",
     )
-    _add_video(parser)
-    parser.set_defaults(func=_run_whiteboard)
-
-
-def _run_whiteboard(args: argparse.Namespace) -> int:
-    from demoskill.experiments.whiteboard import run_whiteboard
-
-    results = run_whiteboard(
-        args.out,
-        n_random=args.random,
-        seed=args.seed,
-        chains=args.chains,
-        iters=args.iters,
-        jobs=args.jobs,
-        progress=not args.quiet,
-        robust_runs=args.robust_runs,
-        video=args.video,
-    )
-    unique = f", over-head unique {results['overhead_unique_runs']}/{args.robust_runs}"
-    _print_trials("whiteboard", results, args, unique)
-    return 0
 
 
 def _register_library(experiments: argparse._SubParsersAction) -> None:
@@ -235,31 +218,12 @@ def _run_library(args: argparse.Namespace) -> int:
 
 
 def _register_stack(experiments: argparse._SubParsersAction) -> None:
-    parser = experiments.add_parser(
+    _add_task_experiment(
+        experiments,
         "stack",
+        random=100,
         help="stack three blocks (red on green, blue on red) learned from 5 demonstrations",
         description="Learn to stack three blocks from 5 scripted demonstrations in random "
         "arrangements through the same pipeline as Experiment 1, and replay it with physics in "
         "5 fixed and N random novel arrangements.",
     )
-    _add_common(parser)
-    _add_sampling(parser, chains=10, iters=1000, random=100)
-    _add_video(parser)
-    parser.set_defaults(func=_run_stack)
-
-
-def _run_stack(args: argparse.Namespace) -> int:
-    from demoskill.experiments.stack import run_stack
-
-    results = run_stack(
-        args.out,
-        n_random=args.random,
-        seed=args.seed,
-        chains=args.chains,
-        iters=args.iters,
-        jobs=args.jobs,
-        progress=not args.quiet,
-        video=args.video,
-    )
-    _print_trials("stack", results, args)
-    return 0

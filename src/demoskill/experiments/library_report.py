@@ -78,8 +78,11 @@ def write_report(out: Path, results: Mapping[str, Any], timer: StageTimer) -> Pa
     report.bullets(
         [
             "`given`: the library is one pre-segmented demonstration (Experiment 1's first "
-            f"configuration), labels from the true phases, grouping `{settings['grouping']}` "
-            "(see `demoskill.experiments.library.LIBRARY_STEPS`).",
+            "configuration), as the paper simulates a library: `demoskill.learn([demo], "
+            "segmentation=labels)` with labels from the true phases, grouping "
+            f"`{settings['grouping']}` (see `demoskill.experiments.library.LIBRARY_STEPS`), "
+            "then `library.add(task)`. The labels are the one argument a user would not pass: "
+            "they stand for the segmentation a library already holds.",
             "`learned`: the library Experiment 1 learned (its 5 demonstrations and their "
             "BP-AR-HMM segmentation"
             + (f", from `{settings['exp1_dir']}`)." if settings["exp1_dir"] else

@@ -31,6 +31,7 @@ import numpy as np
 
 from demoskill import __version__
 from demoskill._atomic import write_text_atomic
+from demoskill._json import jsonable
 from demoskill.exceptions import DemoskillError, SimulationError
 from demoskill.experiments.report import StageTimer, load_average
 
@@ -164,7 +165,7 @@ def run_trial(
         record.update(reason=f"{stage} failed: {exc}", sensed=[])
         return record
     record.update(success=bool(run.success), reason=run.check.reason)
-    record.update(check=_jsonable(run.check.details), sensed=run.sensed.tolist())
+    record.update(check=jsonable(run.check.details), sensed=run.sensed.tolist())
     record["plan_duration_s"] = round(float(plan.times[-1] - plan.times[0]), 3)
     if figure:
         from demoskill.sim.render import render_run
@@ -229,18 +230,6 @@ def trial_summary(trials: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "success_rate": n_ok / len(trials) if trials else None,
         "records": [{k: v for k, v in t.items() if k not in hidden} for t in trials],
     }
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 # -- settings and bookkeeping -----------------------------------------------------------------

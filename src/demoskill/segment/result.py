@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from demoskill._atomic import write_text_atomic
+from demoskill._json import jsonable
 from demoskill.exceptions import SegmentationError
 
 SCHEMA_VERSION = 1
@@ -216,7 +217,7 @@ class Segmentation:
             "skills": list(self.skills),
             "chains": [c.to_dict() for c in self.chains],
             "best_chain": int(self.best_chain),
-            "settings": _jsonable(dict(self.settings)),
+            "settings": jsonable(dict(self.settings)),
         }
 
     @classmethod
@@ -253,18 +254,6 @@ class Segmentation:
         except (OSError, json.JSONDecodeError) as exc:
             raise SegmentationError(f"{path}: cannot read segmentation ({exc})") from None
         return cls.from_dict(data, source=str(path))
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return value
 
 
 def merge_short_segments(segmentation: Segmentation, min_rows: int = 2) -> Segmentation:

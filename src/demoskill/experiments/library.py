@@ -39,6 +39,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -173,25 +174,15 @@ def _names(steps: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
 
 
 # -- the experiment -----------------------------------------------------------------------------
-def run_library_experiment(
-    out_dir: str | os.PathLike[str],
-    seeds: int = 10,
-    seed: int = 0,
-    chains: int = 4,
-    iters: int = 300,
-    jobs: int | None = None,
-    grouping: str = "motion",
-    variants: Sequence[str] = VARIANTS,
-    exp1_dir: str | os.PathLike[str] | None = None,
-    exp1_chains: int = 4,
-    exp1_iters: int = 300,
-    progress: bool = True,
-    video: bool = True,
-) -> dict[str, Any]:
-    """Run Experiment 2 and write ``results.json``, ``report.md`` and figures to ``out_dir``.
+@dataclass
+class LibraryExperiment:
+    """Experiment 2's settings and protocol (:meth:`run`).
 
     Parameters
     ----------
+    out_dir : path
+        Receives ``results.json``, ``report.md``, the figures, the video and the new
+        demonstrations' segmentations (``segmentations/<variant>_seed<i>.json``).
     seeds : int
         Repetitions: each segments a new demonstration (its own random configuration) with its
         own sampler seed.
@@ -205,118 +196,147 @@ def run_library_experiment(
         Steps of the ``given`` library (:data:`LIBRARY_STEPS` or Experiment 1's oracle steps).
     variants : sequence of {"given", "learned"}
     exp1_dir : path, optional
-        An Experiment 1 output folder (``demos/*.npz`` and ``segmentation.json``) for the
-        ``learned`` library; default: run a reduced Experiment 1 segmentation of
-        ``exp1_chains`` x ``exp1_iters`` sweeps.
-
-    Returns
-    -------
-    dict
-        The content of ``results.json`` (the new demonstrations' segmentations are written to
-        ``segmentations/<variant>_seed<i>.json``): per variant ``runs`` (per seed ``segments``,
-        ``recognised``, ``recognition_rate``, ``wall_time_s``), ``seeds_all_recognised``.
+        An Experiment 1 output folder (its saved ``task/``) for the ``learned`` library;
+        default: learn Experiment 1's task here with ``exp1_chains`` x ``exp1_iters`` sweeps.
+    progress, video : bool
+        Stage lines on standard error; the video of the first new demonstrations.
     """
-    jobs = jobs or os.cpu_count() or 1
-    check_settings(seeds=(seeds, 1), chains=(chains, 1), iters=(iters, 1), jobs=(jobs, 1))
-    check_choice("grouping", grouping, tuple(GROUPINGS))
-    if not variants or any(v not in VARIANTS for v in variants):
-        raise SimulationError(f"variants must be a non-empty subset of {VARIANTS}; got {variants}")
-    from demoskill.preprocess import preprocess_paper
-    from demoskill.sim.pickplace import PickPlace
 
-    settings = dict(seeds=seeds, seed=seed, chains=chains, iters=iters, jobs=jobs,
-                    grouping=grouping, variants=list(variants),
-                    exp1_dir=None if exp1_dir is None else str(exp1_dir),
-                    exp1_chains=exp1_chains, exp1_iters=exp1_iters)  # fmt: skip
-    run = ExperimentRun(EXPERIMENT, out_dir, settings, progress)
-    task = PickPlace()
-    steps = GROUPINGS[grouping]
-    scene_seed, sampler_seed, exp1_seed = spawn_seeds(seed, 3)
-    # in the arrangement the libraries were shown: an AR skill is a direction of motion
-    configs = task.random_configurations(seeds, seed=scene_seed, red_left_of_green=True)
-    with run.stage("demonstrate", f"({seeds} new demonstrations)"):
-        new_demos, clips = demonstrate(task, configs, jobs, video=video)
-    libraries = {}
-    if "given" in variants:
-        with run.stage("library given", "(one pre-segmented demonstration)"):
-            first = demonstrate(task, task.demonstration_configurations()[:1])[0]
-            # a pre-segmented demonstration, preprocessed as learn preprocesses recordings
-            libraries["given"] = (given_library(preprocess_paper(first)[0], steps), steps)
-    if "learned" in variants:
-        with run.stage("library learned", "(Experiment 1's segmentation)"):
-            library = _experiment1_library(task, exp1_dir, exp1_chains, exp1_iters, exp1_seed, jobs)
-            libraries["learned"] = (library, FINE_STEPS)
-    sampler_seeds = spawn_seeds(sampler_seed, seeds)
-    results: dict[str, Any] = run.header() | {"variants": {}}
-    for name, (library, lib_steps) in libraries.items():
-        expected = expected_skills(library, lib_steps)
-        with run.stage(f"segment ({name})", f"({seeds} x {chains} chains x {iters} sweeps)"):
-            runs, segs, demos = _runs(library, new_demos, configs, sampler_seeds, expected,
-                                      lib_steps, chains, iters, jobs)  # fmt: skip
+    out_dir: str | os.PathLike[str]
+    seeds: int = 10
+    seed: int = 0
+    chains: int = 4
+    iters: int = 300
+    jobs: int | None = None
+    grouping: str = "motion"
+    variants: Sequence[str] = VARIANTS
+    exp1_dir: str | os.PathLike[str] | None = None
+    exp1_chains: int = 4
+    exp1_iters: int = 300
+    progress: bool = True
+    video: bool = True
+
+    def settings(self) -> dict[str, Any]:
+        """What the run was asked (``results["settings"]``, the command in the report)."""
+        keys = ("seeds", "seed", "chains", "iters", "jobs", "grouping", "variants", "exp1_dir",
+                "exp1_chains", "exp1_iters")  # fmt: skip
+        values = {k: getattr(self, k) for k in keys}
+        exp1 = self.exp1_dir
+        return values | {"variants": list(self.variants), "exp1_dir": exp1 and str(exp1)}
+
+    def check(self) -> None:
+        """Refuse bad settings before any work."""
+        counts = ("seeds", "chains", "iters", "jobs", "exp1_chains", "exp1_iters")
+        check_settings(**{k: (getattr(self, k), 1) for k in counts})
+        check_choice("grouping", self.grouping, tuple(GROUPINGS))
+        if not self.variants or any(v not in VARIANTS for v in self.variants):
+            raise SimulationError(
+                f"variants must be a non-empty subset of {VARIANTS}; got {self.variants}"
+            )
+
+    def libraries(self, run: ExperimentRun, task: Any, exp1_seed: Any) -> dict[str, tuple]:
+        """``{variant: (library, the steps its expected skills are asked for)}``."""
+        from demoskill.preprocess import preprocess_paper
+
+        libraries = {}
+        if "given" in self.variants:
+            with run.stage("library given", "(one pre-segmented demonstration)"):
+                first = demonstrate(task, task.demonstration_configurations()[:1])[0]
+                # labels per row of the demonstration as learn segments it (10 Hz)
+                steps = GROUPINGS[self.grouping]
+                libraries["given"] = (given_library(preprocess_paper(first)[0], steps), steps)
+        if "learned" in self.variants:
+            with run.stage("library learned", "(Experiment 1's task)"):
+                library = self.experiment1_library(task, exp1_seed)
+                libraries["learned"] = (library, FINE_STEPS)
+        return libraries
+
+    def experiment1_library(self, task: Any, seed: Any) -> SkillLibrary:
+        """The library Experiment 1 learns: its task (saved in ``exp1_dir/task``, or learned
+        here from its 5 demonstrations) added to an empty library."""
+        import demoskill
+
+        if self.exp1_dir is not None:
+            learned = demoskill.Task.load(Path(self.exp1_dir) / "task")
+        else:
+            demos = demonstrate(task, task.demonstration_configurations(), self.jobs)[0]
+            learned = demoskill.learn(demos, chains=self.exp1_chains, iters=self.exp1_iters,
+                                      seed=seed, jobs=self.jobs)  # fmt: skip
+        library = SkillLibrary()
+        library.add(learned, "pick-place")
+        return library
+
+    def run(self) -> dict[str, Any]:
+        """Run Experiment 2 end to end; returns the content of ``results.json``."""
+        from demoskill.experiments.library_report import write_figures, write_report
+        from demoskill.sim.pickplace import PickPlace
+
+        self.jobs = self.jobs or os.cpu_count() or 1
+        self.check()
+        run = ExperimentRun(EXPERIMENT, self.out_dir, self.settings(), self.progress)
+        task = PickPlace()
+        scene_seed, sampler_seed, exp1_seed = spawn_seeds(self.seed, 3)
+        # in the arrangement the libraries were shown: an AR skill is a direction of motion
+        configs = task.random_configurations(self.seeds, scene_seed, red_left_of_green=True)
+        with run.stage("demonstrate", f"({self.seeds} new demonstrations)"):
+            new_demos, clips = demonstrate(task, configs, self.jobs, video=self.video)
+        libraries = self.libraries(run, task, exp1_seed)
+        sampler_seeds = spawn_seeds(sampler_seed, self.seeds)
+        results: dict[str, Any] = run.header() | {"variants": {}}
         (run.out / "segmentations").mkdir(exist_ok=True)
-        for index, seg in enumerate(segs):
-            seg.save(run.out / "segmentations" / f"{name}_seed{index}.json")
-        results["variants"][name] = _variant_summary(library, expected, lib_steps, runs)
-    from demoskill.experiments.library_report import write_figures, write_report
+        for name, (library, steps) in libraries.items():
+            expected = expected_skills(library, steps)
+            detail = f"({self.seeds} x {self.chains} chains x {self.iters} sweeps)"
+            with run.stage(f"segment ({name})", detail):
+                runs, tasks = self.recognise(library, new_demos, configs, sampler_seeds,
+                                             expected, steps)  # fmt: skip
+            for index, learned in enumerate(tasks):
+                learned.segmentation.save(run.out / "segmentations" / f"{name}_seed{index}.json")
+            results["variants"][name] = _variant_summary(library, expected, steps, runs)
+        with run.stage("figures"):
+            results["figures"] = write_figures(run.out, [t.demos[0] for t in tasks], results)
+            if self.video:  # the first new demonstrations side by side (nothing is replayed)
+                frames = tile_clips(clips[:VIDEO_DEMOS])
+                results["figures"]["demos_video"] = run.save_video(frames, "demonstrations")
+        run.finish(results, write_report)
+        for name, v in results["variants"].items():
+            run.timer.say(
+                f"{name}: every segment recognised in {v['seeds_all_recognised']}/{self.seeds} "
+                f"seeds, segment recognition {v['recognition_rate']:.0%}"
+            )
+        return results
 
-    with run.stage("figures"):
-        results["figures"] = write_figures(run.out, demos, results)
-        if video:  # the first new demonstrations side by side (Experiment 2 replays nothing)
-            frames = tile_clips(clips[:VIDEO_DEMOS])
-            results["figures"]["demos_video"] = run.save_video(frames, "demonstrations")
-    run.finish(results, write_report)
-    for name, v in results["variants"].items():
-        run.timer.say(
-            f"{name}: every segment recognised in {v['seeds_all_recognised']}/{seeds} seeds, "
-            f"segment recognition {v['recognition_rate']:.0%}"
-        )
-    return results
+    def recognise(self, library, demos, configs, seeds, expected, steps) -> tuple[list, list]:
+        """Learn each new demonstration with ``library`` (``demoskill.learn([demo],
+        library=library)``) and score it; returns the per-seed records and the tasks."""
+        import demoskill
 
-
-def _experiment1_library(task, exp1_dir, chains, iters, seed, jobs) -> SkillLibrary:
-    """The library Experiment 1 learns: its task (saved in ``exp1_dir/task``, or learned
-    here from its 5 demonstrations) added to an empty library."""
-    import demoskill
-    from demoskill.task import Task
-
-    if exp1_dir is not None:
-        learned = Task.load(Path(exp1_dir) / "task")
-    else:
-        demos = demonstrate(task, task.demonstration_configurations(), jobs)[0]
-        learned = demoskill.learn(demos, chains=chains, iters=iters, seed=seed, jobs=jobs)
-    library = SkillLibrary()
-    library.add(learned, "pick-place")
-    return library
-
-
-def _runs(library, demos, configs, seeds, expected, steps, chains, iters, jobs):
-    import demoskill
-
-    runs, segs, segmented = [], [], []
-    for index, (demo, config, s) in enumerate(zip(demos, configs, seeds, strict=True)):
-        began = time.perf_counter()
-        learned = demoskill.learn([demo], chains=chains, iters=iters, seed=s, jobs=jobs,
-                                  library=library)  # fmt: skip
-        wall = time.perf_counter() - began
-        demo, seg = learned.demos[0], learned.segmentation
-        segments, estimated = score_recognition(demo, seg, expected, steps)
-        recognised = [s["recognised"] for s in segments]
-        runs.append(
-            {
-                "seed_index": index,
-                "configuration": config.to_dict(),
-                "segments": segments,
-                "recognised": recognised,
-                "all_recognised": bool(all(recognised)),
+        runs, tasks = [], []
+        for index, (demo, config, s) in enumerate(zip(demos, configs, seeds, strict=True)):
+            began = time.perf_counter()
+            learned = demoskill.learn([demo], chains=self.chains, iters=self.iters, seed=s,
+                                      jobs=self.jobs, library=library)  # fmt: skip
+            wall = time.perf_counter() - began
+            segments, estimated = score_recognition(learned.demos[0], learned.segmentation,
+                                                    expected, steps)  # fmt: skip
+            recognised = [s["recognised"] for s in segments]
+            runs.append({
+                "seed_index": index, "configuration": config.to_dict(), "segments": segments,
+                "recognised": recognised, "all_recognised": bool(all(recognised)),
                 "recognition_rate": round(float(np.mean(recognised)), 4),
                 "estimated_segments": estimated,
                 "estimated_all_recognised": bool(all(s["recognised"] for s in estimated)),
                 "wall_time_s": round(wall, 3),
-            }
-        )
-        segs.append(seg)
-        segmented.append(demo)
-    return runs, segs, segmented
+            })  # fmt: skip
+            tasks.append(learned)
+        return runs, tasks
+
+
+def run_library_experiment(out_dir: str | os.PathLike[str], **settings: Any) -> dict[str, Any]:
+    """Run Experiment 2 end to end into ``out_dir`` (settings: :class:`LibraryExperiment`);
+    returns the content of ``results.json``: per variant ``runs`` (per seed ``segments``,
+    ``recognised``, ``recognition_rate``, ``wall_time_s``), ``seeds_all_recognised``."""
+    return LibraryExperiment(out_dir, **settings).run()
 
 
 def _variant_summary(library, expected, steps, runs) -> dict[str, Any]:

@@ -94,34 +94,41 @@ def write_report(out: Path, results: Mapping[str, Any], timer: StageTimer) -> Pa
     )  # fmt: skip
     report.video(results["figures"].get("demos_video"), "New demonstrations (2x real time)")
     for name, variant in results["variants"].items():
-        report.heading(f"Library `{name}`")
-        skills = ", ".join(f"{s['id']} {s['name']} ({s['steps']} steps)"
-                           for s in variant["library"]["skills"])  # fmt: skip
-        report.paragraph(
-            f"Library skills: {skills}. Expected skill per step: "
-            + ", ".join(
-                f"{k} -> {'/'.join(map(str, v))}" for k, v in variant["library"]["expected"].items()
-            )
-            + f". **Every segment recognised in {variant['seeds_all_recognised']} of "
-            f"{len(variant['runs'])} seeds; {variant['recognition_rate']:.0%} of all segments.**"
-        )
-        report.records(variant["runs"], {
-            "seed": "seed_index", "segments": lambda r: len(r["segments"]),
-            "expected": lambda r: " ".join("/".join(map(str, x["expected_skills"]))
-                                           for x in r["segments"]),
-            "recognised as": lambda r: " ".join(
-                "new" if x["library_skill"] is None else str(x["library_skill"])
-                for x in r["segments"]),
-            "rate": lambda r: f"{r['recognition_rate']:.0%}", "all": "all_recognised",
-            "estimated segments": lambda r: len(r["estimated_segments"]),
-            "all estimated": "estimated_all_recognised", "wall s": "wall_time_s",
-        })  # fmt: skip
-        report.paragraph(
-            "*Estimated segments*, the stricter view: every estimated segment (fragments at a "
-            "boundary too) against the true step covering most of its rows; all recognised in "
-            f"{variant['seeds_all_estimated_recognised']} of {len(variant['runs'])} seeds."
-        )
-        if name in results["figures"]:
-            report.figure(out / results["figures"][name], f"Library '{name}': by seed")
+        _variant_section(report, name, variant, results["figures"].get(name))
     report.timings(timer)
     return report.write()
+
+
+def _variant_section(
+    report: MarkdownReport, name: str, variant: Mapping[str, Any], figure: str | None
+) -> None:
+    """One library variant: its skills, the per-seed recognition table, its figure."""
+    report.heading(f"Library `{name}`")
+    skills = ", ".join(f"{s['id']} {s['name']} ({s['steps']} steps)"
+                       for s in variant["library"]["skills"])  # fmt: skip
+    report.paragraph(
+        f"Library skills: {skills}. Expected skill per step: "
+        + ", ".join(
+            f"{k} -> {'/'.join(map(str, v))}" for k, v in variant["library"]["expected"].items()
+        )
+        + f". **Every segment recognised in {variant['seeds_all_recognised']} of "
+        f"{len(variant['runs'])} seeds; {variant['recognition_rate']:.0%} of all segments.**"
+    )
+    report.records(variant["runs"], {
+        "seed": "seed_index", "segments": lambda r: len(r["segments"]),
+        "expected": lambda r: " ".join("/".join(map(str, x["expected_skills"]))
+                                       for x in r["segments"]),
+        "recognised as": lambda r: " ".join(
+            "new" if x["library_skill"] is None else str(x["library_skill"])
+            for x in r["segments"]),
+        "rate": lambda r: f"{r['recognition_rate']:.0%}", "all": "all_recognised",
+        "estimated segments": lambda r: len(r["estimated_segments"]),
+        "all estimated": "estimated_all_recognised", "wall s": "wall_time_s",
+    })  # fmt: skip
+    report.paragraph(
+        "*Estimated segments*, the stricter view: every estimated segment (fragments at a "
+        "boundary too) against the true step covering most of its rows; all recognised in "
+        f"{variant['seeds_all_estimated_recognised']} of {len(variant['runs'])} seeds."
+    )
+    if figure is not None:
+        report.figure(report.directory / figure, f"Library '{name}': by seed")

@@ -36,10 +36,10 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from demoskill._atomic import atomic_path
 from demoskill.demo import POSITION_CHANNELS, QUATERNION_CHANNELS, Demonstration
 from demoskill.exceptions import SegmentationError
 from demoskill.segment.result import Segmentation
+from demoskill.viz._save import save_figure
 
 #: Line colours and styles of the data channels (greys, so they never look like a skill).
 CHANNEL_COLORS = ("0.05", "0.6", "0.05", "0.6")
@@ -233,9 +233,7 @@ def plot_segmentation(
         bar.set_xlim(_edges(times)[0], _edges(times)[-1])
     _legend(fig, colors, any(len(e) for e in events))
     if path is not None:
-        suffix = os.fspath(path).rsplit(".", 1)[-1] if "." in os.fspath(path) else "png"
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=100, format=suffix)
+        save_figure(fig, path, dpi=100)
     return fig
 
 

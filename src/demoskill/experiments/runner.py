@@ -1,7 +1,7 @@
 """What every experiment runs the same way: worker processes, demonstrations, replay trials,
 settings checks and the run's bookkeeping.
 
-- :func:`worker_pool` / :func:`parallel_map`: worker processes forked from a clean fork server
+- :func:`worker_context` / :func:`parallel_map`: worker processes forked from a clean fork server
   (no threads or OpenGL context inherited, so rendering works in them), results in input order;
   every job is deterministic, so results do not depend on the number of workers.
 - :func:`demonstrate`: the scripted demonstrator's raw recordings (and optionally the frames of
@@ -15,7 +15,6 @@ settings checks and the run's bookkeeping.
 
 from __future__ import annotations
 
-import concurrent.futures
 import json
 import multiprocessing
 import os
@@ -32,6 +31,7 @@ import numpy as np
 from demoskill import __version__
 from demoskill._atomic import write_text_atomic
 from demoskill._json import jsonable
+from demoskill._parallel import executor
 from demoskill.exceptions import DemoskillError, SimulationError
 from demoskill.experiments.report import StageTimer, load_average
 
@@ -47,8 +47,8 @@ _WORKER: dict[str, Any] = {}
 
 
 # -- processes --------------------------------------------------------------------------------
-def worker_pool(jobs: int, **kwargs: Any) -> concurrent.futures.ProcessPoolExecutor:
-    """A pool of ``jobs`` worker processes forked from a clean fork server.
+def worker_context() -> Any:
+    """The start method of the experiments' worker processes: forked from a clean fork server.
 
     The workers inherit no threads and no OpenGL/EGL context from the calling process (forking
     a process that has rendered can break the child's renderer), and they start quickly because
@@ -58,9 +58,8 @@ def worker_pool(jobs: int, **kwargs: Any) -> concurrent.futures.ProcessPoolExecu
     if "forkserver" in multiprocessing.get_all_start_methods():
         context = multiprocessing.get_context("forkserver")
         context.set_forkserver_preload(PRELOAD)
-    else:  # pragma: no cover - Windows
-        context = multiprocessing.get_context("spawn")
-    return concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=context, **kwargs)
+        return context
+    return multiprocessing.get_context("spawn")  # pragma: no cover - Windows
 
 
 def parallel_map(
@@ -81,7 +80,9 @@ def parallel_map(
             if on_done:
                 on_done(results[-1])
         return results
-    with worker_pool(min(jobs, len(items)), initializer=initializer, initargs=initargs) as pool:
+    workers = min(jobs, len(items))
+    with executor(workers, initializer=initializer, initargs=initargs,
+                  mp_context=worker_context()) as pool:  # fmt: skip
         results = []
         for result in pool.map(fn, items, chunksize=1):
             results.append(result)

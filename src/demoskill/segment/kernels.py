@@ -1,15 +1,11 @@
 """The sampler's hot loops as small numba kernels, each with a plain NumPy reference.
 
 - :func:`ar_log_likelihoods`: ``L[t, k] = log N(y_t; A_k x_t, Σ_k)`` for every step and skill.
-- :func:`forward_filter`: the HMM forward recursion in normalised (log-space) form; returns
-  the filtered marginals and the log normalisers whose sum is ``log p(y_{1:T})``.
-- :func:`forward_log_likelihood`: the same total for a demo's active skills, straight from
-  the full likelihood matrix and the demo's transition weights ``η`` (used by every feature
-  flip and birth, so it avoids any copy).
-- :func:`backward_sample`: the backward pass of forward-filtering backward-sampling (FFBS).
 - :func:`accumulate_stats`: per-skill sufficient statistics from a label vector.
 - :func:`log_marginal`: the MNIW marginal likelihood from raw statistics.
 - :func:`sequential_allocation`: the split proposal of the split-merge move.
+
+The forward passes of the HMM are in :mod:`demoskill.segment.forward`.
 
 Random numbers come in as uniform arrays drawn by NumPy, so kernels hold no random state and
 results are reproducible from the chain's Generator. The ``*_numpy`` functions are the
@@ -22,6 +18,8 @@ import math
 
 import numba
 import numpy as np
+
+from demoskill.exceptions import SegmentationError
 
 _LOG_2PI = math.log(2.0 * math.pi)
 _LOG_PI = math.log(math.pi)
@@ -75,36 +73,55 @@ def _block_log_densities(W: np.ndarray, logdet: np.ndarray, D: int) -> np.ndarra
     return out
 
 
-def ar_log_likelihoods(
-    Y: np.ndarray, X: np.ndarray, A: np.ndarray, L_sigma: np.ndarray
-) -> np.ndarray:
-    r"""``out[t, k] = log N(Y[t]; A[k] X[t], L_k L_kᵀ)``.
+#: Rows per block of the likelihood matrix: bounds the whitened residuals kept in memory.
+ROW_BLOCK = 8192
+
+
+def ar_log_likelihoods(design: np.ndarray, A: np.ndarray, L_sigma: np.ndarray) -> np.ndarray:
+    r"""``out[t, k] = log N(y_t; A_k x_t, L_k L_kᵀ)`` from the design matrix ``[Y X]``.
 
     Whitened residuals of all skills come from one matrix product,
     :math:`w_{tk} = L_k^{-1}(y_t - A_k x_t) = [L_k^{-1}, -L_k^{-1}A_k]\,[y_t; x_t]`, and
-    :math:`\log N = -\tfrac{D}{2}\log 2\pi - \log|L_k| - \tfrac12 \|w_{tk}\|^2`.
+    :math:`\log N = -\tfrac{D}{2}\log 2\pi - \log|L_k| - \tfrac12 \|w_{tk}\|^2`; the product
+    runs over blocks of :data:`ROW_BLOCK` rows so memory stays linear in ``T K``.
 
     Parameters
     ----------
-    Y : (T, D), X : (T, D r), A : (K, D, D r), L_sigma : (K, D, D) lower Cholesky factors.
+    design : (T, D + D r) the rows ``[y_t, x_t]`` (``ARData.design``). A : (K, D, D r).
+    L_sigma : (K, D, D) lower Cholesky factors of the innovation covariances.
 
     Returns
     -------
     ndarray, shape (T, K)
     """
-    D = Y.shape[1]
-    if A.shape[0] == 0:
-        return np.zeros((Y.shape[0], 0))
+    T = design.shape[0]
+    K, D = A.shape[0], A.shape[1]
+    if K == 0:
+        return np.zeros((T, 0))
     B, logdet = _whitening_maps(np.ascontiguousarray(A), np.ascontiguousarray(L_sigma))
-    # one product with the stacked [Y X] is ~6x faster than two with the halves of B
-    W = np.hstack([Y, X]) @ B
-    return _block_log_densities(W, logdet, D)
+    if T <= ROW_BLOCK:
+        return _block_log_densities(design @ B, logdet, D)
+    out = np.empty((T, K))
+    for start in range(0, T, ROW_BLOCK):
+        rows = slice(start, min(start + ROW_BLOCK, T))
+        out[rows] = _block_log_densities(design[rows] @ B, logdet, D)
+    return out
+
+
+@_jit
+def skill_log_densities(design: np.ndarray, A: np.ndarray, L_sigma: np.ndarray) -> np.ndarray:
+    """``(T,)``: :math:`\\log N(y_t; A x_t, L L^T)` of one skill ``(A, L_sigma)`` for the rows
+    of ``design = [Y X]`` (a birth's new column): one product with its whitening map."""
+    D, Dr = A.shape
+    B, logdet = _whitening_maps(A.reshape(1, D, Dr), L_sigma.reshape(1, D, D))
+    W = np.dot(design, B)
+    return _block_log_densities(W, logdet, D)[:, 0]
 
 
 def ar_log_likelihoods_numpy(
     Y: np.ndarray, X: np.ndarray, A: np.ndarray, L_sigma: np.ndarray
 ) -> np.ndarray:
-    """NumPy reference of :func:`ar_log_likelihoods`."""
+    """NumPy reference of :func:`ar_log_likelihoods` (from ``Y`` and ``X``, skill by skill)."""
     from scipy.linalg import solve_triangular
 
     out = np.empty((Y.shape[0], A.shape[0]))
@@ -116,359 +133,43 @@ def ar_log_likelihoods_numpy(
     return out
 
 
-# -- forward filtering -----------------------------------------------------------------------
-@_jit
-def forward_filter(log_lik: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Normalised forward recursion with a uniform initial distribution.
-
-    .. math::
-
-        \\hat\\alpha_1 \\propto \\tfrac{1}{K} p(y_1|k), \\quad
-        \\hat\\alpha_t(k) \\propto \\textstyle\\sum_j \\hat\\alpha_{t-1}(j) P_{jk}\\, p(y_t|k),
-        \\quad \\log p(y_{1:T}) = \\sum_t \\log c_t
-
-    Parameters
-    ----------
-    log_lik : (T, K) log emission densities. trans : (K, K) row-stochastic.
-
-    Returns
-    -------
-    alpha : (T, K) filtered marginals :math:`p(z_t | y_{1:t})`.
-    log_norm : (T,) the log normalisers :math:`\\log c_t`.
-    """
-    T, K = log_lik.shape
-    alpha = np.empty((T, K))
-    log_norm = np.empty(T)
-    lik = np.empty(K)
-    for t in range(T):
-        m = log_lik[t, 0]
-        for k in range(1, K):
-            if log_lik[t, k] > m:
-                m = log_lik[t, k]
-        for k in range(K):
-            lik[k] = math.exp(log_lik[t, k] - m)
-        total = 0.0
-        for k in range(K):
-            if t == 0:
-                pred = 1.0 / K
-            else:
-                pred = 0.0
-                for j in range(K):
-                    pred += alpha[t - 1, j] * trans[j, k]
-            alpha[t, k] = pred * lik[k]
-            total += alpha[t, k]
-        for k in range(K):
-            alpha[t, k] /= total
-        log_norm[t] = math.log(total) + m
-    return alpha, log_norm
-
-
-def forward_filter_numpy(log_lik: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """NumPy reference of :func:`forward_filter` (log-sum-exp recursion, then normalised)."""
-    from scipy.special import logsumexp
-
-    T, K = log_lik.shape
-    log_trans = np.log(trans)
-    log_alpha = np.empty((T, K))  # unnormalised log p(y_{1:t}, z_t)
-    log_alpha[0] = -np.log(K) + log_lik[0]
-    for t in range(1, T):
-        log_alpha[t] = logsumexp(log_alpha[t - 1][:, None] + log_trans, axis=0) + log_lik[t]
-    log_evidence = logsumexp(log_alpha, axis=1)
-    alpha = np.exp(log_alpha - log_evidence[:, None])
-    log_norm = np.diff(np.concatenate([[0.0], log_evidence]))
-    return alpha, log_norm
-
-
-@_jit
-def transition_matrix(eta: np.ndarray, active: np.ndarray) -> np.ndarray:
-    """Row-normalised ``η[active][:, active]``: the demo's transition matrix π."""
-    Ka = active.shape[0]
-    P = np.empty((Ka, Ka))
-    for a in range(Ka):
-        s = 0.0
-        for b in range(Ka):
-            P[a, b] = eta[active[a], active[b]]
-            s += P[a, b]
-        for b in range(Ka):
-            P[a, b] /= s
-    return P
-
-
-@_jit
-def forward_log_likelihood(log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray) -> float:
-    """:math:`\\log p(y^{(i)} | F, \\theta, \\eta)` over the active skills, z marginalised.
-
-    Parameters
-    ----------
-    log_lik : (T, K) the demo's rows of the likelihood matrix (all skills).
-    eta : (K, K) the demo's transition weights. active : (K_i,) skill indices.
-    """
-    T = log_lik.shape[0]
-    Ka = active.shape[0]
-    P = transition_matrix(eta, active)
-    prev = np.empty(Ka)
-    cur = np.empty(Ka)
-    total_log = 0.0
-    for t in range(T):
-        m = log_lik[t, active[0]]
-        for a in range(1, Ka):
-            v = log_lik[t, active[a]]
-            if v > m:
-                m = v
-        total = 0.0
-        for b in range(Ka):
-            if t == 0:
-                pred = 1.0 / Ka
-            else:
-                pred = 0.0
-                for a in range(Ka):
-                    pred += prev[a] * P[a, b]
-            cur[b] = pred * math.exp(log_lik[t, active[b]] - m)
-            total += cur[b]
-        for b in range(Ka):
-            prev[b] = cur[b] / total
-        total_log += math.log(total) + m
-    return total_log
-
-
-@_jit
-def scaled_likelihoods(log_lik: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``lik[t, k] = exp(log_lik[t, k] - shift[t])`` with ``shift[t] = max_k log_lik[t, k]``."""
-    T, K = log_lik.shape
-    lik = np.empty((T, K))
-    shift = np.empty(T)
-    for t in range(T):
-        m = -np.inf
-        for k in range(K):
-            if log_lik[t, k] > m:
-                m = log_lik[t, k]
-        shift[t] = m
-        for k in range(K):
-            lik[t, k] = math.exp(log_lik[t, k] - m)
-    return lik, shift
-
-
-@_jit
-def forward_log_likelihood_scaled(
-    lik: np.ndarray, shift: np.ndarray, log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray
-) -> float:
-    """:func:`forward_log_likelihood` from precomputed :func:`scaled_likelihoods`.
-
-    Saves the exponentials of every flip; a step where the owned skills' scaled densities
-    underflow is redone from ``log_lik`` with its own shift, so the result is the same.
-    """
-    T = lik.shape[0]
-    Ka = active.shape[0]
-    P = transition_matrix(eta, active)
-    prev = np.empty(Ka)
-    cur = np.empty(Ka)
-    total_log = 0.0
-    for t in range(T):
-        # prediction row by row of P: the inner loop is contiguous and vectorises
-        if t == 0:
-            for b in range(Ka):
-                cur[b] = 1.0 / Ka
-        else:
-            for b in range(Ka):
-                cur[b] = 0.0
-            for a in range(Ka):
-                pa = prev[a]
-                for b in range(Ka):
-                    cur[b] += pa * P[a, b]
-        total = 0.0
-        for b in range(Ka):
-            cur[b] *= lik[t, active[b]]
-            total += cur[b]
-        m = shift[t]
-        if not total > 1e-280:
-            m = log_lik[t, active[0]]
-            for a in range(1, Ka):
-                if log_lik[t, active[a]] > m:
-                    m = log_lik[t, active[a]]
-            total = 0.0
-            for b in range(Ka):
-                if t == 0:
-                    pred = 1.0 / Ka
-                else:
-                    pred = 0.0
-                    for a in range(Ka):
-                        pred += prev[a] * P[a, b]
-                cur[b] = pred * math.exp(log_lik[t, active[b]] - m)
-                total += cur[b]
-        for b in range(Ka):
-            prev[b] = cur[b] / total
-        total_log += math.log(total) + m
-    return total_log
-
-
-@_jit
-def shared_flips(
-    lik: np.ndarray,
-    shift: np.ndarray,
-    log_lik: np.ndarray,
-    eta: np.ndarray,
-    owned: np.ndarray,
-    m_other: np.ndarray,
-    denom: float,
-    log_u: np.ndarray,
-    first: int,
-) -> float:
-    r"""All shared-feature MH flips of one demo, in skill order; edits ``owned`` in place.
-
-    For each skill ``k >= first`` owned by ``m = m_other[k] > 0`` other demos (never the
-    demo's last skill), propose :math:`f_k \to 1 - f_k` and accept when
-    :math:`\log u_k < \pm\log\frac{\text{denom} - m}{m} + \Delta \log p(y | F, \theta,
-    \eta)` (``+`` for 1 -> 0), the likelihood by :func:`forward_log_likelihood_scaled`.
-
-    Parameters
-    ----------
-    lik, shift, log_lik : the demo's rows of :func:`scaled_likelihoods` and of the log
-        likelihoods, (T, K), (T,), (T, K).
-    eta : (K, K) the demo's transition weights. owned : (K,) bool, the demo's features.
-    m_other : (K,) owners among the other demos. denom : ``N + c - 1``.
-    log_u : (K,) logs of uniforms. first : skills below it are never flipped (known skills).
-
-    Returns
-    -------
-    float
-        The demo's log likelihood under the final ``owned``.
-    """
-    K = owned.shape[0]
-    active = np.empty(K, dtype=np.int64)
-    n = 0
-    for j in range(K):
-        if owned[j]:
-            active[n] = j
-            n += 1
-    ll = forward_log_likelihood_scaled(lik, shift, log_lik, eta, active[:n])
-    for k in range(first, K):
-        m = m_other[k]
-        if m <= 0:
-            continue
-        was = owned[k]
-        if was and n == 1:
-            continue
-        owned[k] = not was
-        n_new = 0
-        for j in range(K):
-            if owned[j]:
-                active[n_new] = j
-                n_new += 1
-        ll_new = forward_log_likelihood_scaled(lik, shift, log_lik, eta, active[:n_new])
-        log_prior = math.log((denom - m) / m)
-        log_a = (log_prior if was else -log_prior) + ll_new - ll
-        if log_u[k] < log_a:
-            ll = ll_new
-            n = n_new
-        else:
-            owned[k] = was
-    return ll
-
-
-def shared_flips_numpy(
-    log_lik: np.ndarray,
-    eta: np.ndarray,
-    owned: np.ndarray,
-    m_other: np.ndarray,
-    denom: float,
-    log_u: np.ndarray,
-    first: int,
-) -> float:
-    """NumPy reference of :func:`shared_flips` (from the log likelihoods directly)."""
-    ll = forward_log_likelihood_numpy(log_lik, eta, np.flatnonzero(owned))
-    for k in range(first, owned.shape[0]):
-        m = m_other[k]
-        if m <= 0 or (owned[k] and owned.sum() == 1):
-            continue
-        was = bool(owned[k])
-        owned[k] = not was
-        ll_new = forward_log_likelihood_numpy(log_lik, eta, np.flatnonzero(owned))
-        log_prior = np.log((denom - m) / m)
-        if log_u[k] < (log_prior if was else -log_prior) + ll_new - ll:
-            ll = ll_new
-        else:
-            owned[k] = was
-    return float(ll)
-
-
-def forward_log_likelihood_numpy(log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray) -> float:
-    """NumPy reference of :func:`forward_log_likelihood`."""
-    sub = eta[np.ix_(active, active)]
-    trans = sub / sub.sum(axis=1, keepdims=True)
-    _, log_norm = forward_filter_numpy(log_lik[:, active], trans)
-    return float(log_norm.sum())
-
-
-# -- backward sampling -----------------------------------------------------------------------
-@_jit
-def backward_sample(alpha: np.ndarray, trans: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Draw :math:`z_{1:T} \\sim p(z | y)` backwards from the filtered marginals.
-
-    :math:`z_T \\sim \\hat\\alpha_T`, then :math:`p(z_t = j | z_{t+1}, y_{1:t}) \\propto
-    \\hat\\alpha_t(j) P_{j z_{t+1}}`. ``u`` are ``T`` uniforms in [0, 1); a draw is the first
-    index whose cumulative weight exceeds ``u_t`` times the total.
-    """
-    T, K = alpha.shape
-    z = np.empty(T, dtype=np.int64)
-    w = np.empty(K)
-    for t in range(T - 1, -1, -1):
-        total = 0.0
-        for j in range(K):
-            w[j] = alpha[t, j] if t == T - 1 else alpha[t, j] * trans[j, z[t + 1]]
-            total += w[j]
-        target = u[t] * total
-        acc = 0.0
-        pick = K - 1
-        for j in range(K):
-            acc += w[j]
-            if acc > target:
-                pick = j
-                break
-        z[t] = pick
-    return z
-
-
-def backward_sample_numpy(alpha: np.ndarray, trans: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """NumPy reference of :func:`backward_sample`."""
-    T, K = alpha.shape
-    z = np.empty(T, dtype=np.int64)
-    for t in range(T - 1, -1, -1):
-        w = alpha[t] if t == T - 1 else alpha[t] * trans[:, z[t + 1]]
-        c = np.cumsum(w)
-        z[t] = min(int(np.searchsorted(c, u[t] * c[-1], side="right")), K - 1)
-    return z
-
-
 # -- sufficient statistics -------------------------------------------------------------------
 @_jit
 def accumulate_stats(
-    Y: np.ndarray, X: np.ndarray, z: np.ndarray, K: int
+    design: np.ndarray, z: np.ndarray, K: int, D: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per-skill ``Σ x xᵀ`` (K, Dr, Dr), ``Σ y xᵀ`` (K, D, Dr), ``Σ y yᵀ`` (K, D, D), ``n`` (K,).
 
-    Steps with ``z[t] < 0`` are skipped.
+    The rows of ``design = [Y X]`` are grouped by skill (a counting sort; steps with
+    ``z[t] < 0`` are skipped) and each group's Gram matrix :math:`W_k^T W_k` is one BLAS
+    product, whose blocks are the three sums.
     """
-    T, D = Y.shape
-    Dr = X.shape[1]
+    T, W = design.shape
+    n = np.zeros(K)
+    for t in range(T):
+        if z[t] >= 0:
+            n[z[t]] += 1.0
+    start = np.zeros(K + 1, dtype=np.int64)
+    for k in range(K):
+        start[k + 1] = start[k] + int(n[k])
+    fill = start[:K].copy()
+    grouped = np.empty((start[K], W))
+    for t in range(T):
+        k = z[t]
+        if k >= 0:
+            grouped[fill[k]] = design[t]
+            fill[k] += 1
+    Dr = W - D
     Sxx = np.zeros((K, Dr, Dr))
     Syx = np.zeros((K, D, Dr))
     Syy = np.zeros((K, D, D))
-    n = np.zeros(K)
-    for t in range(T):
-        k = z[t]
-        if k < 0:
-            continue
-        n[k] += 1.0
-        for a in range(Dr):
-            xa = X[t, a]
-            for b in range(Dr):
-                Sxx[k, a, b] += xa * X[t, b]
-        for a in range(D):
-            ya = Y[t, a]
-            for b in range(Dr):
-                Syx[k, a, b] += ya * X[t, b]
-            for b in range(D):
-                Syy[k, a, b] += ya * Y[t, b]
+    for k in range(K):
+        if start[k + 1] > start[k]:
+            rows = grouped[start[k] : start[k + 1]]
+            G = np.dot(rows.T, rows)
+            Syy[k] = G[:D, :D]
+            Syx[k] = G[:D, D:]
+            Sxx[k] = G[D:, D:]
     return Sxx, Syx, Syy, n
 
 
@@ -571,11 +272,13 @@ def _chol_rank1_update(L: np.ndarray, v: np.ndarray) -> None:
     n = L.shape[0]
     for k in range(n):
         r = math.sqrt(L[k, k] * L[k, k] + v[k] * v[k])
-        c = r / L[k, k]
-        s = v[k] / L[k, k]
+        inv_diag = 1.0 / L[k, k]
+        c = r * inv_diag
+        s = v[k] * inv_diag
+        inv_c = 1.0 / c
         L[k, k] = r
         for i in range(k + 1, n):
-            L[i, k] = (L[i, k] + s * v[i]) / c
+            L[i, k] = (L[i, k] + s * v[i]) * inv_c
             v[i] = c * v[i] - s * L[i, k]
 
 
@@ -601,7 +304,7 @@ def _backward_subst_t(L: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
 
 
 @_jit
-def _predictive(Lxx, Mn, LS, n, nu0, y, x, w, e, u):
+def _predictive(Lxx, Mn, LS, half_logdet, lg_diff, nu0, n, y, x, w, e, u):
     r"""Log predictive density (matrix-t) of ``y`` given ``x`` and one cluster's posterior.
 
     .. math::
@@ -611,8 +314,9 @@ def _predictive(Lxx, Mn, LS, n, nu0, y, x, w, e, u):
         + \log\Gamma(\tfrac{\nu_0 + n + 1}{2}) - \log\Gamma(\tfrac{\nu_0 + n + 1 - D}{2}),
 
     :math:`h = x^T S_{xx}^{-1} x`, :math:`e = y - M_n x`, :math:`q = e^T S_n^{-1} e`. It is
-    the increment of :func:`log_marginal` when the step joins the cluster. Leaves ``w =
-    L_{xx}^{-1} x`` and ``e`` in the work arrays.
+    the increment of :func:`log_marginal` when the step joins the cluster. ``half_logdet`` is
+    :math:`\tfrac12\log|S_n|` and ``lg_diff`` the difference of the two log-gammas (both kept
+    by the caller). Leaves ``w = L_{xx}^{-1} x`` and ``e`` in the work arrays.
     """
     D = y.shape[0]
     Dr = x.shape[0]
@@ -627,38 +331,41 @@ def _predictive(Lxx, Mn, LS, n, nu0, y, x, w, e, u):
         e[d] = acc
     _forward_subst(LS, e, u)
     q = 0.0
-    half_logdet = 0.0
     for d in range(D):
         q += u[d] * u[d]
-        half_logdet += math.log(LS[d, d])
     a = nu0 + n + 1.0
     return (
         -0.5 * D * _LOG_PI
         - 0.5 * D * math.log1p(h)
         - 0.5 * a * math.log1p(q / (1.0 + h))
         - half_logdet
-        + math.lgamma(0.5 * a)
-        - math.lgamma(0.5 * (a - D))
+        + lg_diff
     ), h
 
 
 @_jit
-def _absorb(Lxx, Mn, LS, x, w, e, h, g, v):
-    """Add a step to a cluster: rank-one updates of ``S_xx``, ``M_n`` and ``S_n``."""
+def _absorb(Lxx, Mn, LS, x, w, e, h, g, v, ve) -> float:
+    r"""Add a step to a cluster: rank-one updates of ``S_xx``, ``M_n`` and ``S_n``; returns
+    the new :math:`\tfrac12\log|S_n|`."""
     D = e.shape[0]
     Dr = x.shape[0]
     _backward_subst_t(Lxx, w, g)  # g = S_xx^{-1} x
+    inv = 1.0 / (1.0 + h)
     for d in range(D):
+        ed = e[d] * inv
         for j in range(Dr):
-            Mn[d, j] += e[d] * g[j] / (1.0 + h)
+            Mn[d, j] += ed * g[j]
     for j in range(Dr):
         v[j] = x[j]
-    _chol_rank1_update(Lxx, v[:Dr])
-    scale = 1.0 / math.sqrt(1.0 + h)
-    ve = np.empty(D)
+    _chol_rank1_update(Lxx, v)
+    scale = math.sqrt(inv)
     for d in range(D):
         ve[d] = e[d] * scale
     _chol_rank1_update(LS, ve)
+    half_logdet = 0.0
+    for d in range(D):
+        half_logdet += math.log(LS[d, d])
+    return half_logdet
 
 
 @_jit
@@ -738,16 +445,27 @@ def sequential_allocation(
     work_u = np.empty(D)
     g = np.empty(Dr)
     v = np.empty(Dr)
+    ve = np.empty(D)
     log_marg = np.zeros(2)
     labels = np.full(n_steps, -1, dtype=np.int64)
+    # half log-determinants of S_n, and the log-gamma differences by cluster size
+    half_logdet = np.zeros(2)
+    for c in range(2):
+        for d in range(D):
+            half_logdet[c] += math.log(chol_S0[d, d])
+    lg_diff = np.empty(n_steps + 1)
+    for k in range(n_steps + 1):
+        a = nu0 + k + 1.0
+        lg_diff[k] = math.lgamma(0.5 * a) - math.lgamma(0.5 * (a - D))
     for s in range(n_steps):
         c = fixed[s]
         if c >= 0:
             row = steps[s]
-            lp, h = _predictive(Lxx[c], Mn[c], LS[c], ns[c], nu0, Y[row], X[row], w[c], e[c],
-                                work_u)  # fmt: skip
+            nc = int(ns[c])
+            lp, h = _predictive(Lxx[c], Mn[c], LS[c], half_logdet[c], lg_diff[nc], nu0, ns[c],
+                                Y[row], X[row], w[c], e[c], work_u)  # fmt: skip
             log_marg[c] += lp
-            _absorb(Lxx[c], Mn[c], LS[c], X[row], w[c], e[c], h, g, v)
+            half_logdet[c] = _absorb(Lxx[c], Mn[c], LS[c], X[row], w[c], e[c], h, g, v, ve)
             _add_step(Sxx, Syx, Syy, ns, c, Y[row], X[row])
     counts = np.zeros((2, 2))
     log_q = 0.0
@@ -764,7 +482,8 @@ def sequential_allocation(
             c = fixed[s]
         else:
             for c2 in range(2):
-                lps[c2], hs[c2] = _predictive(Lxx[c2], Mn[c2], LS[c2], ns[c2], nu0, Y[row],
+                lps[c2], hs[c2] = _predictive(Lxx[c2], Mn[c2], LS[c2], half_logdet[c2],
+                                              lg_diff[int(ns[c2])], nu0, ns[c2], Y[row],
                                               X[row], w[c2], e[c2], work_u)  # fmt: skip
                 logw[c2] = lps[c2]
                 if prev >= 0:
@@ -777,7 +496,7 @@ def sequential_allocation(
                 c = 0 if u[s] < math.exp(logw[0] - lse) else 1
             log_q += logw[c] - lse
             log_marg[c] += lps[c]
-            _absorb(Lxx[c], Mn[c], LS[c], X[row], w[c], e[c], hs[c], g, v)
+            half_logdet[c] = _absorb(Lxx[c], Mn[c], LS[c], X[row], w[c], e[c], hs[c], g, v, ve)
             _add_step(Sxx, Syx, Syy, ns, c, Y[row], X[row])
         labels[s] = c
         if prev >= 0:
@@ -829,8 +548,15 @@ def mniw_posterior(
         _backward_subst_t(L, W[:, d].copy(), g)
         for j in range(Dr):
             Mn[d, j] = g[j]
-    S = S0 + Syy + MKM - W.T @ W
-    S = 0.5 * (S + S.T)
+    S = np.empty((D, D))
+    for a in range(D):
+        for b in range(a + 1):
+            acc = S0[a, b] + Syy[a, b] + MKM[a, b]
+            for p in range(Dr):
+                acc -= W[p, a] * W[p, b]
+            # symmetric by construction: the lower triangle mirrored
+            S[a, b] = acc
+            S[b, a] = acc
     return Mn, L, _cholesky(S), nu0 + n
 
 
@@ -857,8 +583,14 @@ def mniw_draw(
             B[i, j] = lower_normals[idx]
             idx += 1
     Gt = _lower_solve_matrix(B, L_S.T.copy())  # B^{-1} L_S^T = G^T
-    Sigma = Gt.T @ Gt
-    Sigma = 0.5 * (Sigma + Sigma.T)
+    Sigma = np.empty((D, D))
+    for a in range(D):
+        for b in range(a + 1):
+            acc = 0.0
+            for p in range(D):
+                acc += Gt[p, a] * Gt[p, b]
+            Sigma[a, b] = acc
+            Sigma[b, a] = acc
     L_sigma = _cholesky(Sigma)
     ZL = np.empty((D, Dr))
     v = np.empty(Dr)
@@ -866,7 +598,12 @@ def mniw_draw(
         _backward_subst_t(L_K, Z[d].copy(), v)
         for j in range(Dr):
             ZL[d, j] = v[j]
-    A = Mn + L_sigma @ ZL
+    A = Mn.copy()
+    for d in range(D):
+        for p in range(d + 1):  # L_sigma is lower triangular
+            ld = L_sigma[d, p]
+            for j in range(Dr):
+                A[d, j] += ld * ZL[p, j]
     return A, Sigma, L_sigma
 
 
@@ -888,7 +625,13 @@ def mniw_log_density(
     for j in range(Dr):
         logdet_K += 2.0 * math.log(L_K[j, j])
     W = _lower_solve_matrix(L_sigma, L_S)
-    R = _lower_solve_matrix(L_sigma, (A - M) @ L_K)
+    AM_LK = np.zeros((D, Dr))  # (A - M) L_K, L_K lower triangular
+    for d in range(D):
+        for p in range(Dr):
+            v = A[d, p] - M[d, p]
+            for j in range(p + 1):
+                AM_LK[d, j] += v * L_K[p, j]
+    R = _lower_solve_matrix(L_sigma, AM_LK)
     log_iw = (
         0.5 * nu * logdet_S
         - 0.5 * nu * D * math.log(2.0)
@@ -905,11 +648,17 @@ def mniw_log_density(
 def log_modes_collapsed(
     z: np.ndarray, active: np.ndarray, K: int, alpha: float, kappa: float
 ) -> float:
-    """:math:`\\log p(z | F_i, \\alpha, \\kappa)`, transitions integrated out (see densities)."""
+    """:math:`\\log p(z | F_i, \\alpha, \\kappa)`, transitions integrated out (see densities).
+
+    Raises ``SegmentationError`` when ``z`` uses a skill outside ``active``.
+    """
     Ka = active.shape[0]
     pos = np.full(K, -1, dtype=np.int64)
     for a in range(Ka):
         pos[active[a]] = a
+    for t in range(z.shape[0]):
+        if z[t] < 0 or z[t] >= K or pos[z[t]] < 0:
+            raise SegmentationError("modes use a skill outside the demo's active skills")
     counts = np.zeros((Ka, Ka))
     for t in range(z.shape[0] - 1):
         counts[pos[z[t]], pos[z[t + 1]]] += 1.0

@@ -2,31 +2,33 @@
 
     demoskill experiment pick-place --out DIR [--random N] [--seed S] [--chains C] [--iters I]
                                     [--jobs J] [--segmentation bparhmm|truth] [--quiet]
+    demoskill experiment whiteboard --out DIR [--random N] [--robust-runs R] [...]
+    demoskill experiment stack --out DIR [--random N] [--seed S] [--chains C] [--iters I] [...]
     demoskill experiment library --out DIR [--seeds 10] [--seed S] [--chains C] [--iters I]
                                  [--jobs J] [--grouping motion|oracle]
                                  [--variants given learned] [--exp1 DIR] [--quiet]
 
 Each experiment is a sub-command of ``experiment`` with its own options; it writes
-``DIR/results.json``, ``DIR/report.md`` and its figures, and prints one line per stage on
+``DIR/results.json``, ``DIR/report.md``, its figures and videos, and prints one line per stage on
 standard error (nothing with ``--quiet``).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 
+from demoskill.cli._common import add_jobs_and_seed, seed_int
 from demoskill.cli._common import positive_int as _positive_int
 
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0; got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0; got {value}")
-    return value
+#: The experiments on a simulated task (:class:`demoskill.experiments.protocol.
+#: TaskExperiment`): sub-command -> the module, its run function and its own options.
+TASK_EXPERIMENTS = {
+    "pick-place": ("demoskill.experiments.pickplace", "run_pick_place", ("segmentation",)),
+    "whiteboard": ("demoskill.experiments.whiteboard", "run_whiteboard", ("robust_runs",)),
+    "stack": ("demoskill.experiments.stack", "run_stack", ()),
+}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -39,19 +41,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _register_pick_place(experiments)
     _register_whiteboard(experiments)
     _register_library(experiments)
+    _register_stack(experiments)
 
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
     """Options every experiment takes."""
     parser.add_argument("--out", required=True, metavar="DIR", help="folder for the results")
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    parser.add_argument(
-        "--jobs",
-        type=_positive_int,
-        default=None,
-        help=f"worker processes (default: the CPU count, {os.cpu_count()})",
-    )
+    add_jobs_and_seed(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def _add_video(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--no-video",
+        dest="video",
+        action="store_false",
+        help="no videos (rendering is slow on a machine without a GPU)",
+    )
 
 
 def _add_sampling(
@@ -61,7 +67,7 @@ def _add_sampling(
     if random is not None:
         parser.add_argument(
             "--random",
-            type=_count,
+            type=seed_int,
             default=random,
             metavar="N",
             help=f"random novel scenes ({random})",
@@ -74,58 +80,76 @@ def _add_sampling(
     )
 
 
-def _register_pick_place(experiments: argparse._SubParsersAction) -> None:
-    parser = experiments.add_parser(
-        "pick-place",
-        help="Experiment 1: pick and place learned from 5 demonstrations",
-        description="Experiment 1 of Niekum et al. (2012): learn pick and place from 5 "
-        "scripted demonstrations (segmentation, frames, DMPs) and replay it with physics in "
-        "5 fixed and N random novel scenes.",
-    )
+def _add_task_experiment(
+    experiments: argparse._SubParsersAction, name: str, random: int, **texts: str
+) -> argparse.ArgumentParser:
+    """The sub-command of a task experiment with the options they share."""
+    parser = experiments.add_parser(name, **texts)
     _add_common(parser)
-    _add_sampling(parser, chains=10, iters=1000, random=100)
-    parser.add_argument(
-        "--segmentation",
-        choices=("bparhmm", "truth"),
-        default="bparhmm",
-        help="'truth': use the demonstrator's true phases (an oracle ablation)",
-    )
-    parser.set_defaults(func=_run_pick_place)
+    _add_sampling(parser, chains=10, iters=1000, random=random)
+    _add_video(parser)
+    parser.set_defaults(func=_run_task_experiment)
+    return parser
 
 
-def _run_pick_place(args: argparse.Namespace) -> int:
-    from demoskill.experiments.pickplace import run_pick_place
-
-    results = run_pick_place(
+def _run_task_experiment(args: argparse.Namespace) -> int:
+    """Run the task experiment ``args.experiment`` (:data:`TASK_EXPERIMENTS`); one line:
+    fixed and random novel scenes solved, wall time, where the report is."""
+    module, function, own = TASK_EXPERIMENTS[args.experiment]
+    run = getattr(importlib.import_module(module), function)
+    results = run(
         args.out,
         n_random=args.random,
         seed=args.seed,
         chains=args.chains,
         iters=args.iters,
         jobs=args.jobs,
-        segmentation=args.segmentation,
         progress=not args.quiet,
+        video=args.video,
+        **{option: getattr(args, option) for option in own},
     )
     if not args.quiet:
+        novel, random = results["novel"], results["random"]
+        extra = ""
+        if "overhead_unique_runs" in results:
+            extra = f", over-head unique {results['overhead_unique_runs']}/{args.robust_runs}"
         print(
-            f"pick-place: fixed novel scenes {results['success_rate']:.0%}, random "
-            f"{results['random_successes']}/{results['random_trials']}, "
-            f"{results['wall_time_s']:.0f} s; report: {os.path.join(args.out, 'report.md')}"
+            f"{args.experiment}: fixed novel {novel['successes']}/{novel['trials']}, random "
+            f"{random['successes']}/{random['trials']}{extra}, {results['wall_time_s']:.0f} s; "
+            f"report: {os.path.join(args.out, 'report.md')}"
         )
     return 0
 
 
+def _register_pick_place(experiments: argparse._SubParsersAction) -> None:
+    parser = _add_task_experiment(
+        experiments,
+        "pick-place",
+        random=100,
+        help="Experiment 1: pick and place learned from 5 demonstrations",
+        description="Experiment 1 of Niekum et al. (2012): learn pick and place from 5 "
+        "scripted demonstrations (segmentation, frames, DMPs) and replay it with physics in "
+        "5 fixed and N random novel scenes.",
+    )
+    parser.add_argument(
+        "--segmentation",
+        choices=("bparhmm", "truth"),
+        default="bparhmm",
+        help="'truth': use the demonstrator's true phases (an oracle ablation)",
+    )
+
+
 def _register_whiteboard(experiments: argparse._SubParsersAction) -> None:
-    parser = experiments.add_parser(
+    parser = _add_task_experiment(
+        experiments,
         "whiteboard",
+        random=30,
         help="Experiment 3: the whiteboard survey (draw an X in the 'robot' box)",
         description="Experiment 3 of Niekum et al. (2012): learn to pick a marker from its "
         "holder and draw an X in the 'robot' checkbox from 7 scripted demonstrations, replay it "
         "with physics in 3 fixed and N random novel configurations, and check over repeated "
         "segmentations that the over-head lift gets a skill of its own.",
     )
-    _add_common(parser)
-    _add_sampling(parser, chains=10, iters=1000, random=30)
     parser.add_argument(
         "--robust-runs",
         type=_positive_int,
@@ -133,30 +157,6 @@ def _register_whiteboard(experiments: argparse._SubParsersAction) -> None:
         metavar="R",
         help="independent segmentations of the robustness check (20)",
     )
-    parser.set_defaults(func=_run_whiteboard)
-
-
-def _run_whiteboard(args: argparse.Namespace) -> int:
-    from demoskill.experiments.whiteboard import run_whiteboard
-
-    results = run_whiteboard(
-        args.out,
-        n_random=args.random,
-        seed=args.seed,
-        chains=args.chains,
-        iters=args.iters,
-        jobs=args.jobs,
-        progress=not args.quiet,
-        robust_runs=args.robust_runs,
-    )
-    if not args.quiet:
-        print(
-            f"whiteboard: fixed novel {results['novel_successes']}/{len(results['novel'])}, "
-            f"random {results['random_successes']}/{results['random_trials']}, over-head "
-            f"unique {results['overhead_unique_runs']}/{args.robust_runs}, "
-            f"{results['wall_time_s']:.0f} s; report: {os.path.join(args.out, 'report.md')}"
-        )
-    return 0
 
 
 def _register_library(experiments: argparse._SubParsersAction) -> None:
@@ -185,6 +185,7 @@ def _register_library(experiments: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--exp1-chains", type=_positive_int, default=4, help="(4)")
     parser.add_argument("--exp1-iters", type=_positive_int, default=300, help="(300)")
+    _add_video(parser)
     parser.set_defaults(func=_run_library)
 
 
@@ -204,6 +205,7 @@ def _run_library(args: argparse.Namespace) -> int:
         exp1_chains=args.exp1_chains,
         exp1_iters=args.exp1_iters,
         progress=not args.quiet,
+        video=args.video,
     )
     if not args.quiet:
         for name, v in results["variants"].items():
@@ -213,3 +215,15 @@ def _run_library(args: argparse.Namespace) -> int:
             )
         print(f"{results['wall_time_s']:.0f} s; report: {os.path.join(args.out, 'report.md')}")
     return 0
+
+
+def _register_stack(experiments: argparse._SubParsersAction) -> None:
+    _add_task_experiment(
+        experiments,
+        "stack",
+        random=100,
+        help="stack three blocks (red on green, blue on red) learned from 5 demonstrations",
+        description="Learn to stack three blocks from 5 scripted demonstrations in random "
+        "arrangements through the same pipeline as Experiment 1, and replay it with physics in "
+        "5 fixed and N random novel arrangements.",
+    )

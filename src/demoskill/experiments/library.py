@@ -13,80 +13,64 @@ the MuJoCo pick-and-place scene of :mod:`demoskill.sim.pickplace`:
    both skills, the arm moves down toward an object, changes the gripper pose, and moves back
    upward"); reaching for the red and for the green block are the same motion in different
    frames, which one demonstration cannot tell apart by dynamics. The finer 5-skill
-   grouping of Experiment 1's oracle (:data:`~demoskill.experiments.pickplace_scoring.
+   grouping of Experiment 1's oracle (:data:`~demoskill.experiments.pickplace.
    ORACLE_STEPS`) is an option (``grouping="oracle"``).
-2. *Library* (``learned``): the library Experiment 1 learns: its 5 demonstrations segmented by
-   the BP-AR-HMM (a reduced run, or Experiment 1's ``segmentation.json``), added as a task;
-   its steps are :data:`FINE_STEPS` (each oracle step on its own).
+2. *Library* (``learned``): the library Experiment 1 learns: the task
+   :func:`demoskill.learn` makes of its 5 demonstrations (a reduced run, or Experiment 1's
+   saved ``task/``), added to an empty library; its steps are :data:`FINE_STEPS` (each oracle
+   step on its own).
 3. *New demonstration*, per seed: the scripted demonstrator in a random configuration in the
    arrangement of the library's demonstrations, the red block to the left of the green one
-   (:func:`demoskill.sim.pickplace.random_configurations`; a reach to the right is another
-   AR skill, docs/segmentation.md), segmented with
-   ``BPARHMM(known_skills=library.known_skills()).fit([demo])`` (:mod:`demoskill.segment.known`).
+   (:meth:`demoskill.sim.pickplace.PickPlace.random_configurations`; a reach to the right is
+   another AR skill, docs/segmentation.md), learned with ``demoskill.learn([demo],
+   library=library)`` (its skills as known features, :mod:`demoskill.segment.known`).
 4. *Score* (majority overlap with the demonstrator's true phases): the new demonstration's
    segments are its true steps (runs of one step of the grouping, 6 of them); a segment is
    *recognised* when the label covering most of its rows is an *expected* library skill of
    its step: a skill the library itself gave that step (:func:`expected_skills`; ``given``:
    the step's one skill; ``learned``: for each of Experiment 1's demonstrations, the library
-   label covering most of the step's rows there). A seed passes when every segment is recognised
-   (:func:`score_steps`). The stricter view per *estimated* segment, where a fragment of one
-   or two rows at a boundary counts as a segment of its own, is reported too
-   (:func:`score_segments`).
+   label covering most of the step's rows there). A seed passes when every segment is
+   recognised (:func:`score_recognition`, which also gives the stricter view per *estimated*
+   segment, where a fragment of one or two rows at a boundary counts as a segment).
 """
 
 from __future__ import annotations
 
-import json
 import os
-import platform
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from demoskill import __version__
-from demoskill._atomic import write_text_atomic
 from demoskill._random import spawn_seeds
 from demoskill.demo import Demonstration
 from demoskill.exceptions import SimulationError
-from demoskill.experiments.pickplace_scoring import (
-    ORACLE_STEPS,
-    phase_index_of_rows,
-    true_phases,
-)
-from demoskill.experiments.report import StageTimer, load_average
+from demoskill.experiments.pickplace import ORACLE_STEPS
+from demoskill.experiments.runner import ExperimentRun, check_choice, check_settings, demonstrate
+from demoskill.experiments.scoring import phase_index_of_rows, true_phases
 from demoskill.library import SkillLibrary
-from demoskill.preprocess import DifferenceNormalizer
 from demoskill.segment.result import Segmentation
+from demoskill.viz.video import tile_clips
 
 EXPERIMENT = "library"
 
-#: The library's skills: the demonstrator's phases grouped by kind of motion (see the module
-#: docstring). Steps with the same name are one skill.
-LIBRARY_STEPS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("reach", ("reach_red",)),
-    ("manipulate", ("descend_red", "grasp", "lift_red")),
-    ("home", ("home_1",)),
-    ("reach", ("reach_green",)),
-    ("manipulate", ("descend_green", "release", "lift_green")),
-    ("home", ("home_2",)),
-)
-
+#: The kind of motion of each step of Experiment 1's oracle (see the module docstring).
+MOTION = {"reach_red": "reach", "pick_red": "manipulate", "home": "home",
+          "reach_green": "reach", "place_green": "manipulate"}  # fmt: skip
+#: The library's skills: the oracle steps grouped by kind of motion; steps with the same name
+#: are one skill.
+LIBRARY_STEPS = tuple((MOTION[name], phases) for name, phases in ORACLE_STEPS)
 #: Every step of Experiment 1's oracle on its own (the two returns home apart): the steps whose
 #: expected skill the ``learned`` library is asked for (each by its majority library label).
-FINE_STEPS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("reach_red", ("reach_red",)),
-    ("pick_red", ("descend_red", "grasp", "lift_red")),
-    ("home_1", ("home_1",)),
-    ("reach_green", ("reach_green",)),
-    ("place_green", ("descend_green", "release", "lift_green")),
-    ("home_2", ("home_2",)),
-)
+FINE_STEPS = tuple((phases[0] if name == "home" else name, phases) for name, phases in ORACLE_STEPS)
 
 GROUPINGS = {"motion": LIBRARY_STEPS, "oracle": ORACLE_STEPS}
 VARIANTS = ("given", "learned")
+#: New demonstrations shown in the report's video.
+VIDEO_DEMOS = 3
 
 
 # -- the true steps -----------------------------------------------------------------------------
@@ -108,21 +92,23 @@ def step_labels(
 def given_library(
     demo: Demonstration, steps: Sequence[tuple[str, Sequence[str]]] = LIBRARY_STEPS
 ) -> SkillLibrary:
-    """A library from one pre-segmented demonstration (labels from its true phases).
+    """A library from one pre-segmented demonstration, through the public path: the task
+    ``demoskill.learn([demo], segmentation=...)`` learns with the labels of the true phases
+    (the paper's "pre-segmented demonstration"), added to an empty library.
 
-    Skill ``k`` of the library is the ``k``-th distinct step name, named after it.
+    ``demo`` is at the rate learn segments at (a recording preprocessed as learn preprocesses
+    it), so that the labels are one per row. Skill ``k`` of the library is the ``k``-th
+    distinct step name, named after it.
     """
-    names = list(dict.fromkeys(name for name, _ in steps))
-    library = SkillLibrary(demo.channels, 1, DifferenceNormalizer().fit([demo]))
+    import demoskill
+
+    names = _names(steps)
     seg = Segmentation.from_labels([step_labels(demo, steps)], names=[demo.name])
-    library.add_task("given", [demo], seg, skill_names=dict(enumerate(names)))
-    return library
-
-
-def learned_library(demos: Sequence[Demonstration], seg: Segmentation) -> SkillLibrary:
-    """A library from Experiment 1's demonstrations and their BP-AR-HMM segmentation."""
-    library = SkillLibrary(demos[0].channels, 1, DifferenceNormalizer().fit(list(demos)))
-    library.add_task("pick-place", demos, seg)
+    task = demoskill.learn([demo], segmentation=seg, name="given")
+    library = SkillLibrary()
+    stored = library.add(task)
+    for skill, library_id in stored.skill_map.items():
+        library.rename_skill(library_id, names[skill])
     return library
 
 
@@ -143,73 +129,44 @@ def expected_skills(
 
 
 # -- scoring ------------------------------------------------------------------------------------
-def _known(seg: Segmentation) -> dict[int, int]:
-    return {int(k): int(v) for k, v in seg.settings.get("known_skills", {}).items()}
-
-
-def score_steps(
+def score_recognition(
     demo: Demonstration,
     seg: Segmentation,
     expected: dict[int, list[int]],
     steps: Sequence[tuple[str, Sequence[str]]],
-) -> list[dict[str, Any]]:
-    """Per true segment (a run of one step of ``steps``): its majority label, that label's
-    library skill (``None`` = a new skill), the expected library skill, recognised.
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Which segments of the new demonstration got an expected library skill, in two views.
 
-    ``overlap`` is the share of the true segment's rows that carry the majority label.
+    Per true segment (a run of one step of ``steps``): its majority label, that label's
+    library skill (``None`` = a new skill), the expected library skills, recognised;
+    ``overlap`` is the share of its rows that carry the majority label. And the stricter view,
+    per *estimated* segment (a fragment of a few rows at a boundary counts as a segment here):
+    its rows, label, library skill, the true step covering most of its rows, that step's
+    expected skills, recognised. Returns ``(per true segment, per estimated segment)``.
     """
-    known = _known(seg)
-    truth = step_labels(demo, steps)
-    labels = seg.demos[0].labels
+    known = {int(k): int(v) for k, v in seg.settings.get("known_skills", {}).items()}
+    truth, labels, names = step_labels(demo, steps), seg.demos[0].labels, _names(steps)
     cuts = np.flatnonzero(np.diff(truth)) + 1
-    out = []
+    per_step = []
     for a, b in zip([0, *cuts], [*cuts, truth.size], strict=True):
         values, counts = np.unique(labels[a:b], return_counts=True)
-        label = int(values[np.argmax(counts)])
-        step = int(truth[a])
-        out.append(
-            {
-                "step": _names(steps)[step],
-                "start": int(a),
-                "end": int(b),
-                "label": label,
-                "overlap": round(float(counts.max() / (b - a)), 3),
-                "library_skill": known.get(label),
-                "expected_skills": list(expected[step]),
-                "recognised": known.get(label) in expected[step],
-            }
-        )
-    return out
-
-
-def score_segments(
-    demo: Demonstration,
-    seg: Segmentation,
-    expected: dict[int, list[int]],
-    steps: Sequence[tuple[str, Sequence[str]]],
-) -> list[dict[str, Any]]:
-    """The stricter view, per *estimated* segment: rows, label, library skill (``None`` =
-    new), the true step covering most of its rows, its expected library skill, recognised.
-    A fragment of a few rows at a boundary counts as a segment here."""
-    known = _known(seg)
-    truth = step_labels(demo, steps)
-    out = []
+        label, step = int(values[np.argmax(counts)]), int(truth[a])
+        per_step.append({
+            "step": names[step], "start": int(a), "end": int(b), "label": label,
+            "overlap": round(float(counts.max() / (b - a)), 3),
+            "library_skill": known.get(label), "expected_skills": list(expected[step]),
+            "recognised": known.get(label) in expected[step],
+        })  # fmt: skip
+    per_segment = []
     for s in seg.segments(0):
         values, counts = np.unique(truth[s.start : s.end], return_counts=True)
-        step = int(values[np.argmax(counts)])
-        assigned = known.get(int(s.skill))
-        out.append(
-            {
-                "start": int(s.start),
-                "end": int(s.end),
-                "label": int(s.skill),
-                "library_skill": assigned,
-                "true_step": _names(steps)[step],
-                "expected_skills": list(expected[step]),
-                "recognised": assigned in expected[step],
-            }
-        )
-    return out
+        step, assigned = int(values[np.argmax(counts)]), known.get(int(s.skill))
+        per_segment.append({
+            "start": int(s.start), "end": int(s.end), "label": int(s.skill),
+            "library_skill": assigned, "true_step": names[step],
+            "expected_skills": list(expected[step]), "recognised": assigned in expected[step],
+        })  # fmt: skip
+    return per_step, per_segment
 
 
 def _names(steps: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
@@ -217,24 +174,15 @@ def _names(steps: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
 
 
 # -- the experiment -----------------------------------------------------------------------------
-def run_library_experiment(
-    out_dir: str | os.PathLike[str],
-    seeds: int = 10,
-    seed: int = 0,
-    chains: int = 4,
-    iters: int = 300,
-    jobs: int | None = None,
-    grouping: str = "motion",
-    variants: Sequence[str] = VARIANTS,
-    exp1_dir: str | os.PathLike[str] | None = None,
-    exp1_chains: int = 4,
-    exp1_iters: int = 300,
-    progress: bool = True,
-) -> dict[str, Any]:
-    """Run Experiment 2 and write ``results.json``, ``report.md`` and figures to ``out_dir``.
+@dataclass
+class LibraryExperiment:
+    """Experiment 2's settings and protocol (:meth:`run`).
 
     Parameters
     ----------
+    out_dir : path
+        Receives ``results.json``, ``report.md``, the figures, the video and the new
+        demonstrations' segmentations (``segmentations/<variant>_seed<i>.json``).
     seeds : int
         Repetitions: each segments a new demonstration (its own random configuration) with its
         own sampler seed.
@@ -248,160 +196,147 @@ def run_library_experiment(
         Steps of the ``given`` library (:data:`LIBRARY_STEPS` or Experiment 1's oracle steps).
     variants : sequence of {"given", "learned"}
     exp1_dir : path, optional
-        An Experiment 1 output folder (``demos/*.npz`` and ``segmentation.json``) for the
-        ``learned`` library; default: run a reduced Experiment 1 segmentation of
-        ``exp1_chains`` x ``exp1_iters`` sweeps.
-
-    Returns
-    -------
-    dict
-        The content of ``results.json`` (the new demonstrations' segmentations are written to
-        ``segmentations/<variant>_seed<i>.json``): per variant ``runs`` (per seed ``segments``,
-        ``recognised``, ``recognition_rate``, ``wall_time_s``), ``seeds_all_recognised``.
+        An Experiment 1 output folder (its saved ``task/``) for the ``learned`` library;
+        default: learn Experiment 1's task here with ``exp1_chains`` x ``exp1_iters`` sweeps.
+    progress, video : bool
+        Stage lines on standard error; the video of the first new demonstrations.
     """
-    _check(seeds, chains, iters, grouping, variants)
-    jobs = jobs or os.cpu_count() or 1
-    from demoskill.sim.pickplace import demonstration_configurations, random_configurations
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    timer = StageTimer(verbose=progress)
-    load_start = load_average()
-    steps = GROUPINGS[grouping]
-    scene_seed, sampler_seed, exp1_seed = spawn_seeds(seed, 3)
-    # in the arrangement the libraries were shown: an AR skill is a direction of motion
-    configs = random_configurations(seeds, seed=scene_seed, red_left_of_green=True)
-    with timer.stage("demonstrate", f"({seeds} new demonstrations)"):
-        new_demos = _demonstrate(configs, jobs)
-    libraries = {}
-    if "given" in variants:
-        with timer.stage("library given", "(one pre-segmented demonstration)"):
-            first = _demonstrate(demonstration_configurations()[:1], 1)[0]
-            libraries["given"] = (given_library(first, steps), steps)
-    if "learned" in variants:
-        with timer.stage("library learned", "(Experiment 1's segmentation)"):
-            libraries["learned"] = (
-                _experiment1_library(exp1_dir, exp1_chains, exp1_iters, exp1_seed, jobs),
-                FINE_STEPS,
-            )
-    sampler_seeds = spawn_seeds(sampler_seed, seeds)
-    results: dict[str, Any] = {
-        "experiment": EXPERIMENT,
-        "settings": {
-            "seeds": seeds,
-            "seed": seed,
-            "chains": chains,
-            "iters": iters,
-            "jobs": jobs,
-            "grouping": grouping,
-            "variants": list(variants),
-            "exp1_dir": None if exp1_dir is None else str(exp1_dir),
-            "exp1_chains": exp1_chains,
-            "exp1_iters": exp1_iters,
-        },
-        "variants": {},
-    }
-    for name, (library, lib_steps) in libraries.items():
-        expected = expected_skills(library, lib_steps)
-        with timer.stage(f"segment ({name})", f"({seeds} x {chains} chains x {iters} sweeps)"):
-            runs, segs = _runs(
-                library, new_demos, configs, sampler_seeds, expected, lib_steps, chains, iters,
-                jobs,
-            )  # fmt: skip
-        (out / "segmentations").mkdir(exist_ok=True)
-        for index, seg in enumerate(segs):
-            seg.save(out / "segmentations" / f"{name}_seed{index}.json")
-        results["variants"][name] = _variant_summary(library, expected, lib_steps, runs)
-    from demoskill.experiments.library_report import write_figures, write_report
+    out_dir: str | os.PathLike[str]
+    seeds: int = 10
+    seed: int = 0
+    chains: int = 4
+    iters: int = 300
+    jobs: int | None = None
+    grouping: str = "motion"
+    variants: Sequence[str] = VARIANTS
+    exp1_dir: str | os.PathLike[str] | None = None
+    exp1_chains: int = 4
+    exp1_iters: int = 300
+    progress: bool = True
+    video: bool = True
 
-    with timer.stage("figures"):
-        figures = write_figures(out, new_demos, results)
-    results["figures"] = {k: v.name for k, v in figures.items()}
-    results.update(_run_info(timer, load_start))
-    write_text_atomic(out / "results.json", json.dumps(results, indent=1) + "\n")
-    write_report(out, results, figures, timer)
-    for name, v in results["variants"].items():
-        timer.say(
-            f"{name}: every segment recognised in {v['seeds_all_recognised']}/{seeds} seeds, "
-            f"segment recognition {v['recognition_rate']:.0%}"
-        )
-    return results
+    def settings(self) -> dict[str, Any]:
+        """What the run was asked (``results["settings"]``, the command in the report)."""
+        keys = ("seeds", "seed", "chains", "iters", "jobs", "grouping", "variants", "exp1_dir",
+                "exp1_chains", "exp1_iters")  # fmt: skip
+        values = {k: getattr(self, k) for k in keys}
+        exp1 = self.exp1_dir
+        return values | {"variants": list(self.variants), "exp1_dir": exp1 and str(exp1)}
 
-
-def _check(seeds, chains, iters, grouping, variants) -> None:
-    for name, value in (("seeds", seeds), ("chains", chains), ("iters", iters)):
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-            raise SimulationError(f"{name} must be a positive integer; got {value!r}")
-    if grouping not in GROUPINGS:
-        raise SimulationError(f"grouping must be one of {sorted(GROUPINGS)}; got {grouping!r}")
-    bad = [v for v in variants if v not in VARIANTS]
-    if bad or not variants:
-        raise SimulationError(f"variants must be a non-empty subset of {VARIANTS}; got {variants}")
-
-
-def _demonstrate(configs: Sequence[Any], jobs: int) -> list[Demonstration]:
-    from demoskill.experiments.pickplace import demonstrate
-
-    return demonstrate(configs, jobs)
-
-
-def _experiment1_library(exp1_dir, chains, iters, seed, jobs) -> SkillLibrary:
-    if exp1_dir is not None:
-        from demoskill.io import load_demonstrations
-
-        root = Path(exp1_dir)
-        seg = Segmentation.load(root / "segmentation.json")
-        by_name = {d.name: d for d in load_demonstrations(root / "demos")}
-        try:
-            demos = [by_name[d.name] for d in seg.demos]
-        except KeyError as exc:
+    def check(self) -> None:
+        """Refuse bad settings before any work."""
+        counts = ("seeds", "chains", "iters", "jobs", "exp1_chains", "exp1_iters")
+        check_settings(**{k: (getattr(self, k), 1) for k in counts})
+        check_choice("grouping", self.grouping, tuple(GROUPINGS))
+        if not self.variants or any(v not in VARIANTS for v in self.variants):
             raise SimulationError(
-                f"{root / 'demos'}: no demonstration {exc} of {root / 'segmentation.json'}"
-            ) from None
-        return learned_library(demos, seg)
-    from demoskill.segment.estimator import BPARHMM
-    from demoskill.sim.pickplace import demonstration_configurations
+                f"variants must be a non-empty subset of {VARIANTS}; got {self.variants}"
+            )
 
-    demos = _demonstrate(demonstration_configurations(), jobs)
-    model = BPARHMM(  # as Experiment 1
-        n_chains=chains, n_iter=iters, random_state=seed, n_jobs=jobs, equalize_speed=True
-    )
-    seg = model.fit_predict(demos)
-    return learned_library(demos, seg)
+    def libraries(self, run: ExperimentRun, task: Any, exp1_seed: Any) -> dict[str, tuple]:
+        """``{variant: (library, the steps its expected skills are asked for)}``."""
+        from demoskill.preprocess import preprocess_paper
 
+        libraries = {}
+        if "given" in self.variants:
+            with run.stage("library given", "(one pre-segmented demonstration)"):
+                first = demonstrate(task, task.demonstration_configurations()[:1])[0]
+                # labels per row of the demonstration as learn segments it (10 Hz)
+                steps = GROUPINGS[self.grouping]
+                libraries["given"] = (given_library(preprocess_paper(first)[0], steps), steps)
+        if "learned" in self.variants:
+            with run.stage("library learned", "(Experiment 1's task)"):
+                library = self.experiment1_library(task, exp1_seed)
+                libraries["learned"] = (library, FINE_STEPS)
+        return libraries
 
-def _runs(library, demos, configs, seeds, expected, steps, chains, iters, jobs):
-    from demoskill.segment.estimator import BPARHMM
+    def experiment1_library(self, task: Any, seed: Any) -> SkillLibrary:
+        """The library Experiment 1 learns: its task (saved in ``exp1_dir/task``, or learned
+        here from its 5 demonstrations) added to an empty library."""
+        import demoskill
 
-    runs, segs = [], []
-    for index, (demo, config, s) in enumerate(zip(demos, configs, seeds, strict=True)):
-        began = time.perf_counter()
-        seg = BPARHMM(
-            n_chains=chains,
-            n_iter=iters,
-            random_state=s,
-            n_jobs=jobs,
-            known_skills=library.known_skills(),
-        ).fit_predict([demo])
-        wall = time.perf_counter() - began
-        segments = score_steps(demo, seg, expected, steps)
-        recognised = [s["recognised"] for s in segments]
-        estimated = score_segments(demo, seg, expected, steps)
-        runs.append(
-            {
-                "seed_index": index,
-                "configuration": {"red": list(config.red), "green": list(config.green)},
-                "segments": segments,
-                "recognised": recognised,
-                "all_recognised": bool(all(recognised)),
+        if self.exp1_dir is not None:
+            learned = demoskill.Task.load(Path(self.exp1_dir) / "task")
+        else:
+            demos = demonstrate(task, task.demonstration_configurations(), self.jobs)[0]
+            learned = demoskill.learn(demos, chains=self.exp1_chains, iters=self.exp1_iters,
+                                      seed=seed, jobs=self.jobs)  # fmt: skip
+        library = SkillLibrary()
+        library.add(learned, "pick-place")
+        return library
+
+    def run(self) -> dict[str, Any]:
+        """Run Experiment 2 end to end; returns the content of ``results.json``."""
+        from demoskill.experiments.library_report import write_figures, write_report
+        from demoskill.sim.pickplace import PickPlace
+
+        self.jobs = self.jobs or os.cpu_count() or 1
+        self.check()
+        run = ExperimentRun(EXPERIMENT, self.out_dir, self.settings(), self.progress)
+        task = PickPlace()
+        scene_seed, sampler_seed, exp1_seed = spawn_seeds(self.seed, 3)
+        # in the arrangement the libraries were shown: an AR skill is a direction of motion
+        configs = task.random_configurations(self.seeds, scene_seed, red_left_of_green=True)
+        with run.stage("demonstrate", f"({self.seeds} new demonstrations)"):
+            new_demos, clips = demonstrate(task, configs, self.jobs, video=self.video)
+        libraries = self.libraries(run, task, exp1_seed)
+        sampler_seeds = spawn_seeds(sampler_seed, self.seeds)
+        results: dict[str, Any] = run.header() | {"variants": {}}
+        (run.out / "segmentations").mkdir(exist_ok=True)
+        for name, (library, steps) in libraries.items():
+            expected = expected_skills(library, steps)
+            detail = f"({self.seeds} x {self.chains} chains x {self.iters} sweeps)"
+            with run.stage(f"segment ({name})", detail):
+                runs, tasks = self.recognise(library, new_demos, configs, sampler_seeds,
+                                             expected, steps)  # fmt: skip
+            for index, learned in enumerate(tasks):
+                learned.segmentation.save(run.out / "segmentations" / f"{name}_seed{index}.json")
+            results["variants"][name] = _variant_summary(library, expected, steps, runs)
+        with run.stage("figures"):
+            results["figures"] = write_figures(run.out, [t.demos[0] for t in tasks], results)
+            if self.video:  # the first new demonstrations side by side (nothing is replayed)
+                frames = tile_clips(clips[:VIDEO_DEMOS])
+                results["figures"]["demos_video"] = run.save_video(frames, "demonstrations")
+        run.finish(results, write_report)
+        for name, v in results["variants"].items():
+            run.timer.say(
+                f"{name}: every segment recognised in {v['seeds_all_recognised']}/{self.seeds} "
+                f"seeds, segment recognition {v['recognition_rate']:.0%}"
+            )
+        return results
+
+    def recognise(self, library, demos, configs, seeds, expected, steps) -> tuple[list, list]:
+        """Learn each new demonstration with ``library`` (``demoskill.learn([demo],
+        library=library)``) and score it; returns the per-seed records and the tasks."""
+        import demoskill
+
+        runs, tasks = [], []
+        for index, (demo, config, s) in enumerate(zip(demos, configs, seeds, strict=True)):
+            began = time.perf_counter()
+            learned = demoskill.learn([demo], chains=self.chains, iters=self.iters, seed=s,
+                                      jobs=self.jobs, library=library)  # fmt: skip
+            wall = time.perf_counter() - began
+            segments, estimated = score_recognition(learned.demos[0], learned.segmentation,
+                                                    expected, steps)  # fmt: skip
+            recognised = [s["recognised"] for s in segments]
+            runs.append({
+                "seed_index": index, "configuration": config.to_dict(), "segments": segments,
+                "recognised": recognised, "all_recognised": bool(all(recognised)),
                 "recognition_rate": round(float(np.mean(recognised)), 4),
                 "estimated_segments": estimated,
                 "estimated_all_recognised": bool(all(s["recognised"] for s in estimated)),
                 "wall_time_s": round(wall, 3),
-            }
-        )
-        segs.append(seg)
-    return runs, segs
+            })  # fmt: skip
+            tasks.append(learned)
+        return runs, tasks
+
+
+def run_library_experiment(out_dir: str | os.PathLike[str], **settings: Any) -> dict[str, Any]:
+    """Run Experiment 2 end to end into ``out_dir`` (settings: :class:`LibraryExperiment`);
+    returns the content of ``results.json``: per variant ``runs`` (per seed ``segments``,
+    ``recognised``, ``recognition_rate``, ``wall_time_s``), ``seeds_all_recognised``."""
+    return LibraryExperiment(out_dir, **settings).run()
 
 
 def _variant_summary(library, expected, steps, runs) -> dict[str, Any]:
@@ -420,18 +355,4 @@ def _variant_summary(library, expected, steps, runs) -> dict[str, Any]:
         "seeds_all_estimated_recognised": int(sum(run["estimated_all_recognised"] for run in runs)),
         "recognition_rate": round(float(np.mean(recognised)), 4),
         "wall_time_s": round(float(sum(run["wall_time_s"] for run in runs)), 3),
-    }
-
-
-def _run_info(timer: StageTimer, load_start: Any) -> dict[str, Any]:
-    return {
-        "timings_s": timer.to_dict(),
-        "wall_time_s": round(timer.total, 2),
-        "machine": {
-            "cpus": os.cpu_count(),
-            "load_average_start": load_start,
-            "load_average_end": load_average(),
-            "python": platform.python_version(),
-            "demoskill": __version__,
-        },
     }

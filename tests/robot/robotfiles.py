@@ -74,7 +74,8 @@ def mujoco_pose(model: Any, names: list[str], q: np.ndarray, body: str, base: st
 def panda_mjcf(folder: Path, include: bool = False) -> Path:
     """The gymnasium-robotics Panda as one MJCF file: its fragments inlined (or included)."""
     pytest.importorskip("mujoco")
-    from demoskill.sim.assets import panda_asset_dir, panda_fragment
+    from demoskill.robot.panda_model import panda_asset_dir
+    from demoskill.robot.panda_model import panda_mjcf as panda_parts
 
     assets = panda_asset_dir()
     path = folder / ("panda_include.xml" if include else "panda.xml")
@@ -85,10 +86,11 @@ def panda_mjcf(folder: Path, include: bool = False) -> Path:
             f'<worldbody><include file="{assets / "chain.xml"}"/></worldbody>'
         )
     else:
-        fragment = panda_fragment("assets.xml").replace(
+        parts = panda_parts()
+        head = parts.head.replace(
             'meshdir="franka_assets/meshes"', f'meshdir="{assets / "meshes"}"'
         )
-        body = f"{fragment}<worldbody>{panda_fragment('chain.xml')}</worldbody>"
+        body = f"{head}<worldbody>{parts.body}</worldbody>"
     path.write_text(f'<mujoco model="panda">{body}</mujoco>')
     return path
 

@@ -66,6 +66,7 @@ def load_demonstration(
     channels: Sequence[str] | None = None,
     mapping: Any = None,
     msg_files: Sequence[PathLike] = (),
+    partial_scene: bool = False,
 ) -> Demonstration:
     """Read one demonstration from ``path``.
 
@@ -86,6 +87,10 @@ def load_demonstration(
         Without one, a bag written by :func:`save_demonstration` reads back exactly.
     msg_files : sequence of paths
         ROS 2 bags without embedded definitions: ``.msg`` files of custom message types.
+    partial_scene : bool
+        Bags: an object the mapping asks for by id that no message shows is left out of the
+        scene (``metadata["scene_missing"]``) instead of refused; for the parts of one
+        recording, whose scene is joined (:func:`load_demonstrations` with ``join``).
 
     Raises
     ------
@@ -99,7 +104,9 @@ def load_demonstration(
     if path.is_dir():
         if not is_ros2_bag(path):
             raise fail(path, "a folder, not a demonstration (use load_demonstrations)")
-        return _read_bag(path, rate=rate, mapping=mapping, msg_files=msg_files)
+        return _read_bag(
+            path, rate=rate, mapping=mapping, msg_files=msg_files, partial_scene=partial_scene
+        )
     if suffix == ".npz":
         return read_npz(path)
     if suffix == ".csv":
@@ -116,7 +123,9 @@ def load_demonstration(
             msg_files=msg_files,
         )
     if suffix == ".bag":
-        return _read_bag(path, rate=rate, mapping=mapping, msg_files=msg_files)
+        return _read_bag(
+            path, rate=rate, mapping=mapping, msg_files=msg_files, partial_scene=partial_scene
+        )
     raise fail(
         path,
         f"unknown demonstration format {suffix or '(no suffix)'!r}; expected one of "
@@ -235,17 +244,32 @@ def load_demonstrations(
             paths.append(path)
     if not paths:
         raise DemoFormatError("no inputs given")
-    demos = [load_demonstration(p, **options) for p in paths]
-    if join:
-        groups = group_parts(paths)
-        demos = [
-            join_demonstrations([demos[i] for i in group], recording_stem(paths[group[0]])[0])
-            if len(group) > 1
-            else demos[group[0]]
-            for group in groups
-        ]
-        paths = [paths[group[0]] for group in groups]
-    return unique_names(demos, paths)
+    if not join:
+        return unique_names([load_demonstration(p, **options) for p in paths], paths)
+    groups = group_parts(paths)
+    demos = []
+    for group in groups:
+        if len(group) == 1:
+            demos.append(load_demonstration(paths[group[0]], **options))
+            continue
+        # a marker hidden during a whole part is fine: the scene is the recording's
+        parts = [load_demonstration(paths[i], partial_scene=True, **options) for i in group]
+        demos.append(
+            _joined_scene_complete(
+                join_demonstrations(parts, recording_stem(paths[group[0]])[0]), parts
+            )
+        )
+    return unique_names(demos, [paths[group[0]] for group in groups])
+
+
+def _joined_scene_complete(joined: Demonstration, parts: Sequence[Demonstration]) -> Demonstration:
+    """``joined`` without ``scene_missing``, or the error of an object no part showed."""
+    for part in parts:
+        for name, error in part.metadata.get("scene_missing", {}).items():
+            if name not in joined.scene:
+                raise DemoFormatError(f"{error} (nor in the other parts of {joined.name!r})")
+    metadata = {k: v for k, v in joined.metadata.items() if k != "scene_missing"}
+    return joined.replace(metadata=metadata)
 
 
 def save_demonstration(demo: Demonstration, path: PathLike) -> None:

@@ -7,7 +7,8 @@ demonstration, as a ROS 1 bag or a ROS 2 bag folder:
 - ``sensor_msgs/JointState`` on ``/joint_states`` at the rate of ``times`` (100 Hz in the
   tests), every joint in every message, in an order shuffled message by message (or once);
 - the gripper controller's state, ``pr2_controllers_msgs/JointControllerState`` (the gripper
-  opening in ``process_value``) on ``/gripper_controller/state``, at ``gripper_rate``;
+  opening in ``process_value``, the command in ``set_point``) on ``/gripper_controller/state``,
+  at ``gripper_rate``;
 - a world model, ``demoskill_msgs/WorldModel`` (a header and an array of
   ``demoskill_msgs/WorldObject``: integer ``id``, ``visible`` flag, ``geometry_msgs/PoseStamped``
   ``pose``), on ``/world_model`` at ``world_rate``: the entries in a shuffled order, invisible
@@ -54,10 +55,12 @@ JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 def robot_recording_mapping(
     object_names: Mapping[int, str] | None = None,
     joint_names: Sequence[str] | None = None,
+    gripper_field: str = "process_value",
 ) -> dict[str, Any]:
     """The mapping that reads a :func:`write_robot_recording` bag.
 
-    Channel ``gripper`` (the controller's ``process_value``), the joint trajectory from
+    Channel ``gripper`` (the controller's ``gripper_field``: ``process_value``, the measured
+    opening, or ``set_point``, the command), the joint trajectory from
     ``/joint_states`` (``joint_names`` selected, default all by their recorded names), the
     time base of the joint states, and the scene from the world model by id and visibility.
     """
@@ -65,7 +68,7 @@ def robot_recording_mapping(
     if joint_names is not None:
         joints["select"] = list(joint_names)
     mapping: dict[str, Any] = {
-        "channels": [{"topic": GRIPPER_TOPIC, "field": "process_value", "names": ["gripper"]}],
+        "channels": [{"topic": GRIPPER_TOPIC, "field": gripper_field, "names": ["gripper"]}],
         "joints": joints,
         "time_base": JOINT_TOPIC,
     }
@@ -97,6 +100,7 @@ def _checked_arrays(
     joint_names: Sequence[str],
     joint_positions: Any,
     gripper: Any,
+    gripper_set_point: Any,
     object_ids: Sequence[int],
     object_positions: Any,
     object_orientations: Any,
@@ -115,6 +119,9 @@ def _checked_arrays(
     g = np.asarray(gripper, dtype=float)
     if g.shape != (n,):
         raise DemoFormatError(f"gripper has shape {g.shape}; expected ({n},)")
+    s = g if gripper_set_point is None else np.asarray(gripper_set_point, dtype=float)
+    if s.shape != (n,):
+        raise DemoFormatError(f"gripper_set_point has shape {s.shape}; expected ({n},)")
     k = len(object_ids)
     p = np.zeros((n, k, 3)) if object_positions is None else np.asarray(object_positions, float)
     if p.shape != (n, k, 3):
@@ -131,7 +138,8 @@ def _checked_arrays(
         if array.shape != (n, k):
             raise DemoFormatError(f"{name} has shape {array.shape}; expected ({n}, {k})")
         flags.append(array)
-    return {"t": t, "q": q, "g": g, "p": p, "o": o, "visible": flags[0], "present": flags[1]}
+    visible, present = flags
+    return {"t": t, "q": q, "g": g, "s": s, "p": p, "o": o, "visible": visible, "present": present}
 
 
 def _part_ranges(t: np.ndarray, parts: int, gap: float) -> list[np.ndarray]:
@@ -175,6 +183,7 @@ def write_robot_recording(
     joint_positions: Any,
     gripper: Any,
     *,
+    gripper_set_point: Any = None,
     object_ids: Sequence[int] = (),
     object_positions: Any = None,
     object_orientations: Any = None,
@@ -201,6 +210,8 @@ def write_robot_recording(
     joint_names : (j,) every joint of the robot, in the model's order.
     joint_positions : (n, j) radians (metres for prismatic joints).
     gripper : (n,) the gripper opening (``process_value`` of its controller).
+    gripper_set_point : (n,), optional
+        The gripper command (``set_point``); default ``gripper``.
     object_ids : (k,) integer marker ids.
     object_positions, object_orientations : (n, k, 3), (n, k, 4) poses (x y z w) per time,
         in ``frame_id`` (default all at the origin, identity).
@@ -232,6 +243,7 @@ def write_robot_recording(
         joint_names,
         joint_positions,
         gripper,
+        gripper_set_point,
         object_ids,
         object_positions,
         object_orientations,
@@ -316,7 +328,7 @@ class _MessageMaker:
         value = float(arrays["g"][i])
         message = self.types[GRIPPER_TYPE](
             header=self._header(ns),
-            set_point=value,
+            set_point=float(arrays["s"][i]),
             process_value=value,
             process_value_dot=0.0,
             error=0.0,

@@ -545,10 +545,16 @@ def _list_entries(path: Path, spec: ObjectList, index: int, message: Any) -> lis
 
 
 def _list_scene(
-    path: Path, spec: ObjectList, messages: list, start_ns: int, stamps: str
+    path: Path,
+    spec: ObjectList,
+    messages: list,
+    start_ns: int,
+    stamps: str,
+    missing_ok: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """Each object's pose in the message nearest the start in which it is listed (and
-    visible): the latest at or before the start, else the first after it."""
+    visible): the latest at or before the start, else the first after it. An object never
+    listed is an error, or (with ``missing_ok``, a dict) left out and its error kept there."""
     wanted = [name for _, name in spec.ids] if spec.ids is not None else None
     found: dict[str, Any] = {}
     for index in _scene_order(messages, start_ns, stamps):
@@ -560,20 +566,28 @@ def _list_scene(
             break
     if wanted is None:
         return found
-    missing = [name for name in wanted if name not in found]
-    if missing:
-        number = next(i for i, n in spec.ids or () if n == missing[0])
+    for name in (name for name in wanted if name not in found):
+        number = next(i for i, n in spec.ids or () if n == name)
         visible = f" with {spec.visible_field} true" if spec.visible_field else ""
-        raise fail(
+        error = fail(
             path,
-            f"topic {spec.topic}: object {missing[0]!r} ({spec.id_field} {number}) is in none "
+            f"topic {spec.topic}: object {name!r} ({spec.id_field} {number}) is in none "
             f"of its {len(messages)} messages{visible}; remove it from objects.ids or check "
             "the id",
         )
-    return {name: found[name] for name in wanted}
+        if missing_ok is None:
+            raise error
+        missing_ok[name] = str(error)
+    return {name: found[name] for name in wanted if name in found}
 
 
-def _scene(path: Path, mapping: BagMapping, messages: dict, start_ns: int) -> dict[str, Any]:
+def _scene(
+    path: Path,
+    mapping: BagMapping,
+    messages: dict,
+    start_ns: int,
+    missing_ok: dict[str, str] | None = None,
+) -> dict[str, Any]:
     objects: dict[str, Any] = {}
     for spec in mapping.objects:
         if spec.topic not in messages:
@@ -584,7 +598,7 @@ def _scene(path: Path, mapping: BagMapping, messages: dict, start_ns: int) -> di
             where = f"topic {spec.topic}: message {index}"
             objects[spec.name] = _pose(path, where, value, spec.field or "(message)")
             continue
-        listed = _list_scene(path, spec, messages[spec.topic], start_ns, mapping.stamps)
+        listed = _list_scene(path, spec, messages[spec.topic], start_ns, mapping.stamps, missing_ok)
         for name, pose in listed.items():
             objects.setdefault(name, pose)
     return {"objects": objects}
@@ -640,6 +654,7 @@ def read_bag(
     mapping: Any = None,
     rate: float | None = None,
     msg_files: Sequence[str | os.PathLike[str]] = (),
+    partial_scene: bool = False,
     **_: Any,
 ) -> Demonstration:
     """Read a ROS 1 ``.bag`` or ROS 2 bag folder as one demonstration.
@@ -653,6 +668,11 @@ def read_bag(
         mapping's ``rate``.
     msg_files : sequence of paths
         Extra ``.msg`` definitions (``<package>/msg/<Type>.msg``) for ROS 2 custom types.
+    partial_scene : bool
+        An object of ``objects.ids`` that no message lists (as visible) is left out of the
+        scene, its error kept in ``metadata["scene_missing"]`` (name: message), instead of
+        refused: a part of a longer recording in which a marker stays hidden
+        (:func:`demoskill.io.load_demonstrations` with ``join``).
 
     The times are seconds since the first sample of the time base, whose absolute stamp is
     ``metadata["time_origin_ns"]``.
@@ -687,7 +707,14 @@ def read_bag(
     times = (base - base[0]) / 1e9
     where = [f"time base sample {i}" for i in range(len(times))]
     check_quaternion_channels(path, values, names, where)
-    metadata = {"time_origin_ns": int(base[0]), "topics": sorted(_wanted_topics(parsed) or ())}
+    metadata: dict[str, Any] = {
+        "time_origin_ns": int(base[0]),
+        "topics": sorted(_wanted_topics(parsed) or ()),
+    }
+    missing: dict[str, str] | None = {} if partial_scene else None
+    scene = _scene(path, parsed, messages, int(base[0]), missing)
+    if missing:
+        metadata["scene_missing"] = missing
     return build_demonstration(
         path,
         times=times,
@@ -695,7 +722,7 @@ def read_bag(
         channels=tuple(names),
         joints=_rows_at(joints, base) if joints else None,
         joint_names=joints.names if joints else None,
-        scene=_scene(path, parsed, messages, int(base[0])),
+        scene=scene,
         name=path.stem if fmt == "ros1" else path.name,
         metadata=reader_metadata(path, fmt, metadata),
     )

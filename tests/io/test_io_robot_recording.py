@@ -115,6 +115,53 @@ def test_parts_join_into_one_demonstration_with_their_gaps(tmp_path, ros2):
     assert [p.name for p in demonstration_files(tmp_path)] == ["m.json"]
 
 
+@BOTH
+def test_a_marker_hidden_for_a_whole_part_comes_from_the_other_parts(tmp_path, ros2):
+    """The table marker is hidden (flagged or missing) from 0.2 s to the end: the later parts
+    never show it, the joined recording's scene is its pose in the first part; a marker that
+    no part shows is refused, naming the recording."""
+    rec = _recording()
+    t = rec["times"]
+    visible, present = rec["object_visible"].copy(), rec["object_present"].copy()
+    visible[t >= 0.45, 1] = False
+    present[t >= 1.0, 1] = False
+    parts = _write(
+        tmp_path, ros2, parts=3, part_gap=0.05, object_visible=visible, object_present=present
+    )
+    mapping = robot_recording_mapping(IDS, list(JOINTS[:3]))
+    with pytest.raises(DemoFormatError, match=r"object 'table' \(id 7\) is in none"):
+        load_demonstration(parts[1], mapping=mapping)  # a part alone has no table
+    (demo,) = load_demonstrations(tmp_path, mapping=mapping, join=True)
+    assert demo.scene.names == ("leg", "table")
+    np.testing.assert_allclose(demo.scene.position("table"), [0.6 + 0.01 * 0.2, -0.2, 0.1])
+    assert "scene_missing" not in demo.metadata
+    visible[:, 1] = False
+    for path in parts:
+        path.unlink() if path.is_file() else [f.unlink() for f in path.iterdir()]
+    _write(tmp_path, ros2, parts=3, part_gap=0.05, object_visible=visible, object_present=present)
+    with pytest.raises(
+        DemoFormatError,
+        match=r"object 'table' \(id 7\) is in none of its \d+ messages with visible true; .*"
+        r"\(nor in the other parts of 'run'\)",
+    ):
+        load_demonstrations(tmp_path, mapping=mapping, join=True)
+
+
+def test_gripper_command_and_measurement_are_two_fields(tmp_path):
+    rec = _recording()
+    command = (rec["times"] > 0.7).astype(float)
+    (bag,) = _write(tmp_path, False, gripper_set_point=command)
+    mapping = robot_recording_mapping(IDS, ["shoulder"])
+    np.testing.assert_allclose(
+        load_demonstration(bag, mapping=mapping).channel("gripper"), rec["gripper"][:149]
+    )
+    mapping = robot_recording_mapping(IDS, ["shoulder"], gripper_field="set_point")
+    gripper = load_demonstration(bag, mapping=mapping).channel("gripper")
+    # the 50 Hz command interpolated at 100 Hz: the step's two sides exact, one row between
+    np.testing.assert_array_equal(gripper[:70], 0.0)
+    np.testing.assert_array_equal(gripper[72:], 1.0)
+
+
 def test_join_refuses_overlapping_or_different_parts(tmp_path):
     rec = _recording()
     first = write_robot_recording(tmp_path / "a" / "x_1.bag", **rec)

@@ -49,6 +49,7 @@ import os
 import shutil
 import sys
 import time
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -244,11 +245,17 @@ def run_cli(argv: Sequence[str], cwd: Path) -> tuple[int, str, str]:
     before = Path.cwd()
     os.chdir(cwd)
     try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        with (
+            contextlib.redirect_stdout(out),
+            contextlib.redirect_stderr(err),
+            warnings.catch_warnings(record=True) as caught,
+        ):
+            warnings.simplefilter("always")  # printed as a user sees them, never raised
             code = main(list(argv))
     finally:
         os.chdir(before)
-    return code, out.getvalue(), err.getvalue()
+    printed = "".join(f"{w.category.__name__}: {w.message}\n" for w in caught)
+    return code, out.getvalue(), err.getvalue() + printed
 
 
 def shell_line(argv: Sequence[str]) -> str:
@@ -297,10 +304,9 @@ def _scene_trial(job: tuple[str, Any]) -> dict[str, Any]:
 
     fmt, config = job
     task, root = _WORKER["task"], Path(_WORKER["root"])
-    plan = f"plans/{config.name}" + ("" if FORMATS[fmt] else ".bag")
-    argv = replay_command(
-        "library", f"../scenes/{config.name}.json", f"../robot/{ROBOT_FILE}", plan
-    )
+    plan = _plan_path(config.name, FORMATS[fmt])
+    scene, robot = f"../scenes/{config.name}.json", f"../robot/{ROBOT_FILE}"
+    argv = replay_command("library", scene, robot, plan)
     record: dict[str, Any] = {"format": fmt, "scene": config.name, "config": config.to_dict()}
     began = time.perf_counter()
     code, out, err = run_cli(argv, root / fmt)
@@ -321,6 +327,68 @@ def _scene_trial(job: tuple[str, Any]) -> dict[str, Any]:
 # -- the experiment ---------------------------------------------------------------------------
 def _record_one(config: Any) -> Any:
     return _WORKER["task"].record_demonstration(config)
+
+
+def _plan_path(scene: str, ros2: bool) -> str:
+    """Where ``demoskill replay --out`` writes a scene's plan: a ROS 2 plan for a ROS 2 input."""
+    return f"plans/{scene}" + ("" if ros2 else ".bag")
+
+
+def _write_format(
+    task: Any, recordings: Sequence[Any], folder: Path, ros2: bool, parts: int, seed: Any
+) -> list[Path]:
+    """The bags of every recording and the mapping in ``folder`` (its old outputs removed)."""
+    for sub in ("parts", "library", "plans"):
+        shutil.rmtree(folder / sub, ignore_errors=True)  # this run's own outputs
+    (folder / "parts").mkdir(parents=True)
+    (folder / "plans").mkdir()
+    seeds = spawn_seeds(seed, len(recordings))
+    bags = []
+    for recording, bag_seed in zip(recordings, seeds, strict=True):
+        name = recording.config.name + ("" if ros2 else ".bag")
+        arrays = recording_arrays(task, recording)
+        bags += write_recording_bags(arrays, folder / "parts" / name, ros2, parts, bag_seed)
+    write_mapping(folder, ros2)
+    return bags
+
+
+def _run_format(
+    fmt: str, state: dict, recordings: Sequence[Any], configs: Sequence[Any], options: dict
+) -> dict[str, Any]:
+    """Bags, ``demoskill learn``, and every scene's replay and execution for one format."""
+    task, folder, ros2 = state["task"], Path(state["root"]) / fmt, FORMATS[fmt]
+    began = time.perf_counter()
+    bags = _write_format(task, recordings, folder, ros2, options["parts"], options["bag_seed"])
+    written = time.perf_counter()
+    options["say"](f"{fmt}: {len(bags)} bags written; learning")
+    robot = f"../robot/{ROBOT_FILE}"
+    learn = learn_command("parts/", "mapping.yaml", robot, "library", options["learn_options"])
+    code, out, err = run_cli(learn, folder)
+    if code != 0:
+        raise SimulationError(f"{shell_line(learn)} failed in {folder}: {err.strip()}")
+    learned = time.perf_counter()
+    options["say"](f"{fmt}: learned; replaying and executing {len(configs)} scenes")
+    jobs = [(fmt, c) for c in configs]
+    trials = parallel_map(_scene_trial, jobs, options["jobs"], _set_worker, (state,))
+    done = time.perf_counter()
+    first = configs[0].name
+    replay = replay_command("library", f"../scenes/{first}.json", robot, _plan_path(first, ros2))
+    successes = int(sum(t["success"] for t in trials))
+    options["say"](f"{fmt}: {successes}/{len(trials)} scenes: red block on the green one")
+    return {
+        "bags": [p.relative_to(folder).as_posix() for p in bags],
+        "commands": {"learn": shell_line(learn), "replay": shell_line(replay)},
+        "learn_output": out,
+        "successes": successes,
+        "trials": len(trials),
+        "failures": [t for t in trials if not t["success"]],
+        "timings_s": {
+            "write_bags": round(written - began, 2),
+            "learn": round(learned - written, 2),
+            "replay_and_execute": round(done - learned, 2),
+        },
+        "records": trials,
+    }
 
 
 def run_robot_bags(
@@ -358,6 +426,12 @@ def run_robot_bags(
         Results do not depend on it.
     progress : bool
         Stage lines on standard error.
+
+    Returns
+    -------
+    dict
+        The content of ``results.json``: ``settings``, ``robot``, and per format the bags,
+        the commands, ``successes`` of ``trials``, the failures, timings and every record.
     """
     from demoskill.sim.pickplace import PickPlace
 
@@ -365,13 +439,11 @@ def run_robot_bags(
     check_settings(scenes=(scenes, 1), parts=(parts, 1), jobs=(jobs, 1))
     for fmt in formats:
         check_choice("format", fmt, tuple(FORMATS))
-    for name, value in (("chains", chains), ("iters", iters)):
-        if value is not None:
-            check_settings(**{name: (value, 1)})
+    sampler = {k: v for k, v in (("chains", chains), ("iters", iters)) if v is not None}
+    check_settings(**{k: (v, 1) for k, v in sampler.items()})
     root = Path(out_dir)
     root.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    timings: dict[str, float] = {}
 
     def say(text: str) -> None:
         if progress:
@@ -384,91 +456,26 @@ def run_robot_bags(
     state = {"task": task, "root": str(root)}
     recordings = parallel_map(_record_one, demo_configs, jobs, _set_worker, (state,))
     write_panda_model(root / "robot")
-    timings["record_s"] = time.perf_counter() - started
-
+    recorded = time.perf_counter()
     configs = task.random_configurations(scenes, scene_seed)
     (root / "scenes").mkdir(exist_ok=True)
     for config in configs:
         task.scene(config).save(root / "scenes" / f"{config.name}.json")
     task.save_configurations(configs, root / "scenes" / "configurations.json")
-
-    extra = [
-        *(["--chains", str(chains)] if chains else []),
-        *(["--iters", str(iters)] if iters else []),
-        "--jobs",
-        str(jobs),
-    ]
+    learn_options = [a for k, v in sampler.items() for a in (f"--{k}", str(v))]
+    options = {"parts": parts, "bag_seed": bag_seed, "jobs": jobs, "say": say,
+               "learn_options": [*learn_options, "--jobs", str(jobs)]}  # fmt: skip
+    settings = {"scenes": scenes, "seed": seed, "formats": list(formats), "parts": parts,
+                "chains": chains, "iters": iters, "jobs": jobs}  # fmt: skip
     results: dict[str, Any] = {
         "experiment": "robot-bags",
-        "settings": {
-            "scenes": scenes,
-            "seed": seed,
-            "formats": list(formats),
-            "parts": parts,
-            "chains": chains,
-            "iters": iters,
-            "jobs": jobs,
-        },
+        "settings": settings,
         "robot": {"file": f"robot/{ROBOT_FILE}", "ee": EE, "marker_ids": MARKER_IDS},
-        "formats": {},
+        "formats": {fmt: _run_format(fmt, state, recordings, configs, options) for fmt in formats},
+        "timings_s": {"record": round(recorded - started, 2)},
+        "wall_time_s": round(time.perf_counter() - started, 2),
+        "machine": {"cpus": os.cpu_count(), "load_average": list(os.getloadavg())},
     }
-    for fmt in formats:
-        ros2 = FORMATS[fmt]
-        folder = root / fmt
-        began = time.perf_counter()
-        for sub in ("parts", "library", "plans"):
-            shutil.rmtree(folder / sub, ignore_errors=True)  # this run's own outputs
-        (folder / "parts").mkdir(parents=True)
-        (folder / "plans").mkdir()
-        bags = []
-        for k, recording in enumerate(recordings):
-            arrays = recording_arrays(task, recording)
-            name = recording.config.name + ("" if ros2 else ".bag")
-            seeds = spawn_seeds(bag_seed, len(recordings))
-            bags += write_recording_bags(arrays, folder / "parts" / name, ros2, parts, seeds[k])
-        write_mapping(folder, ros2)
-        written = time.perf_counter()
-        say(f"{fmt}: {len(bags)} bags written; learning")
-        learn = learn_command("parts/", "mapping.yaml", f"../robot/{ROBOT_FILE}", "library", extra)
-        code, out, err = run_cli(learn, folder)
-        if code != 0:
-            raise SimulationError(f"{shell_line(learn)} failed in {folder}: {err.strip()}")
-        learned = time.perf_counter()
-        say(f"{fmt}: learned; replaying and executing {len(configs)} scenes")
-        trials = parallel_map(
-            _scene_trial, [(fmt, c) for c in configs], jobs, _set_worker, (state,)
-        )
-        done = time.perf_counter()
-        successes = sum(t["success"] for t in trials)
-        plan_example = f"plans/{configs[0].name}" + ("" if ros2 else ".bag")
-        results["formats"][fmt] = {
-            "bags": [p.relative_to(folder).as_posix() for p in bags],
-            "commands": {
-                "learn": shell_line(learn),
-                "replay": shell_line(
-                    replay_command(
-                        "library",
-                        f"../scenes/{configs[0].name}.json",
-                        f"../robot/{ROBOT_FILE}",
-                        plan_example,
-                    )
-                ),
-            },
-            "learn_output": out,
-            "successes": int(successes),
-            "trials": len(trials),
-            "failures": [t for t in trials if not t["success"]],
-            "timings_s": {
-                "write_bags": round(written - began, 2),
-                "learn": round(learned - written, 2),
-                "replay_and_execute": round(done - learned, 2),
-            },
-            "records": trials,
-        }
-        say(f"{fmt}: {successes}/{len(trials)} scenes: red block on the green one")
-    results["timings_s"] = {"record": round(timings["record_s"], 2)}
-    results["wall_time_s"] = round(time.perf_counter() - started, 2)
-    results["machine"] = {"cpus": os.cpu_count(), "load_average": list(os.getloadavg())}
     write_text_atomic(root / "results.json", json.dumps(results, indent=1, default=str) + "\n")
     write_text_atomic(root / "commands.sh", commands_text(results))
     write_text_atomic(root / "report.md", report_text(results))

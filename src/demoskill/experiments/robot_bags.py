@@ -17,14 +17,15 @@ robot"), and the pipeline is run only through the commands a user types:
    Beside them: the robot's model file (:func:`write_panda_model`: the simulator's own MJCF
    with its meshes and a ``home`` keyframe), the mapping YAML and, for ROS 2, the ``.msg``
    definitions of the custom types.
-2. *Learn and replay* with :func:`demoskill.cli.main`, exactly as a user would::
+2. *Learn and replay* with :func:`demoskill.cli.main`, exactly as a user would, in
+   ``DIR/ros1`` (and ``DIR/ros2``)::
 
-       demoskill learn parts/ --mapping mapping.yaml --join --robot panda.xml \\
-           --ee end_effector --library library
-       demoskill replay --library library --scene scenes/random001.json \\
-           --robot panda.xml --ee end_effector --out plans/random001.bag
+       demoskill learn parts/ --mapping mapping.yaml --join --robot ../robot/panda.xml \\
+           --ee end_effector --library library [--chains C --iters I] --jobs J
+       demoskill replay --library library --scene ../scenes/random1.json \\
+           --robot ../robot/panda.xml --ee end_effector --out plans/random1.bag
 
-   (a ROS 2 input gets a ROS 2 plan: ``--out plans/random001``, a bag folder).
+   (a ROS 2 input gets a ROS 2 plan: ``--out plans/random1``, a bag folder).
 3. *Execute.* Each plan bag is read back (:func:`demoskill.io.load_joint_trajectory`) and its
    joint commands run with physics (:meth:`~demoskill.sim.task.SimTask.execute`) in its scene;
    success is the task's own check (the red block rests on the green one).
@@ -56,7 +57,7 @@ from typing import Any
 
 import numpy as np
 
-from demoskill._atomic import write_text_atomic
+from demoskill._atomic import write_bytes_atomic, write_text_atomic
 from demoskill._random import spawn_seeds
 from demoskill.exceptions import DemoskillError, SimulationError
 from demoskill.experiments.runner import check_choice, check_settings, parallel_map
@@ -93,7 +94,7 @@ def write_panda_model(folder: str | os.PathLike[str]) -> Path:
     for name, data in panda_mesh_assets().items():
         target = folder / name
         target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_bytes(data)
+        write_bytes_atomic(target, data)
     home = " ".join(f"{v:g}" for v in [*HOME_Q, FINGER_OPEN, FINGER_OPEN])
     xml = panda_xml().replace(
         "</mujoco>", f'<keyframe><key name="home" qpos="{home}"/></keyframe></mujoco>'

@@ -71,11 +71,14 @@ def test_bags_read_back_as_the_in_memory_recording(recorded, tmp_path, fmt):
     task, recording, memory = recorded
     ros2 = FORMATS[fmt]
     arrays = recording_arrays(task, recording)
-    # the red marker is hidden (flagged, zero pose) while the hand is over it and carries it
-    hidden = ~arrays["object_visible"][:, 0]
-    assert 0.2 < hidden.mean() < 0.6
+    # the red marker is hidden (flagged, zero pose) while the hand is over it and carries it,
+    # seen at the start and at the end; the green marker is missing from the first messages
+    t, hidden = arrays["times"], ~arrays["object_visible"][:, 0]
+    (carry,) = [p for p in memory.metadata["phases"] if p["name"] == "home_1"]
+    assert np.all(hidden[(t >= carry["start"]) & (t <= carry["end"])])
+    assert not hidden[0] and not hidden[-1]
     assert np.all(arrays["object_positions"][hidden, 0] == 0)
-    assert not arrays["object_present"][0, 1]  # the green marker arrives late
+    assert not arrays["object_present"][0, 1] and arrays["object_present"][-1, 1]
     name = "demo1" + ("" if ros2 else ".bag")
     bags = write_recording_bags(arrays, tmp_path / "parts" / name, ros2, parts=3, seed=5)
     assert len(bags) == 3

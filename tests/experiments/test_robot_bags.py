@@ -98,9 +98,15 @@ def test_bags_read_back_as_the_in_memory_recording(recorded, tmp_path, fmt):
     assert demo.scene.names == memory.scene.names
     for obj in memory.scene.names:  # the green block settles by 0.1 mm before it is seen
         np.testing.assert_allclose(demo.scene.position(obj), memory.scene.position(obj), atol=5e-4)
-    learned, reference = preprocess_paper([demo]), preprocess_paper([memory])
-    assert learned[0].n_steps == reference[0].n_steps
-    np.testing.assert_allclose(learned[0].values[:, :3], reference[0].values[:, :3], atol=1e-3)
+    # what learn segments: the same 10 Hz rows (the bags end up to 40 ms earlier: the last
+    # joint states after the last 50 Hz gripper state are outside the common time base)
+    (learned,), (reference,) = preprocess_paper([demo]), preprocess_paper([memory])
+    assert reference.n_steps - 1 <= learned.n_steps <= reference.n_steps
+    n = learned.n_steps
+    np.testing.assert_allclose(learned.times, reference.times[:n], atol=1e-9)
+    np.testing.assert_allclose(learned.values[:, :3], reference.values[:n, :3], atol=1e-3)
+    np.testing.assert_allclose(learned.channel("gripper"), reference.channel("gripper")[:n],
+                               atol=2e-3)  # fmt: skip
 
 
 def test_plan_joints_are_taken_by_name():

@@ -178,8 +178,6 @@ def write_mapping(folder: str | os.PathLike[str], ros2: bool) -> Path:
     """``folder/mapping.yaml``: the gripper command (``set_point``), the joint states by name,
     the scene from the world model by marker id and visibility; for ROS 2 the custom message
     definitions (``folder/msg/...``). Returns the mapping's path."""
-    import yaml
-
     from demoskill.io.robot_recording import MESSAGE_DEFINITIONS, robot_recording_mapping
 
     folder = Path(folder)
@@ -195,8 +193,19 @@ def write_mapping(folder: str | os.PathLike[str], ros2: bool) -> Path:
             files.append(relative.as_posix())
         mapping["msg_files"] = files
     path = folder / "mapping.yaml"
-    write_text_atomic(path, yaml.safe_dump(mapping, sort_keys=False))
+    write_text_atomic(path, _yaml_text(mapping))
     return path
+
+
+def _yaml_text(data: Any) -> str:
+    """``data`` as block-style YAML (ruamel.yaml, the reader's library)."""
+    from ruamel.yaml import YAML
+
+    yaml = YAML(typ="safe", pure=True)
+    yaml.default_flow_style = False
+    text = io.StringIO()
+    yaml.dump(data, text)
+    return text.getvalue()
 
 
 # -- the user's commands ----------------------------------------------------------------------

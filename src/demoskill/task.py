@@ -337,6 +337,7 @@ def learn(
     equalize_speed: bool | str = "auto",
     segmentation: Segmentation | None = None,
     robot: Any = None,
+    client: Any = None,
 ) -> Task:
     """Learn a task from demonstrations: the whole pipeline (see the module).
 
@@ -373,6 +374,9 @@ def learn(
         with a joint trajectory and no ``x y z`` channels are turned into end-effector poses
         (:func:`~demoskill.preprocess.cartesian_from_joints`; continuous joints unwrapped,
         the joints kept), in the frame the object poses use (the model's ``base``).
+    client : distributed.Client or str, optional
+        Run the chains on this dask cluster (a client or a scheduler address; see
+        ``BPARHMM(client=...)`` and ``docs/cluster.md``); ``jobs`` is then ignored.
 
     Returns
     -------
@@ -399,7 +403,7 @@ def learn(
 
         model = BPARHMM(
             n_chains=chains, n_iter=iters, random_state=seed, n_jobs=jobs, progress=progress,
-            known_skills=known, equalize_speed=equalize_speed,
+            known_skills=known, equalize_speed=equalize_speed, client=client,
         )  # fmt: skip
         seg = model.fit_predict(demos)
         normalizer = model.normalizer_

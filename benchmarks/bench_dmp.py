@@ -187,20 +187,19 @@ def _random_path(
 def sim_segments(cache: Path) -> list[Segment]:
     """The true phases of the simulated pick-and-place demonstrations (recorded once, cached)."""
     from demoskill.io import load_demonstration, save_demonstration
-    from demoskill.sim.pickplace import (
-        demonstration_configurations,
-        random_configurations,
-        scripted_demonstration,
-    )
+    from demoskill.preprocess import preprocess_paper
+    from demoskill.sim.pickplace import PickPlace
 
-    configs = demonstration_configurations() + random_configurations(5, seed=16)
+    task = PickPlace()
+    configs = task.demonstration_configurations() + task.random_configurations(5, seed=16)
     cache.mkdir(parents=True, exist_ok=True)
     out = []
     for config in configs:
         path = cache / f"{config.name}.npz"
-        if not path.exists():
+        if not path.exists():  # the raw 100 Hz recording, preprocessed as learn does (10 Hz)
             print(f"recording {config.name} in MuJoCo (cached in {cache})", flush=True)
-            save_demonstration(scripted_demonstration(config), path)
+            raw = task.scripted_demonstration(config)
+            save_demonstration(preprocess_paper([raw])[0], path)
         demo = load_demonstration(path)
         group = "decide" if config.name in ("demo1", "demo2", "demo3") else "check"
         phases = demo.metadata["phases"]

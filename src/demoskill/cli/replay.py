@@ -87,10 +87,6 @@ def run(args: argparse.Namespace) -> int:
         from demoskill.viz._save import figure_format
 
         figure_format(args.plot)  # a bad suffix fails before any work
-    if args.video:
-        from demoskill.viz.video import video_format
-
-        video_format(args.video)
     if not (args.rate > 0 and args.slow_down >= 1):
         raise ReplayError("--rate must be > 0 and --slow-down >= 1")
     robot = robot_from_args(args)
@@ -99,6 +95,10 @@ def run(args: argparse.Namespace) -> int:
             f"--out {args.out}: a Cartesian plan is written as .npz; a joint trajectory "
             "(.bag, ROS 2 folder, .csv) needs --robot ARM.urdf --ee LINK"
         )
+    if args.video:
+        from demoskill.viz.video import video_format
+
+        video_format(args.video)
     scene = Scene.load(args.scene)
     library = SkillLibrary.load(args.library)
     task = library.task(args.task) if args.task is not None else library.last_task()

@@ -31,7 +31,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from demoskill._atomic import atomic_path
+from demoskill._archive import ArchiveError, load_arrays, npz_bytes
+from demoskill._atomic import write_bytes_atomic
 from demoskill.demo import CARTESIAN_CHANNELS, Demonstration, Scene
 from demoskill.exceptions import InvalidDemonstrationError, ReplayError
 from demoskill.frames import DemoFrames, FrameAssignment
@@ -160,25 +161,23 @@ class Plan:
             "full_pose": bool(self.full_pose),
             "channels": list(CARTESIAN_CHANNELS),
         }
-        with atomic_path(path) as tmp, open(tmp, "wb") as handle:
-            np.savez(
-                handle,
-                times=self.times,
-                positions=self.positions,
-                quaternions=self.quaternions,
-                gripper=self.gripper,
-                segment=self.segment,
-                skill=self.skill,
-                goals=self.goals,
-                meta=np.array(json.dumps(meta)),
-            )
+        arrays = {
+            "times": self.times,
+            "positions": self.positions,
+            "quaternions": self.quaternions,
+            "gripper": self.gripper,
+            "segment": self.segment,
+            "skill": self.skill,
+            "goals": self.goals,
+            "meta": np.array(json.dumps(meta)),
+        }
+        write_bytes_atomic(path, npz_bytes(arrays))
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Plan:
         """Read a plan written by :meth:`save`; every array and field is checked, and an
         error names the file and the field (the archive's size is bounded,
         :func:`demoskill.limits.max_archive_bytes`)."""
-        from demoskill._archive import ArchiveError, load_arrays
         from demoskill._fields import Fields
 
         path = Path(path)

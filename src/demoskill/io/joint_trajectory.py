@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from demoskill._atomic import atomic_path, write_text_atomic
+from demoskill._archive import npz_bytes
+from demoskill._atomic import write_bytes_atomic, write_text_atomic
 from demoskill.exceptions import DemoFormatError
 from demoskill.io._common import check_names, check_plausible, check_times, fail, read_text
 from demoskill.robot.trajectory import JointTrajectory
@@ -90,15 +91,14 @@ def save_joint_trajectory(
     kind = _format(path)
     names = _joint_names(path, trajectory)
     if kind == "npz":
-        with atomic_path(path) as tmp, open(tmp, "wb") as handle:
-            np.savez(
-                handle,
-                times=trajectory.times,
-                positions=trajectory.positions,
-                velocities=trajectory.velocities,
-                gripper=trajectory.gripper,
-                joint_names=np.array(names, dtype=str),
-            )
+        arrays = {
+            "times": trajectory.times,
+            "positions": trajectory.positions,
+            "velocities": trajectory.velocities,
+            "gripper": trajectory.gripper,
+            "joint_names": np.array(names, dtype=str),
+        }
+        write_bytes_atomic(path, npz_bytes(arrays))
     elif kind == "csv":
         write_text_atomic(path, _csv_text(trajectory, names))
     else:

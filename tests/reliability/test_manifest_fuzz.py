@@ -92,35 +92,30 @@ def task_problem(originals: dict[str, Any], document: Any, work: Path) -> str | 
     return None
 
 
-@settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
-@given(data=st.data())
-def test_manifest_edits_never_give_a_traceback(originals: dict[str, Any], data: Any) -> None:
-    document = originals["manifest"]
-    path = data.draw(st.sampled_from(all_paths(document)), label="path")
-    value = data.draw(values, label="value")
-    problem = library_problem(
-        originals, edited(document, path, value), originals["root"] / "edited-library"
-    )
-    assert problem is None, f"{describe(path, value)}: {problem}"
+#: Which check reads back an edit of each original document.
+PROBLEM = {"manifest": library_problem, "task_json": task_problem}
 
 
+@pytest.mark.parametrize("which", list(PROBLEM))
 @settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
 @given(data=st.data())
-def test_task_json_edits_never_give_a_traceback(originals: dict[str, Any], data: Any) -> None:
-    document = originals["task_json"]
+def test_field_edits_never_give_a_traceback(
+    originals: dict[str, Any], which: str, data: Any
+) -> None:
+    document = originals[which]
     path = data.draw(st.sampled_from(all_paths(document)), label="path")
     value = data.draw(values, label="value")
-    problem = task_problem(
-        originals, edited(document, path, value), originals["root"] / "edited-task"
+    problem = PROBLEM[which](
+        originals, edited(document, path, value), originals["root"] / f"edited-{which}"
     )
     assert problem is None, f"{describe(path, value)}: {problem}"
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("which", ["manifest", "task_json"])
+@pytest.mark.parametrize("which", list(PROBLEM))
 def test_every_single_field_edit(originals: dict[str, Any], which: str) -> None:
     document = originals[which]
-    check = library_problem if which == "manifest" else task_problem
+    check = PROBLEM[which]
     work = originals["root"] / f"every-{which}"
     problems, n_edits = [], 0
     for path in edit_paths(document):

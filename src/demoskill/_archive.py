@@ -81,19 +81,6 @@ class ArchiveError(ValueError):
     The message does not name the file; the caller adds it."""
 
 
-def file_sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def read_archive(data: bytes) -> dict[str, np.ndarray]:
-    """The arrays of NPZ bytes (:func:`load_arrays`)."""
-    return load_arrays(io.BytesIO(data))
-
-
 def load_arrays(source: IO[bytes], limit: int | None = None) -> dict[str, np.ndarray]:
     """The arrays of the NPZ archive ``source`` (a binary file object), checked first.
 

@@ -176,14 +176,3 @@ def test_demonstrator_succeeds_at_the_faster_speed():
     demo = TASK.demonstration(recording)
     assert demo.metadata["speed"] == 1.5
     assert demo.duration == pytest.approx(13.2 / 1.5, abs=0.01)
-
-
-@pytest.mark.slow
-def test_demonstrator_succeeds_in_100_random_configurations():
-    failures = []
-    for config in TASK.random_configurations(100, seed=6):
-        try:
-            TASK.record_demonstration(config)
-        except SimulationError as exc:
-            failures.append(str(exc))
-    assert failures == []

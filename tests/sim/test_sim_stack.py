@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 pytest.importorskip("mujoco")
 
-from demoskill.exceptions import SimulationError
 from demoskill.sim.blocks import BLUE, GREEN, MIN_SEPARATION, RED
 from demoskill.sim.scene import TABLE_REGION
 from demoskill.sim.stack import Stack
@@ -57,18 +58,5 @@ def test_the_demonstrator_stacks_the_blocks_by_physics():
     trajectory = recording.trajectory
     grasp_blue = next(p for p in recording.plan.phases if p.name == "grasp_blue")
     gripper = np.where(trajectory.times >= grasp_blue.start, 0.0, trajectory.gripper)
-    import dataclasses
-
     failed = TASK.execute(dataclasses.replace(trajectory, gripper=gripper), config)
     assert not failed.success and failed.check.reason.startswith("blue block not")
-
-
-@pytest.mark.slow
-def test_demonstrator_succeeds_in_100_random_configurations():
-    failures = []
-    for config in TASK.random_configurations(100, seed=6):
-        try:
-            TASK.record_demonstration(config)
-        except SimulationError as exc:
-            failures.append(str(exc))
-    assert failures == []

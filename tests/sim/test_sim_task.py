@@ -177,3 +177,16 @@ def test_the_recording_is_raw_at_the_control_rate_with_its_true_phases(pick_plac
         "home",
     ]
     assert demo.scene == task.scene(recording.config)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["pick-place", "stack"])
+def test_demonstrator_succeeds_in_100_random_configurations(name):
+    task = get_task(name)
+    failures = []
+    for config in task.random_configurations(100, seed=6):
+        try:
+            task.record_demonstration(config)
+        except SimulationError as exc:
+            failures.append(str(exc))
+    assert failures == []

@@ -27,7 +27,8 @@ def test_configurations_keep_the_blocks_apart_on_the_table():
     assert [c.name for c in demos] == [f"demo{i}" for i in range(1, 6)]
     assert demos == TASK.demonstration_configurations()  # a fixed default seed
     assert demos != TASK.demonstration_configurations(seed=1)
-    configs = [*demos, *TASK.novel_configurations(), *TASK.random_configurations(200, seed=3)]
+    # the shared random sampler is tested in test_sim_task.py; here the fixed arrangements
+    configs = [*demos, *TASK.novel_configurations()]
     (x0, x1), (y0, y1) = TABLE_REGION
     for config in configs:
         assert min(_separations(config)) >= MIN_SEPARATION

@@ -25,7 +25,6 @@ import argparse
 import importlib.metadata
 import json
 import platform
-import subprocess
 import tempfile
 import time
 from pathlib import Path
@@ -33,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 import demoskill
+from _common import git_commit
 from demoskill.io import load_demonstrations
 from demoskill.io.robot_recording import robot_recording_mapping, write_robot_recording
 
@@ -105,16 +105,6 @@ def robot_model():
     except Exception as exc:  # the [robots] extra is optional
         print(f"(no FK column: {exc})")
         return None
-
-
-def git_commit() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True
-        )
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def main() -> None:

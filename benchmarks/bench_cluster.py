@@ -23,16 +23,14 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
-import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
+from _common import environment
 from demoskill.segment.estimator import BPARHMM
 from demoskill.segment.synthetic import sample_bparhmm
 
@@ -115,28 +113,6 @@ def run_cluster(demos, args, workers: int, reference: BPARHMM) -> Row:
     )
 
 
-def environment() -> dict:
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        commit = "unknown"
-    versions = {}
-    for package in ("demoskill", "numpy", "numba", "dask", "distributed"):
-        try:
-            versions[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            versions[package] = None
-    return {
-        "commit": commit,
-        "python": sys.version.split()[0],
-        "platform": platform.platform(),
-        "cpus": os.cpu_count(),
-        "versions": versions,
-    }
-
-
 def print_table(rows: list[Row], args: argparse.Namespace, load: tuple) -> None:
     print(f"{args.chains} chains x {args.iters} sweeps, {args.dataset}, seed {args.seed}")
     header = (
@@ -195,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     out = RESULTS / f"bench_cluster-{time.strftime('%Y%m%d-%H%M%S')}.json"
     payload = {
         "args": vars(args),
-        "environment": environment(),
+        "environment": environment(("demoskill", "numpy", "numba", "dask", "distributed")),
         "load_average": [load_start, load_end],
         "rows": [asdict(r) for r in rows],
     }

@@ -53,7 +53,6 @@ import argparse  # noqa: E402
 import itertools  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
-import subprocess  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
@@ -66,6 +65,7 @@ import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 import demoskill  # noqa: E402
+from _common import git_commit  # noqa: E402
 from demoskill.dmp import DMP, MIN_SEGMENT_ROWS, DMPWarning, PoseDMP  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -553,16 +553,6 @@ def print_sweep(label: str, segments: list[Segment], results: dict[str, list[dic
 
 
 # ----------------------------------------------------------------------------- main
-
-
-def git_commit() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True, cwd=ROOT
-        )
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def load_sets(names: list[str], seed: int, cache: Path, sweep: bool) -> dict[str, list[Segment]]:

@@ -30,7 +30,6 @@ import argparse  # noqa: E402
 import importlib.metadata  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
-import subprocess  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -38,6 +37,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import demoskill  # noqa: E402
+from _common import git_commit  # noqa: E402
 from demoskill.robot.model import RobotModel  # noqa: E402
 
 ROBOTS = Path("cmeel.prefix", "share", "example-robot-data", "robots")
@@ -166,16 +166,6 @@ def fk_speed(path: Path, robot: RobotModel, seed: int, calls: int = 2000) -> dic
         )
     out["max_difference"] = difference
     return out
-
-
-def git_commit() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True
-        )
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def main() -> None:

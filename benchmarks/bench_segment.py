@@ -18,16 +18,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
-import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
+from _common import environment
 from demoskill.segment.estimator import BPARHMM
 from demoskill.segment.metrics import hamming_distance, normalized_mutual_info
 from demoskill.segment.synthetic import sample_bparhmm
@@ -137,33 +135,6 @@ def run_hmmlearn(dataset, demos, labels, seed) -> Row:
     )
 
 
-def environment() -> dict:
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
-        ).stdout.strip()
-        dirty = bool(
-            subprocess.run(
-                ["git", "status", "--porcelain"], cwd=ROOT, capture_output=True, text=True
-            ).stdout.strip()
-        )
-    except (OSError, subprocess.CalledProcessError):
-        commit, dirty = "unknown", None
-    versions = {}
-    for package in ("demoskill", "numpy", "scipy", "numba", "hmmlearn", "scikit-learn"):
-        try:
-            versions[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            versions[package] = None
-    return {
-        "commit": commit,
-        "dirty": dirty,
-        "python": sys.version.split()[0],
-        "platform": platform.platform(),
-        "versions": versions,
-    }
-
-
 def print_table(rows: list[Row]) -> None:
     header = (
         f"{'dataset':<10} {'method':<36} {'seed':>4} {'N':>3} {'iters':>5} {'wall s':>8} "
@@ -207,7 +178,13 @@ def main(argv: list[str] | None = None) -> int:
     out = RESULTS / f"bench_segment-{stamp}.json"
     out.write_text(
         json.dumps(
-            {"args": vars(args), "environment": environment(), "rows": [asdict(r) for r in rows]},
+            {
+                "args": vars(args),
+                "environment": environment(
+                    ("demoskill", "numpy", "scipy", "numba", "hmmlearn", "scikit-learn")
+                ),
+                "rows": [asdict(r) for r in rows],
+            },
             indent=1,
         )
     )

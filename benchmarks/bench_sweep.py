@@ -39,7 +39,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -47,6 +46,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from _common import environment, git
 
 ROOT = Path(__file__).resolve().parents[1]
 MOCAP6 = ROOT.parent / "shared" / "data" / "mocap6"
@@ -320,16 +321,10 @@ def _true_state(params, arrays, data, ChainState):
 
 
 # -- the parent ----------------------------------------------------------------------------------
-def _git(*argv: str) -> str:
-    return subprocess.run(
-        ["git", *argv], cwd=ROOT, capture_output=True, text=True, check=True
-    ).stdout.strip()
-
-
 def _extract(ref: str) -> Path:
     """The ``src`` folder of ``ref``, extracted once under ``benchmarks/results`` (so that its
     numba cache survives between runs)."""
-    commit = _git("rev-parse", "--short", ref)
+    commit = git("rev-parse", "--short", ref)
     where = RESULTS / f"baseline-{commit}"
     if not (where / "src").is_dir():
         where.mkdir(parents=True, exist_ok=True)
@@ -490,30 +485,6 @@ def run_scaling(src: Path, sweeps: int) -> list[dict]:
     return rows
 
 
-def environment() -> dict:
-    from importlib import metadata
-
-    versions = {}
-    for package in ("numpy", "scipy", "numba"):
-        try:
-            versions[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            versions[package] = None
-    try:
-        commit = _git("rev-parse", "HEAD")
-        dirty = bool(_git("status", "--porcelain"))
-    except (OSError, subprocess.CalledProcessError):
-        commit, dirty = "unknown", None
-    return {
-        "commit": commit,
-        "dirty": dirty,
-        "python": sys.version.split()[0],
-        "platform": platform.platform(),
-        "load_average": os.getloadavg(),
-        "versions": versions,
-    }
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--baseline", default=DEFAULT_BASELINE, help="git ref to compare with")
@@ -559,7 +530,7 @@ def main(argv: list[str] | None = None) -> int:
         json.dumps(
             {
                 "args": {k: v for k, v in vars(args).items() if k not in ("state", "out")},
-                "environment": environment(),
+                "environment": environment(("numpy", "scipy", "numba")),
                 "baseline": base,
                 "this": new,
                 "scaling": scaling,

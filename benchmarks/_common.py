@@ -1,0 +1,56 @@
+"""What every benchmark records beside its numbers: the commit measured and the versions.
+
+The scripts are run as ``python benchmarks/NAME.py``, so this folder is on ``sys.path`` and they
+import this module as ``_common``.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def git(*argv: str) -> str:
+    """Run ``git`` in the repository root; its output, stripped."""
+    return subprocess.run(
+        ["git", *argv], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.strip()
+
+
+def git_commit() -> str:
+    """The checked-out commit, or ``"unknown"`` outside a git checkout."""
+    try:
+        return git("rev-parse", "HEAD")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def environment(packages: tuple[str, ...]) -> dict:
+    """Commit (and whether the work tree has changes), Python, platform, CPUs, load and the
+    versions of ``packages`` (``None`` for one not installed)."""
+    try:
+        commit = git("rev-parse", "HEAD")
+        dirty = bool(git("status", "--porcelain"))
+    except (OSError, subprocess.CalledProcessError):
+        commit, dirty = "unknown", None
+    versions = {}
+    for package in packages:
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = None
+    return {
+        "commit": commit,
+        "dirty": dirty,
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "cpus": os.cpu_count(),
+        "load_average": os.getloadavg(),
+        "versions": versions,
+    }

@@ -8,26 +8,26 @@ import argparse
 DEFAULT_SEED = 0
 
 
-def positive_int(text: str) -> int:
-    """``argparse`` type: an integer >= 1, with a one-line error otherwise."""
+def _int_at_least(text: str, minimum: int, expected: str) -> int:
+    """``text`` as an integer >= ``minimum``; ``argparse``'s one-line error naming
+    ``expected`` otherwise."""
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {value}")
+        raise argparse.ArgumentTypeError(f"expected {expected}; got {text!r}") from None
+    if value < minimum:
+        raise argparse.ArgumentTypeError(f"expected {expected}; got {value}")
     return value
+
+
+def positive_int(text: str) -> int:
+    """``argparse`` type: an integer >= 1, with a one-line error otherwise."""
+    return _int_at_least(text, 1, "a positive integer")
 
 
 def seed_int(text: str) -> int:
     """``argparse`` type: a seed, an integer >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0; got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0; got {value}")
-    return value
+    return _int_at_least(text, 0, "an integer >= 0")
 
 
 def add_jobs_and_seed(parser: argparse.ArgumentParser) -> None:

@@ -19,8 +19,7 @@ import argparse
 import importlib
 import os
 
-from demoskill.cli._common import add_jobs_and_seed, seed_int
-from demoskill.cli._common import positive_int as _positive_int
+from demoskill.cli._common import add_jobs_and_seed, positive_int, seed_int
 
 #: The experiments on a simulated task (:class:`demoskill.experiments.protocol.
 #: TaskExperiment`): sub-command -> the module, its run function and its own options.
@@ -73,10 +72,10 @@ def _add_sampling(
             help=f"random novel scenes ({random})",
         )
     parser.add_argument(
-        "--chains", type=_positive_int, default=chains, help=f"MCMC chains ({chains})"
+        "--chains", type=positive_int, default=chains, help=f"MCMC chains ({chains})"
     )
     parser.add_argument(
-        "--iters", type=_positive_int, default=iters, help=f"sweeps per chain ({iters})"
+        "--iters", type=positive_int, default=iters, help=f"sweeps per chain ({iters})"
     )
 
 
@@ -152,7 +151,7 @@ def _register_whiteboard(experiments: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--robust-runs",
-        type=_positive_int,
+        type=positive_int,
         default=20,
         metavar="R",
         help="independent segmentations of the robustness check (20)",
@@ -169,7 +168,7 @@ def _register_library(experiments: argparse._SubParsersAction) -> None:
         "checked against the demonstrator's true steps. Repeated over --seeds seeds.",
     )
     _add_common(parser)
-    parser.add_argument("--seeds", type=_positive_int, default=10, help="repetitions (10)")
+    parser.add_argument("--seeds", type=positive_int, default=10, help="repetitions (10)")
     _add_sampling(parser, chains=4, iters=300)
     parser.add_argument(
         "--grouping",
@@ -183,8 +182,8 @@ def _register_library(experiments: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--exp1", default=None, metavar="DIR", help="Experiment 1 output to take the library from"
     )
-    parser.add_argument("--exp1-chains", type=_positive_int, default=4, help="(4)")
-    parser.add_argument("--exp1-iters", type=_positive_int, default=300, help="(300)")
+    parser.add_argument("--exp1-chains", type=positive_int, default=4, help="(4)")
+    parser.add_argument("--exp1-iters", type=positive_int, default=300, help="(300)")
     _add_video(parser)
     parser.set_defaults(func=_run_library)
 

@@ -59,7 +59,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -196,6 +196,32 @@ def ar1_design(arrays: Sequence[np.ndarray]) -> tuple[list[np.ndarray], list[np.
     return ys, xs
 
 
+def _labelled_features(n_demos: int, max_skills: int) -> Iterator[np.ndarray]:
+    """Every labelled feature matrix F (n_demos x K+, K+ <= max_skills, no empty column,
+    every demonstration with at least one feature)."""
+    patterns = [p for p in itertools.product((0, 1), repeat=n_demos) if any(p)]
+    for k_plus in range(1, max_skills + 1):
+        for columns in itertools.product(patterns, repeat=k_plus):
+            F = np.array(columns, dtype=bool).T
+            if F.any(axis=1).all():
+                yield F
+
+
+def _labelled_modes(
+    F: np.ndarray, ys: Sequence[np.ndarray], allowed: Callable[[Key], bool] | None
+) -> Iterator[tuple[list[np.ndarray], Key]]:
+    """Every labelled mode sequence z that F allows, with its canonical class (restricted to
+    the classes ``allowed`` accepts, when given)."""
+    per_demo = [
+        itertools.product(np.flatnonzero(F[i]).tolist(), repeat=ys[i].size) for i in range(len(ys))
+    ]
+    for z_tuple in itertools.product(*per_demo):
+        z = [np.array(zi, dtype=np.int64) for zi in z_tuple]
+        key = canonical_key(F, z)
+        if allowed is None or allowed(key):
+            yield z, key
+
+
 def exact_posterior(
     arrays: Sequence[np.ndarray],
     model: TinyModel,
@@ -213,27 +239,13 @@ def exact_posterior(
         renormalising.
     """
     ys, xs = ar1_design(arrays)
-    n_demos = len(ys)
-    patterns = [p for p in itertools.product((0, 1), repeat=n_demos) if any(p)]
     log_weights: dict[Key, list[float]] = {}
-    for k_plus in range(1, model.max_skills + 1):
-        for columns in itertools.product(patterns, repeat=k_plus):
-            F = np.array(columns, dtype=bool).T
-            if not F.any(axis=1).all():
-                continue
-            log_f = log_ibp_labelled(F, model)
-            per_demo = [
-                itertools.product(np.flatnonzero(F[i]).tolist(), repeat=ys[i].size)
-                for i in range(n_demos)
-            ]
-            for z_tuple in itertools.product(*per_demo):
-                z = [np.array(zi, dtype=np.int64) for zi in z_tuple]
-                key = canonical_key(F, z)
-                if allowed is not None and not allowed(key):
-                    continue
-                lw = log_f + log_modes_given_features(z, F, model)
-                lw += log_data_given_modes(ys, xs, z, model)
-                log_weights.setdefault(key, []).append(lw)
+    for F in _labelled_features(len(ys), model.max_skills):
+        log_f = log_ibp_labelled(F, model)
+        for z, key in _labelled_modes(F, ys, allowed):
+            lw = log_f + log_modes_given_features(z, F, model)
+            lw += log_data_given_modes(ys, xs, z, model)
+            log_weights.setdefault(key, []).append(lw)
     keys = list(log_weights)
     lw = np.array([logsumexp(log_weights[k]) for k in keys])
     p = np.exp(lw - logsumexp(lw))
@@ -431,31 +443,17 @@ def exact_posterior_hyper(
         Posterior means of gamma, c, alpha, kappa and of their squares ("gamma2", ...).
     """
     ys, xs = ar1_design(arrays)
-    n_demos = len(ys)
-    hyper = HyperIntegrals(priors, n_demos, n_nodes)
-    patterns = [p for p in itertools.product((0, 1), repeat=n_demos) if any(p)]
+    hyper = HyperIntegrals(priors, len(ys), n_nodes)
     log_weights: dict[Key, list[float]] = {}
     moments: dict[Key, list[dict[str, float]]] = {}
-    for k_plus in range(1, model.max_skills + 1):
-        for columns in itertools.product(patterns, repeat=k_plus):
-            F = np.array(columns, dtype=bool).T
-            if not F.any(axis=1).all():
-                continue
-            log_f, m_f = hyper.log_features(F)
-            per_demo = [
-                itertools.product(np.flatnonzero(F[i]).tolist(), repeat=ys[i].size)
-                for i in range(n_demos)
-            ]
-            for z_tuple in itertools.product(*per_demo):
-                z = [np.array(zi, dtype=np.int64) for zi in z_tuple]
-                key = canonical_key(F, z)
-                if allowed is not None and not allowed(key):
-                    continue
-                log_z, m_z = hyper.log_modes(z, F)
-                log_weights.setdefault(key, []).append(
-                    log_f + log_z + log_data_given_modes(ys, xs, z, model)
-                )
-                moments.setdefault(key, []).append({**m_f, **m_z})
+    for F in _labelled_features(len(ys), model.max_skills):
+        log_f, m_f = hyper.log_features(F)
+        for z, key in _labelled_modes(F, ys, allowed):
+            log_z, m_z = hyper.log_modes(z, F)
+            log_weights.setdefault(key, []).append(
+                log_f + log_z + log_data_given_modes(ys, xs, z, model)
+            )
+            moments.setdefault(key, []).append({**m_f, **m_z})
     keys = list(log_weights)
     lw_states = np.concatenate([log_weights[k] for k in keys])
     norm = logsumexp(lw_states)

@@ -55,11 +55,6 @@ _jit = numba.njit(cache=True, nogil=True)
 _TINY = np.finfo(float).tiny
 
 
-def demo_log_likelihood(log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray) -> float:
-    """:math:`\\log p(y^{(i)} | F_i, \\theta, \\eta^{(i)})` (forward algorithm)."""
-    return float(forward.forward_log_likelihood(log_lik, eta, active.astype(np.int64)))
-
-
 # -- shared features ----------------------------------------------------------------------------
 class FlipResult(NamedTuple):
     """What the shared-feature flips leave for the births and FFBS.

@@ -7,6 +7,7 @@ import itertools
 
 import numpy as np
 import pytest
+from _switching import switching_demos
 
 from demoskill.exceptions import ClusterError
 from demoskill.segment import BPARHMM
@@ -14,15 +15,8 @@ from demoskill.segment import BPARHMM
 pytest.importorskip("distributed")
 
 
-def _demos(rng: np.random.Generator, n: int = 2, T: int = 40) -> list[np.ndarray]:
-    out = []
-    for i in range(n):
-        y = np.zeros((T + i, 2))
-        for t in range(1, T + i):
-            a, s = (0.9, 0.1) if (t // 12) % 2 == 0 else (-0.5, 1.0)
-            y[t] = a * y[t - 1] + s * rng.standard_normal(2)
-        out.append(y)
-    return out
+def _demos(rng: np.random.Generator) -> list[np.ndarray]:
+    return switching_demos(rng, n=2, T=40, period=12)
 
 
 def test_same_seed_same_chains_local_or_on_a_cluster(rng: np.random.Generator, dask_client) -> None:

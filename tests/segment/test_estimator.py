@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _switching import switching_demos
 
 from demoskill.demo import Demonstration
 from demoskill.exceptions import DemoskillError, NotFittedError
@@ -14,15 +15,8 @@ from demoskill.segment.ardata import make_ar_data
 from demoskill.segment.estimator import labels_from_modes
 
 
-def _demos(rng: np.random.Generator, n: int = 3, T: int = 60) -> list[np.ndarray]:
-    out = []
-    for i in range(n):
-        y = np.zeros((T + i, 2))
-        for t in range(1, T + i):
-            a, s = (0.9, 0.1) if (t // 15) % 2 == 0 else (-0.5, 1.0)
-            y[t] = a * y[t - 1] + s * rng.standard_normal(2)
-        out.append(y)
-    return out
+def _demos(rng: np.random.Generator) -> list[np.ndarray]:
+    return switching_demos(rng, n=3, T=60, period=15)
 
 
 def test_labels_copy_the_first_ar_step_and_are_compact() -> None:

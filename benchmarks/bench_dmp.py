@@ -53,7 +53,6 @@ import argparse  # noqa: E402
 import itertools  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
-import subprocess  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
@@ -66,6 +65,7 @@ import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 import demoskill  # noqa: E402
+from _common import git_commit  # noqa: E402
 from demoskill.dmp import DMP, MIN_SEGMENT_ROWS, DMPWarning, PoseDMP  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -187,20 +187,19 @@ def _random_path(
 def sim_segments(cache: Path) -> list[Segment]:
     """The true phases of the simulated pick-and-place demonstrations (recorded once, cached)."""
     from demoskill.io import load_demonstration, save_demonstration
-    from demoskill.sim.pickplace import (
-        demonstration_configurations,
-        random_configurations,
-        scripted_demonstration,
-    )
+    from demoskill.preprocess import preprocess_paper
+    from demoskill.sim.pickplace import PickPlace
 
-    configs = demonstration_configurations() + random_configurations(5, seed=16)
+    task = PickPlace()
+    configs = task.demonstration_configurations() + task.random_configurations(5, seed=16)
     cache.mkdir(parents=True, exist_ok=True)
     out = []
     for config in configs:
         path = cache / f"{config.name}.npz"
-        if not path.exists():
+        if not path.exists():  # the raw 100 Hz recording, preprocessed as learn does (10 Hz)
             print(f"recording {config.name} in MuJoCo (cached in {cache})", flush=True)
-            save_demonstration(scripted_demonstration(config), path)
+            raw = task.scripted_demonstration(config)
+            save_demonstration(preprocess_paper([raw])[0], path)
         demo = load_demonstration(path)
         group = "decide" if config.name in ("demo1", "demo2", "demo3") else "check"
         phases = demo.metadata["phases"]
@@ -554,16 +553,6 @@ def print_sweep(label: str, segments: list[Segment], results: dict[str, list[dic
 
 
 # ----------------------------------------------------------------------------- main
-
-
-def git_commit() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True, cwd=ROOT
-        )
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def load_sets(names: list[str], seed: int, cache: Path, sweep: bool) -> dict[str, list[Segment]]:

@@ -1,7 +1,7 @@
 """``demoskill replay``: plan a learned task in a new arrangement of objects.
 
     demoskill replay --library DIR --scene SCENE.json [--task NAME] [--dt SECONDS]
-                     [--out plan.npz] [--plot plan.png] [--quiet]
+                     [--out plan.npz] [--plot plan.png] [--video replay.mp4] [--quiet]
     demoskill replay ... --robot ARM.urdf --ee LINK [--base LINK] [--fixed-joint N=V]
                      --out plan.bag|plan-ros2/|plan.csv|plan.npz [--cartesian plan.npz]
                      [--rate 100] [--slow-down 1]
@@ -11,7 +11,9 @@ scene of ``SCENE.json`` (``{"objects": {name: {"position": [x, y, z],
 "orientation": [x, y, z, w]}}}``, robot base frame) with :meth:`demoskill.Task.plan`: the
 nearest complete demonstration, its stored DMPs, goals shifted by their frames (Niekum et al.
 2012, section IV-D). Prints the demonstration used and each segment's frame and goal; writes
-the plan (``.npz``, see :class:`demoskill.replay.Plan`) and its figure.
+the plan (``.npz``, see :class:`demoskill.replay.Plan`) and its figure; with ``--video``,
+executes it with physics in the simulated task the scene belongs to and writes the video
+(:func:`demoskill.viz.video.replay_video`).
 
 With ``--robot``, the plan is turned into joint commands the robot can run
 (:meth:`demoskill.Task.joint_trajectory`: IK within the joint position and velocity limits,
@@ -54,6 +56,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--cartesian", default=None, metavar="plan.npz", help="write the Cartesian plan here"
     )
     parser.add_argument("--plot", default=None, metavar="plan.png", help="write the figure here")
+    parser.add_argument(
+        "--video",
+        default=None,
+        metavar="replay.mp4",
+        help="execute the plan with physics in the simulated task whose objects the scene holds "
+        "and write its video (.mp4 or .gif; needs the [sim] extra)",
+    )
     parser.add_argument("--quiet", action="store_true", help="print nothing on success")
     add_robot_arguments(parser)
     parser.add_argument(
@@ -86,6 +95,10 @@ def run(args: argparse.Namespace) -> int:
             f"--out {args.out}: a Cartesian plan is written as .npz; a joint trajectory "
             "(.bag, ROS 2 folder, .csv) needs --robot ARM.urdf --ee LINK"
         )
+    if args.video:
+        from demoskill.viz.video import video_format
+
+        video_format(args.video)
     scene = Scene.load(args.scene)
     library = SkillLibrary.load(args.library)
     task = library.task(args.task) if args.task is not None else library.last_task()
@@ -105,6 +118,12 @@ def run(args: argparse.Namespace) -> int:
         from demoskill.viz.plan import plot_plan
 
         plot_plan(plan, list(task.demos), path=args.plot)
+    if args.video:
+        from demoskill.viz.video import replay_video
+
+        run = replay_video(plan, args.video)
+        if not args.quiet:
+            print(f"simulated: {'success' if run.success else 'failure'} ({run.check.reason})")
     if not args.quiet:
         print(describe(task.name, plan))
         if trajectory is not None:

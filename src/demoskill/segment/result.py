@@ -17,6 +17,7 @@ import numpy as np
 
 from demoskill._atomic import write_text_atomic
 from demoskill._fields import Fields, read_json
+from demoskill._json import jsonable
 from demoskill.exceptions import SegmentationError
 
 SCHEMA_VERSION = 1
@@ -232,7 +233,7 @@ class Segmentation:
             "skills": list(self.skills),
             "chains": [c.to_dict() for c in self.chains],
             "best_chain": int(self.best_chain),
-            "settings": _jsonable(dict(self.settings)),
+            "settings": jsonable(dict(self.settings)),
         }
 
     @classmethod
@@ -273,18 +274,6 @@ class Segmentation:
         """Read the JSON form written by :meth:`save`; errors name the file and the field."""
         path = Path(path)
         return cls.from_dict(read_json(path, "segmentation", SegmentationError), str(path))
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return value
 
 
 def merge_short_segments(segmentation: Segmentation, min_rows: int = 2) -> Segmentation:

@@ -35,15 +35,14 @@ def _patch_model(overrides: dict) -> None:
 
 
 def _patch_arrangement() -> None:
-    import demoskill.sim.pickplace as sim
+    from demoskill.sim.pickplace import PickPlace
 
-    original = sim.random_configurations
+    original = PickPlace.random_configurations
 
-    def anywhere(n, seed=None, region=sim.TABLE_REGION, min_separation=sim.MIN_SEPARATION,
-                 red_left_of_green=False):  # fmt: skip
-        return original(n, seed=seed, region=region, min_separation=min_separation)
+    def anywhere(self, n, seed=None, red_left_of_green=False):
+        return original(self, n, seed)
 
-    sim.random_configurations = anywhere
+    PickPlace.random_configurations = anywhere
 
 
 def main() -> None:

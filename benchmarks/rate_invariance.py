@@ -12,7 +12,8 @@ printed: skills, segments per minute, the share of segments shorter than 1 s and
 the Hamming distance to the human labels (on the 10 Hz rows).
 
 - ``pickplace``: the scripted demonstrator's physics recordings in 5 random arrangements (the
-  5th the 1st at 1.5x speed), forward kinematics at the 100 Hz control rate; 30 and 10 Hz are
+  5th the 1st at 1.5x speed, ``PickPlace.random_demonstration_configurations``), the end
+  effector's pose at the 100 Hz control rate as the simulator records it; 30 and 10 Hz are
   the same recordings sampled at those rates; the ``mm`` variant has the positions and the
   scene in millimetres (the units of a position block).
 - ``mocap6``: the 10 Hz recordings as given; 30 and 100 Hz interpolated from them (PCHIP, a
@@ -42,32 +43,12 @@ def _sample_at(demo, rate: float):
 
 def pickplace_variants(seed: int = 1000) -> dict[str, list]:
     """Raw 100 Hz Cartesian recordings in random arrangements and their variants."""
-    from demoskill.demo import Demonstration, ObjectPose, Scene
-    from demoskill.preprocess import cartesian_from_joints
-    from demoskill.robot.panda import PandaKinematics
-    from demoskill.sim import pickplace as pp
+    from demoskill.demo import ObjectPose, Scene
+    from demoskill.sim.pickplace import PickPlace
 
-    drawn = pp.random_configurations(4, seed=seed)
-    configs = [pp.PickPlaceConfig(c.red, c.green, 1.0, f"demo{i + 1}") for i, c in enumerate(drawn)]
-    configs.append(pp.PickPlaceConfig(configs[0].red, configs[0].green, 1.5, "demo5"))
-    kinematics = PandaKinematics()
-    raw = []
-    for config in configs:
-        rec = pp.record_demonstration(config)
-        ex = rec.execution
-        keep = ex.times <= ex.commands_end + 1e-9
-        meta = pp.demonstration_from_recording(rec).metadata
-        joints = Demonstration(
-            times=ex.times[keep],
-            values=np.column_stack([ex.joints[keep], ex.gripper[keep]]),
-            channels=(*kinematics.joint_names, "gripper"),
-            joints=ex.joints[keep],
-            joint_names=kinematics.joint_names,
-            scene=ex.scene_at_start(),
-            name=config.name,
-            metadata=dict(meta),
-        )
-        raw.append(cartesian_from_joints(joints, kinematics, gripper_channel="gripper"))
+    task = PickPlace()
+    configs = task.random_demonstration_configurations(seed)
+    raw = [task.demonstration(task.record_demonstration(c)) for c in configs]
     out = {"100 Hz": raw, "30 Hz": [_sample_at(d, 30.0) for d in raw]}
     out["10 Hz"] = [_sample_at(d, 10.0) for d in raw]
     mm = []

@@ -178,7 +178,65 @@ def test_bad_settings_are_reported_before_any_work(tmp_path):
         run_pick_place(tmp_path, segmentation="guess", jobs=1)
     with pytest.raises(SimulationError, match="n_random must be an integer >= 0"):
         run_pick_place(tmp_path, n_random=-1)
+    with pytest.raises(SimulationError, match="demos must be one of fixed, any; got 'left'"):
+        run_pick_place(tmp_path, demos="left")
     assert not any(tmp_path.iterdir())
+
+
+def test_demonstrations_in_any_arrangement_are_drawn_from_their_own_stream():
+    """``demos="any"``: 4 arrangements drawn like the random novel scenes (not all with the
+    red block on the left, none of the fixed set's), the 5th the 1st at 1.5x speed; the same
+    seed gives the same set, and the sampler's and random scenes' streams do not change."""
+    from demoskill.experiments.pickplace import PickPlaceExperiment
+    from demoskill.sim.blocks import MIN_SEPARATION
+    from demoskill.sim.pickplace import PickPlace
+    from demoskill.sim.scene import TABLE_REGION
+
+    task = PickPlace()
+    fixed_layouts = {tuple(c.placements.values()) for c in task.demonstration_configurations()}
+    (x0, x1), (y0, y1) = TABLE_REGION
+
+    def configs(seed, demos="any"):
+        experiment = PickPlaceExperiment("unused", seed=seed, demos=demos)
+        return experiment.demonstration_configurations(task, experiment.seed_streams())
+
+    sets = [configs(seed) for seed in range(6)]
+    assert sets[0] == configs(0)
+    assert configs(0, "fixed") == task.demonstration_configurations()
+    red_left = []
+    for drawn in sets:
+        assert [c.name for c in drawn] == [f"demo{i}" for i in range(1, 6)]
+        assert [c.speed for c in drawn] == [1.0, 1.0, 1.0, 1.0, 1.5]
+        assert drawn[4].placements == drawn[0].placements
+        assert not {tuple(c.placements.values()) for c in drawn} & fixed_layouts
+        for c in drawn:
+            assert task.configuration(c.placements, c.speed, c.name) == c  # the task's layout
+            for x, y in (c["red_block"], c["green_block"]):
+                assert x0 <= x <= x1 and y0 <= y <= y1
+            assert np.linalg.norm(c["red_block"] - c["green_block"]) >= MIN_SEPARATION
+        red_left += [c["red_block"][1] > c["green_block"][1] for c in drawn[:4]]
+    assert 0 < sum(red_left) < len(red_left)
+    assert sets[0][0] != sets[1][0]
+    # the streams of the sampler and of the random novel scenes are those of demos="fixed"
+    a = PickPlaceExperiment("unused", seed=3, demos="any").seed_streams()
+    b = PickPlaceExperiment("unused", seed=3).seed_streams()
+    for stream in ("learn", "scenes"):
+        assert a[stream].generate_state(4).tolist() == b[stream].generate_state(4).tolist()
+    assert task.random_configurations(3, a["scenes"]) == task.random_configurations(3, b["scenes"])
+
+
+@pytest.mark.sim
+def test_the_demonstrator_does_the_task_in_the_faster_drawn_demonstration():
+    from demoskill.sim.pickplace import PickPlace
+
+    task = PickPlace()
+    slow, fast = (task.random_demonstration_configurations(0)[i] for i in (0, 4))
+    recording = task.record_demonstration(fast)  # raises if the demonstrator fails
+    assert recording.run.success
+    demo = task.demonstration(recording)
+    assert demo.metadata["speed"] == 1.5
+    assert demo.duration == pytest.approx(13.2 / 1.5, abs=0.01)  # 13.2 s at speed 1
+    assert demo.scene == task.scene(slow)
 
 
 def test_cli_passes_its_options_through(monkeypatch, tmp_path, capsys):
@@ -202,10 +260,13 @@ def test_cli_passes_its_options_through(monkeypatch, tmp_path, capsys):
         "iters": 7,
         "jobs": 1,
         "segmentation": "bparhmm",
+        "demos": "fixed",
         "progress": False,
         "video": True,
     }
     assert capsys.readouterr().out == ""
+    assert main([*argv, "--demos", "any", "--quiet"]) == 0
+    assert seen["demos"] == "any"
     with pytest.raises(SystemExit):
         main(["experiment", "pick-place", "--out", str(tmp_path), "--random", "-2"])
 

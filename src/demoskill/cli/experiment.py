@@ -1,7 +1,8 @@
 """``demoskill experiment``: the paper's experiments, end to end, in the MuJoCo simulation.
 
     demoskill experiment pick-place --out DIR [--random N] [--seed S] [--chains C] [--iters I]
-                                    [--jobs J] [--segmentation bparhmm|truth] [--quiet]
+                                    [--jobs J] [--segmentation bparhmm|truth] [--demos fixed|any]
+                                    [--quiet]
     demoskill experiment whiteboard --out DIR [--random N] [--robust-runs R] [...]
     demoskill experiment stack --out DIR [--random N] [--seed S] [--chains C] [--iters I] [...]
     demoskill experiment library --out DIR [--seeds 10] [--seed S] [--chains C] [--iters I]
@@ -24,7 +25,7 @@ from demoskill.cli._common import add_jobs_and_seed, positive_int, seed_int
 #: The experiments on a simulated task (:class:`demoskill.experiments.protocol.
 #: TaskExperiment`): sub-command -> the module, its run function and its own options.
 TASK_EXPERIMENTS = {
-    "pick-place": ("demoskill.experiments.pickplace", "run_pick_place", ("segmentation",)),
+    "pick-place": ("demoskill.experiments.pickplace", "run_pick_place", ("segmentation", "demos")),
     "whiteboard": ("demoskill.experiments.whiteboard", "run_whiteboard", ("robust_runs",)),
     "stack": ("demoskill.experiments.stack", "run_stack", ()),
 }
@@ -135,6 +136,14 @@ def _register_pick_place(experiments: argparse._SubParsersAction) -> None:
         choices=("bparhmm", "truth"),
         default="bparhmm",
         help="'truth': use the demonstrator's true phases (an oracle ablation)",
+    )
+    parser.add_argument(
+        "--demos",
+        choices=("fixed", "any"),
+        default="fixed",
+        help="demonstration configurations: 'fixed' keeps the red block left of the green "
+        "one; 'any' draws them like the random novel scenes from the seed (the 5th again the "
+        "1st at 1.5x speed) (fixed)",
     )
 
 

@@ -5,7 +5,9 @@ The protocol of :mod:`demoskill.experiments.protocol` (paper section V-A) on the
 higher speed), learned through :func:`demoskill.learn`, replayed through ``task.plan(scene)``
 in 5 fixed novel scenes and ``n_random`` random ones; or, as an oracle ablation
 (``segmentation="truth"``), learned with the demonstrator's true steps as the segmentation.
-The report holds the paper's Figures 2, 3 and 4.
+The demonstrations are the task's fixed set (the red block left of the green one,
+``demos="fixed"``) or drawn like the random novel scenes from a seed stream of their own
+(``demos="any"``). The report holds the paper's Figures 2, 3 and 4.
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ from demoskill.experiments.runner import check_choice
 from demoskill.experiments.scoring import truth_segmentation
 
 SEGMENTATIONS = ("bparhmm", "truth")
+#: Demonstration sets (``PickPlaceExperiment(demos=...)``, ``--demos``): the task's fixed
+#: configurations, or configurations in any arrangement drawn from the run's seed.
+DEMONSTRATION_SETS = ("fixed", "any")
 #: The oracle segmentation of the ``truth`` ablation: the task steps split where the hand
 #: stops above a block, so that every segment ends at a pose fixed in one frame (above the red
 #: block, home, above the green block). Steps with the same name (the returns home) share a
@@ -35,18 +40,44 @@ ORACLE_STEPS: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 
 
+#: What the report says of each demonstration set.
+DEMO_SET_TEXT = {
+    "fixed": "Demonstrations: the fixed set (`--demos fixed`), which keeps one arrangement "
+    "(red left of green).",
+    "any": "Demonstrations: **in any arrangement** (`--demos any`), their first 4 "
+    "configurations drawn like the random novel scenes from a seed stream of their own, the "
+    "5th the 1st at 1.5x speed.",
+}
+
+
 @dataclass
 class PickPlaceExperiment(TaskExperiment):
-    """Experiment 1 (:class:`~demoskill.experiments.protocol.TaskExperiment`); ``segmentation``
-    is ``"bparhmm"`` (the sampler) or ``"truth"`` (the oracle ablation)."""
+    """Experiment 1 (:class:`~demoskill.experiments.protocol.TaskExperiment`).
+
+    ``segmentation`` is ``"bparhmm"`` (the sampler) or ``"truth"`` (the oracle ablation).
+    ``demos`` is ``"fixed"`` (:meth:`~demoskill.sim.pickplace.PickPlace.
+    demonstration_configurations`: the red block always left of the green one) or ``"any"``
+    (:meth:`~demoskill.sim.pickplace.PickPlace.random_demonstration_configurations`: drawn
+    like the random novel scenes from the ``"demonstrations"`` stream of ``seed``, the 5th
+    again the 1st at 1.5x speed; the sampler's and the random novel scenes' streams are the
+    same as with ``"fixed"``).
+    """
 
     segmentation: str = "bparhmm"
+    demos: str = "fixed"
     name: ClassVar[str] = "pick-place"
-    extra_settings: ClassVar[tuple[str, ...]] = ("segmentation",)
+    extra_settings: ClassVar[tuple[str, ...]] = ("segmentation", "demos")
+    streams: ClassVar[tuple[str, ...]] = ("learn", "scenes", "demonstrations")
 
     def check(self) -> None:
         super().check()
         check_choice("segmentation", self.segmentation, SEGMENTATIONS)
+        check_choice("demos", self.demos, DEMONSTRATION_SETS)
+
+    def demonstration_configurations(self, task: Any, seeds: dict[str, Any]) -> list[Any]:
+        if self.demos == "any":
+            return task.random_demonstration_configurations(seeds["demonstrations"])
+        return task.demonstration_configurations()
 
     def learn(self, demos: Sequence[Any], seeds: dict[str, Any], bars: bool) -> Any:
         """:func:`demoskill.learn`; for the oracle, with the true steps as the segmentation of
@@ -74,8 +105,7 @@ class PickPlaceExperiment(TaskExperiment):
             f"{how}, finds each segment's frame and fits its DMP; `Task.plan` replays the task "
             f"in 5 fixed novel scenes and {s['n_random']} random ones (seed {s['seed']}), "
             "executed with physics. Success: the red block rests on the green one's top face, "
-            "inside its footprint, for 1 s after the arm is home. The demonstrations keep one "
-            "arrangement (red left of green): an AR skill is a direction of motion."
+            f"inside its footprint, for 1 s after the arm is home. {DEMO_SET_TEXT[s['demos']]}"
         )
         report.code(results["command"], "sh")
         report.task_results(results)

@@ -99,6 +99,11 @@ class TaskExperiment:
         counts |= {k: (v, 1) for k in self.extra_settings if isinstance(v := getattr(self, k), int)}
         check_settings(n_random=(self.n_random, 0), **counts)
 
+    def seed_streams(self) -> dict[str, Any]:
+        """``{stream: SeedSequence}`` for every name of :attr:`streams`, spawned from
+        ``seed`` in that order."""
+        return dict(zip(self.streams, spawn_seeds(self.seed, len(self.streams)), strict=True))
+
     def demonstration_configurations(self, task: Any, seeds: dict[str, Any]) -> list[Any]:
         return task.demonstration_configurations()
 
@@ -149,7 +154,7 @@ class TaskExperiment:
         self.check()
         run = ExperimentRun(self.name, self.out_dir, self.settings(), self.progress)
         task = self.sim_task()
-        seeds = dict(zip(self.streams, spawn_seeds(self.seed, len(self.streams)), strict=True))
+        seeds = self.seed_streams()
         demo_configs = self.demonstration_configurations(task, seeds)
         with run.stage("demonstrate", f"({len(demo_configs)} scripted demonstrations)"):
             demos, clips = demonstrate(task, demo_configs, self.jobs, video=self.video)

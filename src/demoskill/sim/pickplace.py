@@ -67,10 +67,22 @@ class PickPlace(BlockTask):
         places: an AR skill is a direction of motion, so reaching left and reaching right are
         two skills and a demonstration set that mixes them shares fewer skills across
         demonstrations (docs/segmentation.md measures both). The novel scenes, fixed and
-        random, have no such restriction.
+        random, have no such restriction; :meth:`random_demonstration_configurations` draws
+        the demonstrations without it too.
         """
         configs = [self.arrangement(c, f"demo{i + 1}") for i, c in enumerate(DEMO_LAYOUTS)]
         return [*configs, self.arrangement(DEMO_LAYOUTS[0], "demo5", speed=1.5)]
+
+    def random_demonstration_configurations(self, seed: SeedLike = None) -> list[Configuration]:
+        """5 demonstration configurations in any arrangement: the first 4 drawn like the
+        random novel scenes (:meth:`random_configurations`, no restriction on which block is
+        where), named ``demo1``...``demo4``, and the 5th the 1st at 1.5× speed, as in
+        :meth:`demonstration_configurations`. The same seed, the same configurations."""
+        drawn = self.random_configurations(4, seed)
+        configs = [
+            self.configuration(c.placements, 1.0, f"demo{i + 1}") for i, c in enumerate(drawn)
+        ]
+        return [*configs, self.configuration(configs[0].placements, 1.5, "demo5")]
 
     def novel_configurations(self) -> list[Configuration]:
         return [self.arrangement(c, f"novel{i + 1}") for i, c in enumerate(NOVEL_LAYOUTS)]

@@ -77,6 +77,7 @@ def test_a_saved_task_plans_identically(given_task, tmp_path: Path) -> None:
     task.save(tmp_path / "task")
     loaded = demoskill.Task.load(tmp_path / "task")
     assert loaded.name == "pp" and loaded.decisions == task.decisions
+    assert loaded.settings["segmenter"] is None  # given, not sampled
     assert loaded.segmentation.to_dict() == task.segmentation.to_dict()
     rng = np.random.default_rng(11)
     for _ in range(3):
@@ -136,6 +137,65 @@ def test_learn_refuses_what_it_cannot_use() -> None:
         demoskill.learn(demos, preprocess="sometimes")
     with pytest.raises(DemoskillError, match="segmentation has 1 demonstrations; 2 were"):
         demoskill.learn(demos, segmentation=Segmentation.from_labels([seg.labels[0]]))
+    with pytest.raises(DemoskillError, match=r"segmenter must be a BPARHMM .* got str"):
+        demoskill.learn(demos, segmenter="paper")
+
+
+@pytest.fixture(scope="module")
+def sampled_task():
+    """The synthetic task segmented by the default sampler (2 chains x 30 sweeps)."""
+    demos, _ = pick_place_task(2, n_demos=3)
+    return demos, demoskill.learn(demos, chains=2, iters=30, seed=0, jobs=1)
+
+
+def test_learn_uses_the_new_defaults_and_records_them(sampled_task) -> None:
+    """Without a segmenter, ``learn`` segments with ``BPARHMM()``'s settings: frames from the
+    scenes' objects, the noise prior from the AR residual, S0 factor 1, the posterior rule."""
+    from demoskill.segment.estimator import BPARHMM
+
+    _, task = sampled_task
+    default = BPARHMM()
+    assert (default.frames, default.prior_scale, default.s0_factor) == ("auto", "residual", 1.0)
+    settings = task.segmentation.settings
+    assert settings["prior_scale"] == "residual" and settings["s0_factor"] == 1.0
+    assert settings["select"] == "posterior" and {"A", "B"} <= set(settings["frames"])
+    recorded = task.settings["segmenter"]
+    assert recorded == BPARHMM(n_chains=2, n_iter=30, equalize_speed="auto").model_settings()
+    assert (task.settings["chains"], task.settings["iters"], task.settings["seed"]) == (2, 30, 0)
+
+
+@pytest.mark.filterwarnings("ignore::demoskill.dmp.DMPWarning")  # 6 sweeps: short segments
+def test_learn_segments_with_a_copy_of_the_segmenter_and_its_arguments_win() -> None:
+    from demoskill.segment.estimator import BPARHMM
+
+    demos, _ = pick_place_task(2, n_demos=3)
+    segmenter = BPARHMM.paper(n_chains=3, n_iter=50, random_state=7, n_jobs=2)
+    before = segmenter.get_params()
+    task = demoskill.learn(demos, iters=6, seed=1, jobs=1, segmenter=segmenter)
+    assert segmenter.get_params() == before and not hasattr(segmenter, "segmentation_")
+    # learn's given arguments win (iters, seed); the others are the segmenter's (3 chains)
+    assert (task.settings["chains"], task.settings["iters"], task.settings["seed"]) == (3, 6, 1)
+    assert len(task.segmentation.chains) == 3
+    paper = BPARHMM.paper(n_chains=3, n_iter=6, equalize_speed="auto").model_settings()
+    assert task.settings["segmenter"] == paper
+    settings = task.segmentation.settings
+    assert settings["frames"] == [] and settings["prior_scale"] == "differences"
+    assert (settings["s0_factor"], settings["select"]) == (0.75, "likelihood")
+    # the same as naming those settings in learn's arguments
+    same = demoskill.learn(demos, chains=3, iters=6, seed=1, jobs=2, segmenter=BPARHMM.paper())
+    assert same.segmentation.to_dict() == task.segmentation.to_dict()
+
+
+def test_a_sampled_task_keeps_its_segmenter_settings_and_plans_identically(
+    sampled_task, tmp_path: Path
+) -> None:
+    _, task = sampled_task
+    task.save(tmp_path / "task")
+    loaded = demoskill.Task.load(tmp_path / "task")
+    assert loaded.settings["segmenter"] == task.settings["segmenter"]
+    assert loaded.settings["segmenter"]["frames"] == "auto"
+    scene = random_scene(np.random.default_rng(1))
+    assert _plans_equal(task.plan(scene), loaded.plan(scene))
 
 
 def test_a_task_without_cartesian_channels_says_how_to_replay() -> None:

@@ -74,6 +74,7 @@ from demoskill.segment.result import Segmentation, merge_short_segments
 
 if TYPE_CHECKING:
     from demoskill.library.model import SkillLibrary
+    from demoskill.segment.estimator import BPARHMM
     from demoskill.segment.known import KnownSkills
 
 TASK_FORMAT = "demoskill-task"
@@ -360,11 +361,11 @@ def _read_task_json(root: Path, file: Path) -> dict[str, Any]:
 # -- the pipeline --------------------------------------------------------------------------------
 def learn(
     demos: Sequence[Demonstration],
-    chains: int = 10,
-    iters: int = 1000,
+    chains: int | None = None,
+    iters: int | None = None,
     seed: SeedLike = None,
     jobs: int | None = None,
-    progress: ProgressLike = False,
+    progress: ProgressLike | None = None,
     library: SkillLibrary | KnownSkills | None = None,
     name: str | None = None,
     preprocess: str = "auto",
@@ -372,6 +373,7 @@ def learn(
     segmentation: Segmentation | None = None,
     robot: Any = None,
     client: Any = None,
+    segmenter: BPARHMM | None = None,
 ) -> Task:
     """Learn a task from demonstrations: the whole pipeline (see the module).
 
@@ -380,14 +382,17 @@ def learn(
     demos : sequence of Demonstration
         Continuous, unsegmented demonstrations with the same channels, e.g. from
         :func:`demoskill.load_demonstrations`; raw recordings are fine (``preprocess``).
-    chains, iters : int
-        BP-AR-HMM chains and sweeps per chain (the paper: 10 x 1000); the best chain is kept.
+    chains, iters : int, optional
+        BP-AR-HMM chains and sweeps per chain; the best chain is kept. Default: the
+        segmenter's (``BPARHMM()``: 10 x 1000, the paper's).
     seed : None, int, SeedSequence or Generator
-        The same seed gives the same task for any ``jobs``.
+        The same seed gives the same task for any ``jobs``. ``None``: the segmenter's
+        ``random_state`` (``BPARHMM()``: ``None``, fresh entropy).
     jobs : int, optional
-        Worker processes for the chains; default all CPUs.
-    progress : bool or callable(done, total)
-        Sampler progress (see :mod:`demoskill._progress`).
+        Worker processes for the chains; default the segmenter's (``BPARHMM()``: all CPUs).
+    progress : bool or callable(done, total), optional
+        Sampler progress (see :mod:`demoskill._progress`); default the segmenter's
+        (``BPARHMM()``: none).
     library : SkillLibrary or KnownSkills, optional
         Segment with these skills as known features, so known motion gets the library's
         skill (Niekum et al. 2012, V-B); add the task with ``library.add(task)``.
@@ -410,7 +415,19 @@ def learn(
         the joints kept), in the frame the object poses use (the model's ``base``).
     client : distributed.Client or str, optional
         Run the chains on this dask cluster (a client or a scheduler address; see
-        ``BPARHMM(client=...)`` and ``docs/cluster.md``); ``jobs`` is then ignored.
+        ``BPARHMM(client=...)`` and ``docs/cluster.md``); ``jobs`` is then ignored. Default
+        the segmenter's (``BPARHMM()``: none, local processes).
+    segmenter : BPARHMM, optional
+        Segment with this estimator's settings (e.g. ``BPARHMM.paper()`` or
+        ``BPARHMM(frames="none")``); default ``BPARHMM()``. It is not fitted nor changed:
+        :func:`learn` fits a copy (``BPARHMM(**segmenter.get_params())``, as
+        ``sklearn.base.clone`` makes one) on which, scikit-learn ``set_params`` style, the
+        arguments of :func:`learn` that are given win: ``chains``, ``iters``, ``seed``,
+        ``jobs``, ``progress`` and ``client`` set ``n_chains``, ``n_iter``,
+        ``random_state``, ``n_jobs``, ``progress`` and ``client`` when they are not
+        ``None``; ``equalize_speed`` and the ``library``'s skills (``known_skills``) are
+        always :func:`learn`'s. ``Task.settings["segmenter"]`` records the settings used
+        (:meth:`BPARHMM.model_settings`; ``None`` with a given ``segmentation``).
 
     Returns
     -------
@@ -432,13 +449,11 @@ def learn(
         decision["reason"] if preprocess == "auto" else f"preprocess={preprocess!r} (asked)"
     )
     known = _known_skills(library, demos)
+    given = {"n_chains": chains, "n_iter": iters, "random_state": seed, "n_jobs": jobs,
+             "progress": progress, "client": client}  # fmt: skip
+    model = _segmenter_copy(segmenter, {k: v for k, v in given.items() if v is not None})
+    model.set_params(known_skills=known, equalize_speed=equalize_speed)
     if segmentation is None:
-        from demoskill.segment.estimator import BPARHMM
-
-        model = BPARHMM(
-            n_chains=chains, n_iter=iters, random_state=seed, n_jobs=jobs, progress=progress,
-            known_skills=known, equalize_speed=equalize_speed, client=client,
-        )  # fmt: skip
         seg = model.fit_predict(demos)
         normalizer = model.normalizer_
         decisions["equalize_speed"] = _speed_reason(model, equalize_speed, known)
@@ -459,14 +474,30 @@ def learn(
     decisions["dmps"] = kind
     settings = {
         "robot": None if robot is None else _robot_settings(robot),
-        "chains": chains,
-        "iters": iters,
-        "seed": _seed_repr(seed),
+        "chains": model.n_chains,
+        "iters": model.n_iter,
+        "seed": _seed_repr(model.random_state),
         "preprocess": preprocess,
         "equalize_speed": equalize_speed,
+        "segmenter": None if segmentation is not None else model.model_settings(),
         "decisions": decisions,
     }
     return Task(name, demos, seg, frames, dmps, settings, normalizer)
+
+
+def _segmenter_copy(segmenter: Any, overrides: Mapping[str, Any]) -> BPARHMM:
+    """A new :class:`~demoskill.segment.estimator.BPARHMM` with ``segmenter``'s settings
+    (default ``BPARHMM()``'s) and ``overrides``; ``segmenter`` itself is left as it is."""
+    from demoskill.segment.estimator import BPARHMM
+
+    if segmenter is None:
+        segmenter = BPARHMM()
+    elif not isinstance(segmenter, BPARHMM):
+        raise DemoskillError(
+            "segmenter must be a BPARHMM (e.g. BPARHMM.paper()), whose settings learn uses; "
+            f"got {type(segmenter).__name__}"
+        )
+    return type(segmenter)(**segmenter.get_params()).set_params(**overrides)
 
 
 def _cartesian(demos: Sequence[Demonstration], robot: Any) -> list[Demonstration]:

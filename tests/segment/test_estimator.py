@@ -196,3 +196,43 @@ def test_paper_preset_runs_the_fox_toolbox_settings(rng: np.random.Generator) ->
     assert seg.best_chain == int(np.argmax(model.final_log_likelihoods_))
     assert seg.settings["select"] == "likelihood" and seg.settings["prior_scale"] == "differences"
     assert BPARHMM.paper(s0_factor=2.0).s0_factor == 2.0
+
+
+def test_settings_follow_scikit_learn_get_params_and_set_params(rng: np.random.Generator) -> None:
+    """``get_params`` holds every constructor setting, unchanged; a new estimator from it (what
+    ``sklearn.base.clone`` makes) has the same settings and leaves the original as it is;
+    ``set_params`` refuses a name that is no setting."""
+    import inspect
+
+    from sklearn.base import clone
+
+    model = BPARHMM.paper(n_chains=3, n_iter=4, random_state=2, frames=["red"])
+    params = model.get_params()
+    assert list(params) == [p for p in inspect.signature(BPARHMM).parameters]
+    assert params["frames"] == ["red"] and params["kappa_prior"] == (100.0, 1.0)
+    copy = clone(model)
+    assert copy is not model and copy.get_params() == params
+    assert copy.set_params(n_iter=9, random_state=None) is copy
+    assert (copy.n_iter, model.n_iter, model.random_state) == (9, 4, 2)
+    with pytest.raises(DemoskillError, match="no setting\\(s\\) chains; its settings: n_chains"):
+        model.set_params(chains=2)
+    copy.set_params(frames="none", n_jobs=1).fit(_demos(rng))
+    assert hasattr(copy, "segmentation_") and not hasattr(model, "segmentation_")
+    assert model.frames == ["red"]
+
+
+def test_model_settings_are_json_and_rebuild_the_estimator() -> None:
+    import json
+
+    from demoskill.segment.mniw import MNIWPrior
+
+    settings = BPARHMM(n_chains=2, frames="none", progress=True, n_jobs=1).model_settings()
+    assert not {"random_state", "n_jobs", "progress", "client", "known_skills"} & set(settings)
+    assert settings["frames"] == "none" and settings["n_chains"] == 2
+    assert settings["sample_hyper"] == ["gamma", "alpha", "kappa", "c"]
+    again = json.loads(json.dumps(settings))
+    assert BPARHMM(**again).model_settings() == settings
+    prior = MNIWPrior(M=np.zeros((2, 2)), K=np.eye(2), nu0=4.0, S0=2 * np.eye(2))
+    written = BPARHMM(prior=prior).model_settings()["prior"]
+    assert written == {"M": [[0.0, 0.0], [0.0, 0.0]], "K": [[1.0, 0.0], [0.0, 1.0]],
+                       "nu0": 4.0, "S0": [[2.0, 0.0], [0.0, 2.0]]}  # fmt: skip

@@ -12,6 +12,7 @@ returns the estimator with ``segmentation_``, ``fit_predict(demos)`` returns the
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from collections.abc import Sequence
 from typing import Any
 
@@ -46,6 +47,10 @@ from demoskill.segment.speed import equalize_speed, labels_to_rows, speeds_diffe
 
 #: Ways to pick the best chain (``BPARHMM(select=...)``).
 SELECTIONS = ("posterior", "likelihood")
+#: Settings of :class:`BPARHMM` that say where, how or with what it runs, not what model it
+#: samples (left out of :meth:`BPARHMM.model_settings`): the seed, the workers, the progress
+#: display, the cluster, a library's skills.
+RUN_SETTINGS = ("random_state", "n_jobs", "progress", "client", "known_skills")
 
 
 class BPARHMM:
@@ -248,6 +253,53 @@ class BPARHMM:
         )
         settings.update(overrides)
         return cls(**settings)
+
+    # -- settings (scikit-learn's get_params / set_params) ---------------------------------
+    @classmethod
+    def _param_names(cls) -> list[str]:
+        return [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The constructor settings, ``{name: value}`` (scikit-learn's ``get_params``;
+        ``deep`` is accepted for compatibility: no setting is itself an estimator).
+
+        ``BPARHMM(**model.get_params())`` is a new, unfitted estimator with the same settings
+        (what ``sklearn.base.clone`` makes, without copying the values).
+        """
+        return {name: getattr(self, name) for name in self._param_names()}
+
+    def set_params(self, **params: Any) -> BPARHMM:
+        """Replace constructor settings (scikit-learn's ``set_params``); returns ``self``.
+
+        Raises
+        ------
+        DemoskillError
+            For a name that is not a setting.
+        """
+        names = self._param_names()
+        unknown = sorted(set(params) - set(names))
+        if unknown:
+            raise DemoskillError(
+                f"BPARHMM has no setting(s) {', '.join(unknown)}; its settings: {', '.join(names)}"
+            )
+        for name, value in params.items():
+            setattr(self, name, value)
+        return self
+
+    def model_settings(self) -> dict[str, Any]:
+        """The settings that define the model and the sampler, JSON-ready: every constructor
+        setting but those that only say where and how it runs or with what
+        (:data:`RUN_SETTINGS`). A given ``prior`` is written as ``{"M", "K", "nu0", "S0"}``.
+
+        Without a given prior, ``BPARHMM(**settings)`` rebuilds the estimator.
+        """
+        from demoskill._json import jsonable
+
+        settings = {k: v for k, v in self.get_params().items() if k not in RUN_SETTINGS}
+        prior = settings["prior"]
+        if prior is not None:
+            settings["prior"] = {"M": prior.M, "K": prior.K, "nu0": prior.nu0, "S0": prior.S0}
+        return jsonable(settings)
 
     # -- fitting ---------------------------------------------------------------------------
     def fit(self, demos: Sequence[Demonstration | np.ndarray]) -> BPARHMM:

@@ -106,6 +106,8 @@ def test_bad_settings_are_refused(tmp_path):
         run_library_experiment(tmp_path, seeds=1, grouping="nope", progress=False)
     with pytest.raises(SimulationError, match="variants must be"):
         run_library_experiment(tmp_path, seeds=1, variants=("other",), progress=False)
+    with pytest.raises(SimulationError, match="segmenter must be one of default, paper"):
+        run_library_experiment(tmp_path, seeds=1, segmenter="fox", progress=False)
 
 
 @pytest.mark.sim

@@ -261,12 +261,13 @@ def test_cli_passes_its_options_through(monkeypatch, tmp_path, capsys):
         "jobs": 1,
         "segmentation": "bparhmm",
         "demos": "fixed",
+        "segmenter": "default",
         "progress": False,
         "video": True,
     }
     assert capsys.readouterr().out == ""
-    assert main([*argv, "--demos", "any", "--quiet"]) == 0
-    assert seen["demos"] == "any"
+    assert main([*argv, "--demos", "any", "--segmenter", "paper", "--quiet"]) == 0
+    assert (seen["demos"], seen["segmenter"]) == ("any", "paper")
     with pytest.raises(SystemExit):
         main(["experiment", "pick-place", "--out", str(tmp_path), "--random", "-2"])
 
@@ -293,6 +294,8 @@ def test_truth_run_writes_results_json(truth_run):
     on_disk = json.loads((out / "results.json").read_text())
     assert on_disk == json.loads(json.dumps(results))
     assert on_disk["experiment"] == "pick-place" and on_disk["segmentation_method"] == "truth"
+    assert (on_disk["settings"]["demos"], on_disk["settings"]["segmenter"]) == ("fixed", "default")
+    assert on_disk["segmenter_settings"] is None  # the oracle segmentation is given
     assert [d["name"] for d in on_disk["demos"]] == [f"demo{i}" for i in range(1, 6)]
     assert on_disk["demos"][4]["config"]["speed"] == 1.5
     assert on_disk["segments_per_demo"] == [6, 6, 6, 6, 6]
@@ -331,6 +334,8 @@ def test_truth_run_writes_the_report_and_figures(truth_run):
     out, results = truth_run
     report = (out / "report.md").read_text()
     assert "oracle ablation" in report and "## Timings" in report
+    assert "Demonstrations: the fixed set (`--demos fixed`)" in report
+    assert "| segmenter | default (not used: the segmentation was given) |" in report
     for name in ["segmentation.png", "configurations.png", "figure4_novel5.png"]:
         assert (out / name).stat().st_size > 10_000
         assert f"({name})" in report

@@ -72,3 +72,22 @@ def test_report_links_figures_relative_to_its_folder(tmp_path):
     assert "![A caption](fig.png)" in text
     assert str(tmp_path) not in text  # no absolute machine path in the report
     assert "## Timings" in text and "| total (wall) |" in text
+
+
+def test_segmenter_row_names_the_settings_that_differ_from_the_defaults():
+    from demoskill.experiments.report import segmenter_row
+    from demoskill.segment.estimator import BPARHMM
+
+    def row(name, model):
+        used = None if model is None else model.model_settings()
+        return segmenter_row({"settings": {"segmenter": name}, "segmenter_settings": used})
+
+    assert row("default", BPARHMM(n_chains=2, equalize_speed="auto")) == [
+        "segmenter", "default: the BPARHMM() defaults",
+    ]  # fmt: skip
+    assert row("unframed", BPARHMM(frames="none")) == ["segmenter", "unframed: frames='none'"]
+    paper = row("paper", BPARHMM.paper())[1]
+    for setting in ("prior_scale='differences'", "s0_factor=0.75", "kappa_prior=[100.0, 1.0]",
+                    "select='likelihood'", "frames='none'"):  # fmt: skip
+        assert setting in paper
+    assert row("default", None) == ["segmenter", "default (not used: the segmentation was given)"]

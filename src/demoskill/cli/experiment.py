@@ -9,6 +9,10 @@
                                  [--jobs J] [--grouping motion|oracle]
                                  [--variants given learned] [--exp1 DIR] [--quiet]
 
+Every experiment also takes ``--segmenter default|paper|unframed``: the settings of the
+segmenter ``demoskill.learn`` uses (``BPARHMM()``, ``BPARHMM.paper()``,
+``BPARHMM(frames="none")``), recorded in ``results.json`` and the report.
+
 Each experiment is a sub-command of ``experiment`` with its own options; it writes
 ``DIR/results.json``, ``DIR/report.md``, its figures and videos, and prints one line per stage on
 standard error (nothing with ``--quiet``).
@@ -51,6 +55,18 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress output")
 
 
+def _add_segmenter(parser: argparse.ArgumentParser) -> None:
+    from demoskill.experiments.runner import SEGMENTERS
+
+    parser.add_argument(
+        "--segmenter",
+        choices=SEGMENTERS,
+        default="default",
+        help="the segmenter's settings: 'default' BPARHMM(), 'paper' BPARHMM.paper() (Fox et "
+        "al.'s), 'unframed' BPARHMM(frames='none') (default)",
+    )
+
+
 def _add_video(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-video",
@@ -87,6 +103,7 @@ def _add_task_experiment(
     parser = experiments.add_parser(name, **texts)
     _add_common(parser)
     _add_sampling(parser, chains=10, iters=1000, random=random)
+    _add_segmenter(parser)
     _add_video(parser)
     parser.set_defaults(func=_run_task_experiment)
     return parser
@@ -106,6 +123,7 @@ def _run_task_experiment(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         progress=not args.quiet,
         video=args.video,
+        segmenter=args.segmenter,
         **{option: getattr(args, option) for option in own},
     )
     if not args.quiet:
@@ -193,6 +211,7 @@ def _register_library(experiments: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--exp1-chains", type=positive_int, default=4, help="(4)")
     parser.add_argument("--exp1-iters", type=positive_int, default=300, help="(300)")
+    _add_segmenter(parser)
     _add_video(parser)
     parser.set_defaults(func=_run_library)
 
@@ -214,6 +233,7 @@ def _run_library(args: argparse.Namespace) -> int:
         exp1_iters=args.exp1_iters,
         progress=not args.quiet,
         video=args.video,
+        segmenter=args.segmenter,
     )
     if not args.quiet:
         for name, v in results["variants"].items():

@@ -49,7 +49,14 @@ from demoskill._random import spawn_seeds
 from demoskill.demo import Demonstration
 from demoskill.exceptions import SimulationError
 from demoskill.experiments.pickplace import ORACLE_STEPS
-from demoskill.experiments.runner import ExperimentRun, check_choice, check_settings, demonstrate
+from demoskill.experiments.runner import (
+    SEGMENTERS,
+    ExperimentRun,
+    check_choice,
+    check_settings,
+    demonstrate,
+    make_segmenter,
+)
 from demoskill.experiments.scoring import phase_index_of_rows, true_phases
 from demoskill.library import SkillLibrary
 from demoskill.segment.result import Segmentation
@@ -200,6 +207,10 @@ class LibraryExperiment:
         default: learn Experiment 1's task here with ``exp1_chains`` x ``exp1_iters`` sweeps.
     progress, video : bool
         Stage lines on standard error; the video of the first new demonstrations.
+    segmenter : {"default", "paper", "unframed"}
+        The segmenter settings of every :func:`demoskill.learn` the experiment runs (the
+        learned library's and the new demonstrations'; :func:`~demoskill.experiments.
+        runner.make_segmenter`).
     """
 
     out_dir: str | os.PathLike[str]
@@ -215,11 +226,12 @@ class LibraryExperiment:
     exp1_iters: int = 300
     progress: bool = True
     video: bool = True
+    segmenter: str = "default"
 
     def settings(self) -> dict[str, Any]:
         """What the run was asked (``results["settings"]``, the command in the report)."""
-        keys = ("seeds", "seed", "chains", "iters", "jobs", "grouping", "variants", "exp1_dir",
-                "exp1_chains", "exp1_iters")  # fmt: skip
+        keys = ("seeds", "seed", "chains", "iters", "jobs", "segmenter", "grouping", "variants",
+                "exp1_dir", "exp1_chains", "exp1_iters")  # fmt: skip
         values = {k: getattr(self, k) for k in keys}
         exp1 = self.exp1_dir
         return values | {"variants": list(self.variants), "exp1_dir": exp1 and str(exp1)}
@@ -229,6 +241,7 @@ class LibraryExperiment:
         counts = ("seeds", "chains", "iters", "jobs", "exp1_chains", "exp1_iters")
         check_settings(**{k: (getattr(self, k), 1) for k in counts})
         check_choice("grouping", self.grouping, tuple(GROUPINGS))
+        check_choice("segmenter", self.segmenter, SEGMENTERS)
         if not self.variants or any(v not in VARIANTS for v in self.variants):
             raise SimulationError(
                 f"variants must be a non-empty subset of {VARIANTS}; got {self.variants}"
@@ -261,7 +274,8 @@ class LibraryExperiment:
         else:
             demos = demonstrate(task, task.demonstration_configurations(), self.jobs)[0]
             learned = demoskill.learn(demos, chains=self.exp1_chains, iters=self.exp1_iters,
-                                      seed=seed, jobs=self.jobs)  # fmt: skip
+                                      seed=seed, jobs=self.jobs,
+                                      segmenter=make_segmenter(self.segmenter))  # fmt: skip
         library = SkillLibrary()
         library.add(learned, "pick-place")
         return library
@@ -293,6 +307,7 @@ class LibraryExperiment:
             for index, learned in enumerate(tasks):
                 learned.segmentation.save(run.out / "segmentations" / f"{name}_seed{index}.json")
             results["variants"][name] = _variant_summary(library, expected, steps, runs)
+            results["segmenter_settings"] = tasks[0].settings["segmenter"]
         with run.stage("figures"):
             results["figures"] = write_figures(run.out, [t.demos[0] for t in tasks], results)
             if self.video:  # the first new demonstrations side by side (nothing is replayed)
@@ -315,7 +330,8 @@ class LibraryExperiment:
         for index, (demo, config, s) in enumerate(zip(demos, configs, seeds, strict=True)):
             began = time.perf_counter()
             learned = demoskill.learn([demo], chains=self.chains, iters=self.iters, seed=s,
-                                      jobs=self.jobs, library=library)  # fmt: skip
+                                      jobs=self.jobs, library=library,
+                                      segmenter=make_segmenter(self.segmenter))  # fmt: skip
             wall = time.perf_counter() - began
             segments, estimated = score_recognition(learned.demos[0], learned.segmentation,
                                                     expected, steps)  # fmt: skip

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from demoskill.demo import Demonstration
-from demoskill.experiments.report import MarkdownReport, StageTimer
+from demoskill.experiments.report import MarkdownReport, StageTimer, segmenter_row
 from demoskill.viz._save import save_figure
 
 NEW_SKILL_COLOUR = (0.75, 0.75, 0.75)
@@ -73,7 +73,9 @@ def write_report(out: Path, results: Mapping[str, Any], timer: StageTimer) -> Pa
         "steps; a segment is *recognised* when the label covering most of its rows (majority "
         "overlap) is the step's library skill. Repeated over "
         f"{settings['seeds']} seeds (configuration and sampler seed), {settings['chains']} "
-        f"chains x {settings['iters']} sweeps each."
+        f"chains x {settings['iters']} sweeps each. Segmenter "
+        f"{segmenter_row(results)[1]} (`--segmenter`; also Experiment 1's learn when it runs "
+        "here)."
     )
     report.bullets(
         [

@@ -27,9 +27,12 @@ from typing import Any, ClassVar
 from demoskill._random import spawn_seeds
 from demoskill.experiments.report import StageTimer, fraction
 from demoskill.experiments.runner import (
+    SEGMENTERS,
     ExperimentRun,
+    check_choice,
     check_settings,
     demonstrate,
+    make_segmenter,
     run_trials,
     trial_summary,
 )
@@ -58,6 +61,10 @@ class TaskExperiment:
         Stage lines on standard error (and progress bars on a terminal).
     video : bool
         Render and encode the videos (rendering is slow on a machine without a GPU).
+    segmenter : {"default", "paper", "unframed"}
+        The segmenter settings :func:`demoskill.learn` uses
+        (:func:`~demoskill.experiments.runner.make_segmenter`): ``BPARHMM()``,
+        ``BPARHMM.paper()`` or ``BPARHMM(frames="none")``.
     """
 
     out_dir: str | os.PathLike[str]
@@ -68,6 +75,7 @@ class TaskExperiment:
     jobs: int | None = None
     progress: bool = True
     video: bool = True
+    segmenter: str = "default"
 
     #: The experiment's name (``demoskill experiment NAME``), also its simulated task's
     #: (:func:`demoskill.sim.tasks.get_task`).
@@ -90,7 +98,7 @@ class TaskExperiment:
 
     def settings(self) -> dict[str, Any]:
         """What the run was asked (``results["settings"]``, the command in the report)."""
-        keys = ("n_random", "seed", "chains", "iters", "jobs", *self.extra_settings)
+        keys = ("n_random", "seed", "chains", "iters", "jobs", "segmenter", *self.extra_settings)
         return {k: getattr(self, k) for k in keys}
 
     def check(self) -> None:
@@ -98,6 +106,7 @@ class TaskExperiment:
         counts = {k: (getattr(self, k), 1) for k in ("chains", "iters", "jobs")}
         counts |= {k: (v, 1) for k in self.extra_settings if isinstance(v := getattr(self, k), int)}
         check_settings(n_random=(self.n_random, 0), **counts)
+        check_choice("segmenter", self.segmenter, SEGMENTERS)
 
     def seed_streams(self) -> dict[str, Any]:
         """``{stream: SeedSequence}`` for every name of :attr:`streams`, spawned from
@@ -108,11 +117,13 @@ class TaskExperiment:
         return task.demonstration_configurations()
 
     def learn(self, demos: Sequence[Any], seeds: dict[str, Any], bars: bool) -> Any:
-        """:func:`demoskill.learn` with the run's sampler settings, nothing else."""
+        """:func:`demoskill.learn` with the run's segmenter and sampler settings, nothing
+        else."""
         import demoskill
 
         return demoskill.learn(demos, chains=self.chains, iters=self.iters, seed=seeds["learn"],
-                               jobs=self.jobs, progress=bars, name=self.name)  # fmt: skip
+                               jobs=self.jobs, progress=bars, name=self.name,
+                               segmenter=make_segmenter(self.segmenter))  # fmt: skip
 
     def extra(self, run: ExperimentRun, demos: list, learned: Any, seeds: dict) -> dict:
         """Stages of the experiment's own after the replays (``demos``: the raw recordings);
@@ -211,5 +222,6 @@ def learned_summary(learned: Any) -> dict[str, Any]:
             for c in seg.chains
         ],
         "best_chain": int(seg.best_chain),
+        "segmenter_settings": learned.settings.get("segmenter"),
         "decisions": learned.decisions,
     } | score_task(learned.demos, seg, learned.frames)

@@ -201,6 +201,7 @@ class MarkdownReport:
         self.table(["measure", "value"], [
             [f"fixed novel {scenes} solved", fraction(results["novel"])],
             [f"random novel {scenes} solved", fraction(results["random"])],
+            segmenter_row(results),
             *scoring_rows(results),
             ["skills; segments per demo",
              f"{len(results['skills'])}; {', '.join(map(str, results['segments_per_demo']))}"],
@@ -257,6 +258,21 @@ def fraction(summary: Mapping[str, Any]) -> str:
 def xy(values: Sequence[float]) -> str:
     """A position as ``(0.45, 0.15)``."""
     return "(" + ", ".join(f"{v:.2f}" for v in values) + ")"
+
+
+def segmenter_row(results: Mapping[str, Any]) -> list[str]:
+    """``["segmenter", text]``: the run's ``--segmenter`` and where the settings the learned
+    task records (``results["segmenter_settings"]``, :meth:`BPARHMM.model_settings`) differ
+    from ``BPARHMM()``'s, sampler length and speed rule aside."""
+    from demoskill.segment.estimator import BPARHMM
+
+    name, used = results["settings"]["segmenter"], results.get("segmenter_settings")
+    if used is None:
+        return ["segmenter", f"{name} (not used: the segmentation was given)"]
+    default = BPARHMM().model_settings()
+    aside = ("n_chains", "n_iter", "equalize_speed")
+    changed = [f"{k}={v!r}" for k, v in used.items() if k not in aside and v != default.get(k)]
+    return ["segmenter", f"{name}: " + (", ".join(changed) or "the BPARHMM() defaults")]
 
 
 def scoring_rows(results: Mapping[str, Any]) -> list[list[Any]]:

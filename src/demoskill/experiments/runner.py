@@ -11,6 +11,7 @@ settings checks and the run's bookkeeping.
   images and a video for the scenes asked.
 - :func:`check_settings`, :class:`ExperimentRun`: one check of the numeric settings, and the
   output folder, stage timer, ``results.json`` and run information of one experiment.
+- :func:`make_segmenter`: the segmenter settings an experiment learns with (``--segmenter``).
 """
 
 from __future__ import annotations
@@ -253,6 +254,23 @@ def check_choice(name: str, value: Any, choices: Sequence[Any]) -> None:
         raise SimulationError(
             f"{name} must be one of {', '.join(map(str, choices))}; got {value!r}"
         )
+
+
+#: The segmenters an experiment can learn with (``--segmenter``): the estimator whose settings
+#: :func:`demoskill.learn` uses (``learn(..., segmenter=...)``).
+SEGMENTERS = ("default", "paper", "unframed")
+
+
+def make_segmenter(name: str) -> Any:
+    """The :class:`~demoskill.segment.estimator.BPARHMM` of :data:`SEGMENTERS` ``name``:
+    ``"default"`` ``BPARHMM()``, ``"paper"`` ``BPARHMM.paper()`` (Fox et al.'s settings),
+    ``"unframed"`` the defaults without reference frames (``BPARHMM(frames="none")``)."""
+    from demoskill.segment.estimator import BPARHMM
+
+    check_choice("segmenter", name, SEGMENTERS)
+    if name == "paper":
+        return BPARHMM.paper()
+    return BPARHMM(frames="none") if name == "unframed" else BPARHMM()
 
 
 class ExperimentRun:

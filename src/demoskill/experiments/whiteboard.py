@@ -35,8 +35,8 @@ from demoskill._random import spawn_seeds
 from demoskill.demo import Demonstration
 from demoskill.exceptions import SimulationError
 from demoskill.experiments.protocol import TaskExperiment
-from demoskill.experiments.report import MarkdownReport, StageTimer, fraction
-from demoskill.experiments.runner import ExperimentRun
+from demoskill.experiments.report import MarkdownReport, StageTimer, fraction, segmenter_row
+from demoskill.experiments.runner import ExperimentRun, make_segmenter
 from demoskill.frames import FrameAssignment
 from demoskill.segment.result import Segmentation
 
@@ -120,17 +120,23 @@ def _step_of_segment(demo: Demonstration, start: int, end: int) -> str:
 
 
 def robustness(
-    demos: Sequence[Demonstration], runs: int, iters: int, seed: Any, jobs: int, bars: bool
+    demos: Sequence[Demonstration],
+    runs: int,
+    iters: int,
+    seed: Any,
+    jobs: int,
+    bars: bool,
+    segmenter: Any = None,
 ) -> list[dict[str, Any]]:
     """The paper's robustness check: ``runs`` independent learns, each the best of
-    :data:`ROBUST_CHAINS` chains of ``iters`` sweeps with its own seed, scored by
-    :func:`overhead_check`."""
+    :data:`ROBUST_CHAINS` chains of ``iters`` sweeps with its own seed (and ``segmenter``'s
+    settings, default ``BPARHMM()``'s), scored by :func:`overhead_check`."""
     import demoskill
 
     results = []
     for run, run_seed in enumerate(spawn_seeds(seed, runs)):
         learned = demoskill.learn(demos, chains=ROBUST_CHAINS, iters=iters, seed=run_seed,
-                                  jobs=jobs, progress=bars)  # fmt: skip
+                                  jobs=jobs, progress=bars, segmenter=segmenter)  # fmt: skip
         check = overhead_check(learned.segmentation, learned.demos)
         results.append({"run": run, "n_skills": len(learned.segmentation.skills), **check})
     return results
@@ -154,7 +160,7 @@ class WhiteboardExperiment(TaskExperiment):
         detail = f"({self.robust_runs} learns x {ROBUST_CHAINS} chains x {self.iters} sweeps)"
         with run.stage("robustness", detail):
             robust = robustness(demos, self.robust_runs, self.iters, seeds["robustness"],
-                                self.jobs, run.bars)  # fmt: skip
+                                self.jobs, run.bars, make_segmenter(self.segmenter))  # fmt: skip
         seg, frames, demos = learned.segmentation, learned.frames, learned.demos
         segments = [
             {"demo": demo.name, "segments": [
@@ -223,6 +229,7 @@ class WhiteboardExperiment(TaskExperiment):
             ["random novel configurations", fraction(results["random"]), ">= 90 %"],
             ["over-head lift unique (other skills recognised)",
              f"{results['overhead_unique_runs']} / {s['robust_runs']}", ">= 19 / 20"],
+            [*segmenter_row(results), ""],
             ["wall time (s)", results["wall_time_s"], ""],
         ])  # fmt: skip
         report.video(fig.get("demos_video"), "The 7 demonstrations (2x real time)")

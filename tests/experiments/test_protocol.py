@@ -1,0 +1,44 @@
+"""The task-experiment protocol: the segmenter an experiment learns with, and its record."""
+
+from __future__ import annotations
+
+import pytest
+
+from demoskill.exceptions import SimulationError
+from demoskill.experiments.pickplace import PickPlaceExperiment, run_pick_place
+from demoskill.experiments.runner import SEGMENTERS, ExperimentRun, make_segmenter
+from demoskill.segment.estimator import BPARHMM
+from synthetic_tasks import pick_place_task
+
+
+def test_make_segmenter_names_the_three_settings():
+    assert make_segmenter("default").get_params() == BPARHMM().get_params()
+    assert make_segmenter("paper").get_params() == BPARHMM.paper().get_params()
+    unframed = make_segmenter("unframed").get_params()
+    assert unframed == BPARHMM(frames="none").get_params()
+    assert (unframed["prior_scale"], unframed["s0_factor"]) == ("residual", 1.0)
+    with pytest.raises(SimulationError, match="segmenter must be one of default, paper, "):
+        make_segmenter("fox")
+
+
+def test_bad_segmenter_is_refused_before_any_work(tmp_path):
+    with pytest.raises(SimulationError, match=r"segmenter must be one of .* got 'fox'"):
+        run_pick_place(tmp_path / "out", segmenter="fox")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.filterwarnings("ignore::demoskill.dmp.DMPWarning")  # 3 sweeps: short segments
+@pytest.mark.parametrize("name", SEGMENTERS)
+def test_a_task_experiment_learns_with_its_segmenter_and_records_it(name, tmp_path):
+    demos, _ = pick_place_task(2, n_demos=3)
+    experiment = PickPlaceExperiment(tmp_path, chains=2, iters=3, jobs=1, segmenter=name)
+    learned = experiment.learn(demos, experiment.seed_streams(), bars=False)
+    used = make_segmenter(name).set_params(n_chains=2, n_iter=3, equalize_speed="auto")
+    assert learned.settings["segmenter"] == used.model_settings()
+    settings = learned.segmentation.settings
+    assert (settings["frames"] == []) == (name != "default")
+    assert settings["prior_scale"] == ("differences" if name == "paper" else "residual")
+    asked = experiment.settings()
+    assert asked["segmenter"] == name
+    command = ExperimentRun(experiment.name, tmp_path, asked, False).command
+    assert f"--segmenter {name} --segmentation bparhmm --demos fixed" in command

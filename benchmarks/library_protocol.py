@@ -2,15 +2,16 @@
 
     python benchmarks/library_protocol.py --out DIR [--seeds 10] [--chains 10] [--iters 1000]
         [--exp1-chains 10] [--exp1-iters 1000] [--arrangement any|left] [--grouping motion]
-        [--model '{"frames": "none"}'] [--variants given learned]
+        [--segmenter default|paper|unframed] [--model '{"kappa": 50}'] [--variants given learned]
 
 Runs :func:`demoskill.experiments.library.run_library_experiment` (the given library: one
 pre-segmented demonstration; the learned library: Experiment 1's demonstrations segmented by
 the BP-AR-HMM) and prints, per variant, the seeds in which every segment of the new
 demonstration was recognised, the segment recognition rate and every segment that was not
-recognised (its step, the library skill it got, the ones expected). ``--model`` passes
-settings to every :class:`~demoskill.segment.estimator.BPARHMM` the experiment makes (the
-library's and the new demonstration's), to compare settings without editing the experiment.
+recognised (its step, the library skill it got, the ones expected). ``--segmenter`` is the
+experiment's own option; ``--model`` passes further settings to every
+:class:`~demoskill.segment.estimator.BPARHMM` the experiment makes (the library's and the new
+demonstration's), to compare settings without editing the experiment.
 ``--arrangement any`` draws the new demonstrations' configurations without the experiment's
 red-left-of-green condition (the library's demonstrations keep theirs).
 """
@@ -59,6 +60,7 @@ def main() -> None:
     parser.add_argument("--grouping", default="motion")
     parser.add_argument("--arrangement", choices=("left", "any"), default="left")
     parser.add_argument("--variants", nargs="+", default=["given", "learned"])
+    parser.add_argument("--segmenter", default="default")
     parser.add_argument("--model", default="{}", help="JSON BPARHMM settings")
     args = parser.parse_args()
     overrides = json.loads(args.model)
@@ -81,6 +83,7 @@ def main() -> None:
         exp1_chains=args.exp1_chains,
         exp1_iters=args.exp1_iters,
         progress=False,
+        segmenter=args.segmenter,
     )
     print(f"settings: {json.dumps(vars(args), default=str)}")
     for name, variant in results["variants"].items():

@@ -2,7 +2,7 @@
 
     python benchmarks/pickplace_any.py --out DIR [--seeds 0 1 2] [--random 100]
                                        [--chains 10] [--iters 1000] [--jobs 2]
-                                       [--demos any|fixed]
+                                       [--demos any|fixed] [--segmenter default|paper|unframed]
 
 For each seed ``S`` the whole of Experiment 1 runs (``demoskill experiment pick-place --demos
 any --seed S``, :func:`demoskill.experiments.pickplace.run_pick_place` with ``demos="any"``):
@@ -21,13 +21,14 @@ import argparse
 from pathlib import Path
 
 
-def run(seed: int, out: Path, demos: str, n_random: int, chains: int, iters: int, jobs: int):
+def run(seed: int, args: argparse.Namespace) -> dict:
     from demoskill.experiments.pickplace import run_pick_place
 
-    settings = {"n_random": n_random, "seed": seed, "chains": chains, "iters": iters}
     return run_pick_place(
-        out / f"seed{seed}", **settings, jobs=jobs, progress=False, video=False, demos=demos
-    )
+        args.out / f"seed{seed}", n_random=args.random, seed=seed, chains=args.chains,
+        iters=args.iters, jobs=args.jobs, progress=False, video=False, demos=args.demos,
+        segmenter=args.segmenter,
+    )  # fmt: skip
 
 
 def main() -> None:
@@ -39,12 +40,13 @@ def main() -> None:
     parser.add_argument("--iters", type=int, default=1000)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--demos", choices=("any", "fixed"), default="any")
+    parser.add_argument("--segmenter", default="default")
     args = parser.parse_args()
     print("| seed | segments per demo | phases sharing a skill | frames wrong / missing "
           "(of segments needing one) | fixed novel | random novel |")  # fmt: skip
     print("|---|---|---|---|---|---|")
     for seed in args.seeds:
-        r = run(seed, args.out, args.demos, args.random, args.chains, args.iters, args.jobs)
+        r = run(seed, args)
         novel, random = r["novel"], r["random"]
         print(
             f"| {seed} | {', '.join(map(str, r['segments_per_demo']))} | "

@@ -87,19 +87,40 @@ def test_joint_demos_without_a_robot_cannot_be_planned(ur5_task) -> None:
 
 
 @pytest.mark.filterwarnings("ignore::demoskill.dmp.DMPWarning")  # 20 sweeps: short segments
-def test_cli_learns_joint_files_and_writes_a_joint_trajectory_bag(ur5_task, tmp_path) -> None:
+def test_cli_learns_joint_files_as_end_effector_poses(ur5_task, tmp_path) -> None:
+    """``demoskill learn --robot`` stores the task with the end effector's poses (a short
+    sampler: whether its segmentation can be replayed is not the point here)."""
+    from demoskill.cli import main
+
+    robot, demos, _, joint_demos = ur5_task
+    for demo in joint_demos:
+        save_demonstration(demo, tmp_path / f"{demo.name}.npz")
+    files = [str(tmp_path / f"{d.name}.npz") for d in joint_demos]
+    assert main(["learn", *files, "--library", str(tmp_path / "lib"), "--chains", "2",
+                 "--iters", "20", "--quiet", "--robot", str(robot.path), "--ee",
+                 "tool0"]) == 0  # fmt: skip
+    task = demoskill.SkillLibrary.load(tmp_path / "lib").last_task()
+    assert task.channels == demoskill.CARTESIAN_CHANNELS
+    assert "tool0" in task.decisions["robot"] and task.settings["robot"]["ee"] == "tool0"
+    for learned, original in zip(task.demos, demos, strict=True):
+        np.testing.assert_allclose(learned.values[:, :3], original.values[:, :3], atol=1e-4)
+
+
+def test_cli_replays_with_the_robot_into_a_joint_trajectory_bag(ur5_task, tmp_path) -> None:
+    """``demoskill replay --robot --out plan.bag`` writes the joint commands
+    ``Task.joint_trajectory`` gives for the plan it writes with ``--cartesian`` (a library
+    task learned from the true segmentation, so that it can be replayed whatever a short
+    sampler finds)."""
     from demoskill.cli import main
     from demoskill.io.joint_trajectory import load_joint_trajectory
 
-    robot, _, _, joint_demos = ur5_task
-    for demo in joint_demos:
-        save_demonstration(demo, tmp_path / f"{demo.name}.npz")
+    robot, _, seg, joint_demos = ur5_task
+    demoskill.SkillLibrary.open(tmp_path / "lib").add(
+        demoskill.learn(joint_demos, segmentation=seg, robot=robot)
+    )
     scene = random_scene(np.random.default_rng(9))
     scene.save(tmp_path / "scene.json")
     model = ["--robot", str(robot.path), "--ee", "tool0"]
-    files = [str(tmp_path / f"{d.name}.npz") for d in joint_demos]
-    assert main(["learn", *files, "--library", str(tmp_path / "lib"), "--chains", "2",
-                 "--iters", "20", "--quiet", *model]) == 0  # fmt: skip
     assert main(["replay", "--library", str(tmp_path / "lib"), "--scene",
                  str(tmp_path / "scene.json"), "--out", str(tmp_path / "plan.bag"),
                  "--cartesian", str(tmp_path / "plan.npz"), "--quiet", *model]) == 0  # fmt: skip

@@ -11,9 +11,12 @@ import mujoco
 
 from demoskill.exceptions import SimulationError
 from demoskill.robot import panda_model
+from demoskill.robot.panda import PandaKinematics
+from demoskill.robot.panda_model import RobotIndex
+from demoskill.rotations import quaternion_from_rotation_matrix
 from demoskill.sim.blocks import GREEN, RED
 from demoskill.sim.pickplace import PickPlace
-from demoskill.sim.scene import TIMESTEP, RobotIndex
+from demoskill.sim.scene import TIMESTEP
 
 pytestmark = pytest.mark.sim
 TASK = PickPlace()
@@ -52,7 +55,33 @@ def test_the_robot_alone_is_the_same_arm():
     assert robot.nq == 9 and robot.nu == scene.nu == 9  # 7 arm joints and 2 fingers, no objects
     for name in panda_model.ARM_JOINTS:
         np.testing.assert_array_equal(robot.joint(name).range, scene.joint(name).range)
+    alone, placed = RobotIndex.of(robot), RobotIndex.of(scene)
+    np.testing.assert_array_equal(alone.arm_limits, placed.arm_limits)
+    np.testing.assert_array_equal(
+        alone.arm_limits, [robot.joint(n).range for n in panda_model.ARM_JOINTS]
+    )
+    np.testing.assert_array_equal(alone.arm_feedforward, placed.arm_feedforward)
     assert robot.nbody == scene.nbody - 2  # the scene adds the two blocks
+
+
+def test_the_kinematics_and_the_scene_address_the_arm_alike():
+    """PandaKinematics (the robot alone) and the simulator (a scene) read the arm through one
+    RobotIndex: the same joints put the hand at the same place, within the same limits."""
+    scene = TASK.model()
+    index = RobotIndex.of(scene)
+    panda = PandaKinematics()
+    data = mujoco.MjData(scene)
+    q = panda_model.HOME_Q + np.linspace(-0.3, 0.3, 7)
+    data.qpos[index.arm_qpos] = q
+    mujoco.mj_kinematics(scene, data)
+    position, quaternion = panda.forward(q)
+    np.testing.assert_allclose(data.site_xpos[index.site], position, atol=1e-12)
+    np.testing.assert_allclose(
+        quaternion_from_rotation_matrix(data.site_xmat[index.site].reshape(3, 3)),
+        quaternion,
+        atol=1e-12,
+    )
+    np.testing.assert_array_equal(np.column_stack(panda.joint_limits), index.arm_limits)
 
 
 def test_arm_holds_home_and_blocks_rest():

@@ -17,8 +17,8 @@ from demoskill.exceptions import KinematicsError
 from demoskill.robot.ik import IKSettings, inverse_or_raise
 from demoskill.robot.panda_model import (
     ARM_JOINTS,
-    EE_SITE,
     HOME_Q,
+    RobotIndex,
     compile_with_panda,
     panda_xml,
     require_mujoco,
@@ -63,12 +63,9 @@ class PandaKinematics:
         self._mujoco = require_mujoco()
         self._model = _robot_model()
         self._data = self._mujoco.MjData(self._model)
-        joints = [self._model.joint(name) for name in ARM_JOINTS]
-        self._qpos = np.array([int(j.qposadr[0]) for j in joints])
-        self._dof = np.array([int(j.dofadr[0]) for j in joints])
-        self._site = int(self._model.site(EE_SITE).id)
-        self._lower = self._model.jnt_range[[j.id for j in joints], 0]
-        self._upper = self._model.jnt_range[[j.id for j in joints], 1]
+        index = RobotIndex.of(self._model)
+        self._qpos, self._dof, self._site = index.arm_qpos, index.arm_dof, index.site
+        self._lower, self._upper = index.arm_limits[:, 0], index.arm_limits[:, 1]
         self.ik_settings = ik_settings or IKSettings()
         self.max_joint_speed = 5.0
         self.posture = HOME_Q.copy() if posture is None else np.asarray(posture, dtype=float)

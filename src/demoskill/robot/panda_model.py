@@ -9,7 +9,8 @@ The robot is kept apart from any scene, as MuJoCo Menagerie keeps ``panda.xml`` 
 kinematics of :mod:`demoskill.robot.panda` load), and :class:`PandaMJCF` holds the same robot as
 the parts a scene includes (:mod:`demoskill.sim.scene` puts them into its own document).
 :func:`compile_with_panda` compiles any document holding the robot with the arm set up as the
-robot needs it (gravity compensation, joint damping).
+robot needs it (gravity compensation, joint damping); :class:`RobotIndex` holds the robot's
+addresses in such a model.
 """
 
 from __future__ import annotations
@@ -152,3 +153,44 @@ def compile_with_panda(xml: str) -> Any:  # -> mujoco.MjModel
 def finger_command(gripper: np.ndarray | float) -> np.ndarray | float:
     """Finger servo set-point (m per finger) for a gripper command, 0 = open, 1 = closed."""
     return FINGER_OPEN * (1.0 - np.clip(gripper, 0.0, 1.0))
+
+
+@dataclass(frozen=True)
+class RobotIndex:
+    """Addresses of the robot in ``qpos``/``qvel``/``ctrl`` of a compiled model holding it (the
+    robot alone, :func:`panda_xml`, or a scene), for the kinematics and the simulator alike.
+
+    Attributes
+    ----------
+    arm_qpos, arm_dof, arm_ctrl : (7,) the arm joints' qpos and dof addresses, their servos.
+    arm_limits : (7, 2) the arm joints' ranges (rad), lower and upper.
+    finger_qpos, finger_ctrl : (2,) the finger slides and their servos.
+    site : int, the end-effector site.
+    arm_feedforward : (7,) joint damping / servo gain (s): the servos' velocity feed-forward.
+    """
+
+    arm_qpos: np.ndarray
+    arm_dof: np.ndarray
+    arm_ctrl: np.ndarray
+    arm_limits: np.ndarray
+    finger_qpos: np.ndarray
+    finger_ctrl: np.ndarray
+    site: int
+    arm_feedforward: np.ndarray
+
+    @classmethod
+    def of(cls, model: Any) -> RobotIndex:
+        """The addresses in ``model`` (compiled with :func:`compile_with_panda`)."""
+        joints = [model.joint(name) for name in ARM_JOINTS]
+        arm_ctrl = np.array([model.actuator(name.split(":")[1]).id for name in ARM_JOINTS])
+        arm_dof = np.array([int(j.dofadr[0]) for j in joints])
+        return cls(
+            arm_qpos=np.array([int(j.qposadr[0]) for j in joints]),
+            arm_dof=arm_dof,
+            arm_ctrl=arm_ctrl,
+            arm_limits=model.jnt_range[[j.id for j in joints]].copy(),
+            finger_qpos=np.array([int(model.joint(n).qposadr[0]) for n in FINGER_JOINTS]),
+            finger_ctrl=np.array([model.actuator(n).id for n in FINGER_ACTUATORS]),
+            site=int(model.site(EE_SITE).id),
+            arm_feedforward=model.dof_damping[arm_dof] / model.actuator_gainprm[arm_ctrl, 0],
+        )

@@ -4,27 +4,23 @@ Frames and units: the world frame is the robot base ("torso") frame, metres; the
 the plane ``z = 0`` with the robot mounted on it at the origin, facing +x. :func:`scene_xml`
 writes the MJCF document of a task's scene: the robot (included from
 :mod:`demoskill.robot.panda_model`), the table, the floor, two lights, and the task's objects and
-cameras. :class:`RobotIndex` holds the robot's addresses in a compiled scene;
-:func:`reset_robot`, :func:`held_commands` and :func:`run_commands` put the arm at a pose and
-drive its position servos through a joint trajectory.
+cameras. :class:`~demoskill.robot.panda_model.RobotIndex` holds the robot's addresses in a
+compiled scene; :func:`reset_robot`, :func:`held_commands` and :func:`run_commands` put the arm
+at a pose and drive its position servos through a joint trajectory.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from demoskill.exceptions import SimulationError
 from demoskill.robot.panda_model import (
-    ARM_JOINTS,
-    EE_SITE,
-    FINGER_ACTUATORS,
-    FINGER_JOINTS,
     FINGER_OPEN,
     HOME_Q,
+    RobotIndex,
     finger_command,
     panda_mjcf,
     require_mujoco,
@@ -84,43 +80,6 @@ def scene_xml(name: str, objects: str, cameras: str, assets: str = "") -> str:
   </worldbody>
 </mujoco>
 """
-
-
-@dataclass(frozen=True)
-class RobotIndex:
-    """Addresses of the robot in ``qpos``/``qvel``/``ctrl`` of a compiled scene.
-
-    Attributes
-    ----------
-    arm_qpos, arm_dof, arm_ctrl : (7,) the arm joints' qpos and dof addresses, their servos.
-    finger_qpos, finger_ctrl : (2,) the finger slides and their servos.
-    site : int, the end-effector site.
-    arm_feedforward : (7,) joint damping / servo gain (s): the servos' velocity feed-forward.
-    """
-
-    arm_qpos: np.ndarray
-    arm_dof: np.ndarray
-    arm_ctrl: np.ndarray
-    finger_qpos: np.ndarray
-    finger_ctrl: np.ndarray
-    site: int
-    arm_feedforward: np.ndarray
-
-    @classmethod
-    def of(cls, model: Any) -> RobotIndex:
-        """The addresses in ``model`` (a scene holding the robot)."""
-        joints = [model.joint(name) for name in ARM_JOINTS]
-        arm_ctrl = np.array([model.actuator(name.split(":")[1]).id for name in ARM_JOINTS])
-        arm_dof = np.array([int(j.dofadr[0]) for j in joints])
-        return cls(
-            arm_qpos=np.array([int(j.qposadr[0]) for j in joints]),
-            arm_dof=arm_dof,
-            arm_ctrl=arm_ctrl,
-            finger_qpos=np.array([int(model.joint(n).qposadr[0]) for n in FINGER_JOINTS]),
-            finger_ctrl=np.array([model.actuator(n).id for n in FINGER_ACTUATORS]),
-            site=int(model.site(EE_SITE).id),
-            arm_feedforward=model.dof_damping[arm_dof] / model.actuator_gainprm[arm_ctrl, 0],
-        )
 
 
 def reset_robot(data: Any, index: RobotIndex, q: np.ndarray | None = None) -> None:

@@ -40,7 +40,13 @@ from demoskill._random import SeedLike
 from demoskill.demo import CARTESIAN_CHANNELS, Demonstration, ObjectPose, Scene
 from demoskill.exceptions import KinematicsError, SimulationError
 from demoskill.frames import ROBOT_FRAME
-from demoskill.robot.panda_model import ARM_JOINTS, HOME_Q, compile_with_panda, require_mujoco
+from demoskill.robot.panda_model import (
+    ARM_JOINTS,
+    HOME_Q,
+    RobotIndex,
+    compile_with_panda,
+    require_mujoco,
+)
 from demoskill.robot.trajectory import JointTrajectory
 from demoskill.rotations import (
     quaternion_from_rotation_matrix,
@@ -50,7 +56,6 @@ from demoskill.rotations import (
 from demoskill.sim.motion import ScriptedPlan, Waypoint, minimum_jerk_plan
 from demoskill.sim.scene import (
     CONTROL_RATE,
-    RobotIndex,
     held_commands,
     reset_robot,
     run_commands,

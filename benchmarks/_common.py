@@ -54,3 +54,16 @@ def environment(packages: tuple[str, ...]) -> dict:
         "load_average": os.getloadavg(),
         "versions": versions,
     }
+
+
+def environment_lines(record: dict) -> list[str]:
+    """:func:`environment`'s ``record`` as the lines a benchmark prints before its table."""
+    dirty = {True: " (work tree has changes)", False: "", None: ""}[record["dirty"]]
+    load = ", ".join(f"{x:.2f}" for x in record["load_average"])
+    versions = ", ".join(f"{k} {v or 'not installed'}" for k, v in record["versions"].items())
+    return [
+        f"commit {record['commit']}{dirty}",
+        f"python {record['python']} on {record['platform']}, {record['cpus']} CPUs, "
+        f"load average {load} (1, 5, 15 min)",
+        f"versions: {versions}",
+    ]

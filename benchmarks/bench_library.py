@@ -12,20 +12,21 @@ labelled with their true library skill. The
 cost per sweep should grow at most linearly in K (the library enters only through its K
 sufficient statistics). The skills' frequencies are spread over a fixed band, so with 200 skills
 neighbours are hard to tell apart and the recognised share drops; the benchmark is about time.
-Results go to ``benchmarks/results/`` (ignored by git). Timings on a
-shared machine are noisy.
+The table is preceded by the environment record (commit, Python, CPUs, load, versions) that
+also goes, with the rows, to ``benchmarks/results/`` (ignored by git). Timings on a shared
+machine are noisy.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
 
+from _common import environment, environment_lines
 from demoskill.demo import Demonstration
 from demoskill.library import SkillLibrary
 from demoskill.preprocess import DifferenceNormalizer
@@ -83,6 +84,8 @@ def main() -> None:
     parser.add_argument("--length", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
+    record = environment(("demoskill", "numpy", "scipy", "numba"))
+    print("\n".join(environment_lines(record)))
     rows = []
     print(f"{'skills':>6} {'s/sweep':>9} {'ratio':>7} {'K ratio':>8} {'recognised':>10}")
     for K in args.sizes:
@@ -99,7 +102,7 @@ def main() -> None:
               f"{recognised:>10.0%}")  # fmt: skip
     RESULTS.mkdir(parents=True, exist_ok=True)
     out = RESULTS / f"bench_library-{time.strftime('%Y%m%d-%H%M%S')}.json"
-    info = {"python": platform.python_version(), "args": vars(args), "rows": rows}
+    info = {"args": vars(args), "environment": record, "rows": rows}
     out.write_text(json.dumps(info, indent=1) + "\n")
     print(f"written {out.relative_to(ROOT)}")
 

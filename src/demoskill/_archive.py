@@ -4,7 +4,8 @@ Tasks (:mod:`demoskill.task`) and skill libraries (:mod:`demoskill.library.store
 arrays in archives written here: the same arrays give the same bytes (fixed zip dates), so a
 file named by its sha256 holds exactly those bytes and never needs rewriting.
 
-Every ``.npz`` the package reads (these and demonstrations, :mod:`demoskill.io.npz`) goes
+Every ``.npz`` the package reads (these, plans, and through
+:func:`demoskill.io._common.read_npz_arrays` demonstrations and joint trajectories) goes
 through :func:`load_arrays`: no pickles, and no more unpacked bytes than
 :func:`demoskill.limits.max_archive_bytes`, checked from the archive's directory and every
 array's header *before* anything is unpacked (a 2.9 MB "zip bomb" claiming 3 GB is refused

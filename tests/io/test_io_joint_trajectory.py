@@ -3,11 +3,13 @@ trips, a trajectory_msgs/JointTrajectory any ROS tool can read, and named faults
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from demoskill import limits
 from demoskill.exceptions import DemoFormatError
 from demoskill.io import load_joint_trajectory, save_joint_trajectory
 from demoskill.io.joint_trajectory import ARM_TOPIC, GRIPPER_TOPIC, TRAJECTORY_TYPE
@@ -131,3 +133,24 @@ def test_faults_are_named(tmp_path: Path):
     )
     with pytest.raises(DemoFormatError, match="point 5: l_elbow_flex_joint = 1e"):
         load_joint_trajectory(tmp_path / "wild.npz")
+
+
+def test_an_npz_over_the_archive_limit_is_refused_in_one_line(tmp_path, monkeypatch):
+    """The .npz reader is bounded like every archive reader (DEMOSKILL_MAX_ARCHIVE_BYTES)."""
+    path = save_joint_trajectory(_trajectory(), tmp_path / "plan.npz")
+    with zipfile.ZipFile(path) as archive:
+        unpacked = sum(info.file_size for info in archive.infolist())
+    monkeypatch.setenv(limits.ARCHIVE_BYTES_VARIABLE, str(unpacked - 1))
+    with pytest.raises(DemoFormatError) as caught:
+        load_joint_trajectory(path)
+    assert str(caught.value) == (
+        f"{path}: unpacks to {limits.format_bytes(unpacked)} (by its directory), more than the "
+        f"limit of {limits.format_bytes(unpacked - 1)}; if the file is genuine, raise the limit "
+        f"with the environment variable {limits.ARCHIVE_BYTES_VARIABLE} (bytes; "
+        "docs/reliability.md)"
+    )
+    monkeypatch.setenv(limits.ARCHIVE_BYTES_VARIABLE, str(unpacked))
+    assert load_joint_trajectory(path).n_steps == 120
+    np.savez(tmp_path / "pickled.npz", times=np.array([object()], dtype=object))
+    with pytest.raises(DemoFormatError, match=r"pickled\.npz: array 'times': holds Python objects"):
+        load_joint_trajectory(tmp_path / "pickled.npz")

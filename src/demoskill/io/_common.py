@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from demoskill._archive import ArchiveError, load_arrays
 from demoskill.demo import QUATERNION_CHANNELS, QUATERNION_NORM_TOLERANCE, Demonstration
 from demoskill.exceptions import DemoFormatError, InvalidDemonstrationError
 
@@ -35,6 +36,22 @@ PLAUSIBLE_BOUNDS: dict[str, tuple[float, str, str]] = {
 def fail(path: str | Path, what: str) -> DemoFormatError:
     """A :class:`DemoFormatError` whose message starts with the file name."""
     return DemoFormatError(f"{path}: {what}")
+
+
+def read_npz_arrays(path: Path) -> dict[str, np.ndarray]:
+    """The arrays of the ``.npz`` archive ``path``, without pickles and within
+    :func:`demoskill.limits.max_archive_bytes` unpacked (:func:`demoskill._archive.load_arrays`);
+    any problem is one :class:`DemoFormatError` naming the file."""
+    try:
+        with open(path, "rb") as handle:
+            if handle.read(6) == b"\x93NUMPY":
+                raise fail(path, "not an .npz archive (a single .npy array)")
+            handle.seek(0)
+            return load_arrays(handle)
+    except ArchiveError as exc:
+        raise fail(path, str(exc)) from None
+    except OSError as exc:
+        raise fail(path, f"cannot read: {exc.strerror or exc}") from None
 
 
 def build_demonstration(path: str | Path, **fields: Any) -> Demonstration:

@@ -32,7 +32,14 @@ import numpy as np
 from demoskill._archive import npz_bytes
 from demoskill._atomic import write_bytes_atomic, write_text_atomic
 from demoskill.exceptions import DemoFormatError
-from demoskill.io._common import check_names, check_plausible, check_times, fail, read_text
+from demoskill.io._common import (
+    check_names,
+    check_plausible,
+    check_times,
+    fail,
+    read_npz_arrays,
+    read_text,
+)
 from demoskill.robot.trajectory import JointTrajectory
 
 TRAJECTORY_TYPE = "trajectory_msgs/msg/JointTrajectory"
@@ -248,11 +255,7 @@ def _build(path: Path, **fields: Any) -> JointTrajectory:
 
 
 def _read_npz(path: Path) -> JointTrajectory:
-    try:
-        with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as archive:
-            arrays = {key: np.asarray(archive[key]) for key in archive.files}
-    except Exception as exc:  # zipfile, numpy header and pickle errors
-        raise fail(path, f"not a readable .npz archive ({type(exc).__name__}: {exc})") from None
+    arrays = read_npz_arrays(path)  # no pickles, at most DEMOSKILL_MAX_ARCHIVE_BYTES unpacked
     needed = ("times", "positions", "velocities", "gripper", "joint_names")
     missing = [k for k in needed if k not in arrays]
     if missing:

@@ -13,7 +13,6 @@ from typing import Any
 
 import numpy as np
 
-from demoskill._archive import ArchiveError, load_arrays
 from demoskill._atomic import atomic_path
 from demoskill.demo import Demonstration
 from demoskill.io._common import (
@@ -23,23 +22,10 @@ from demoskill.io._common import (
     check_times,
     fail,
     metadata_json,
+    read_npz_arrays,
     reader_metadata,
     stored_metadata,
 )
-
-
-def _load_arrays(path: Path) -> dict[str, np.ndarray]:
-    """The archive's arrays, within :func:`demoskill.limits.max_archive_bytes` unpacked."""
-    try:
-        with open(path, "rb") as handle:
-            if handle.read(6) == b"\x93NUMPY":
-                raise fail(path, "not an .npz archive (a single .npy array)")
-            handle.seek(0)
-            return load_arrays(handle)
-    except ArchiveError as exc:
-        raise fail(path, str(exc)) from None
-    except OSError as exc:
-        raise fail(path, f"cannot read: {exc.strerror or exc}") from None
 
 
 def _numeric(path: Path, arrays: dict[str, np.ndarray], key: str, ndim: int) -> np.ndarray:
@@ -78,7 +64,7 @@ def _names(path: Path, arrays: dict[str, np.ndarray], key: str) -> tuple[str, ..
 
 def read_npz(path: Path, **_: Any) -> Demonstration:
     """Read a demonstration written by :func:`write_npz` (or any archive with the arrays)."""
-    arrays = _load_arrays(path)
+    arrays = read_npz_arrays(path)
     times = _numeric(path, arrays, "times", 1)
     values = _numeric(path, arrays, "values", 2)
     joints = _numeric(path, arrays, "joints", 2) if "joints" in arrays else None

@@ -26,7 +26,6 @@ numba differ, since the same seed then need not give the same floating-point res
 from __future__ import annotations
 
 import concurrent.futures
-import os
 import threading
 import uuid
 import warnings
@@ -35,6 +34,7 @@ from contextlib import contextmanager
 from typing import Any
 
 from demoskill.exceptions import ClusterError
+from demoskill.limits import worker_count
 
 #: Seconds to wait for the scheduler to answer when connecting to an address.
 CONNECT_TIMEOUT_S = 30.0
@@ -189,7 +189,9 @@ def executor(
     Parameters
     ----------
     jobs : int, optional
-        Local worker processes (default all CPUs); ignored with ``client``.
+        Local worker processes (default all CPUs; at most
+        :func:`demoskill.limits.max_jobs`, :func:`demoskill.limits.worker_count`); ignored with
+        ``client``.
     client : distributed.Client or str, optional
         Run on this cluster (a client, or a scheduler address connected for the duration).
     initializer : callable, optional
@@ -208,7 +210,7 @@ def executor(
     """
     if client is None:
         with concurrent.futures.ProcessPoolExecutor(
-            max_workers=jobs or os.cpu_count() or 1,
+            max_workers=worker_count(jobs),
             mp_context=mp_context,
             initializer=initializer,
             initargs=initargs,

@@ -77,6 +77,24 @@ def max_jobs() -> int:
     return int(_number(JOBS_VARIABLE, available_cpus(), integer=True))
 
 
+def worker_count(jobs: int | None = None, n_tasks: int | None = None) -> int:
+    """The worker processes to start for ``n_tasks`` independent tasks (chains, trials).
+
+    ``jobs`` (default :func:`available_cpus`), at most one per task and at most
+    :func:`max_jobs`: the one rule of the segmenter's chains and the experiments' workers.
+
+    Parameters
+    ----------
+    jobs : int, optional
+        The workers asked for (``n_jobs``, ``--jobs``), validated by the caller (>= 1).
+    n_tasks : int, optional
+        How many tasks there are; default no bound from them.
+    """
+    wanted = available_cpus() if jobs is None else int(jobs)
+    cap = max_jobs() if n_tasks is None else min(max_jobs(), int(n_tasks))
+    return max(1, min(wanted, cap))
+
+
 def format_bytes(n: float) -> str:
     """``n`` bytes as ``3.2 GB`` (powers of 1000)."""
     for unit in ("bytes", "kB", "MB", "GB", "TB"):

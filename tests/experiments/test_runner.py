@@ -7,7 +7,11 @@ import operator
 
 import pytest
 
+from demoskill import limits
 from demoskill.exceptions import SimulationError
+from demoskill.experiments import library, protocol
+from demoskill.experiments.library import LibraryExperiment
+from demoskill.experiments.pickplace import PickPlaceExperiment
 from demoskill.experiments.runner import (
     ExperimentRun,
     check_choice,
@@ -15,6 +19,7 @@ from demoskill.experiments.runner import (
     parallel_map,
     trial_summary,
 )
+from demoskill.segment.estimator import BPARHMM
 
 
 def test_check_settings_names_the_first_bad_setting():
@@ -68,3 +73,32 @@ def test_experiment_run_writes_results_with_the_run_information(tmp_path):
     assert on_disk["answer"] == 42 and on_disk["settings"] == {"n_random": 3, "robust_runs": 2}
     assert set(on_disk["timings_s"]) == {"work"} and on_disk["machine"]["cpus"] >= 1
     assert written["out"] == tmp_path / "out" and "wall_time_s" in written["keys"]
+
+
+class _Started(Exception):
+    """Raised where an experiment would start its work, after it chose its workers."""
+
+
+def _stop(*args: object, **kwargs: object) -> None:
+    raise _Started
+
+
+@pytest.mark.parametrize("experiment", [PickPlaceExperiment, LibraryExperiment])
+def test_an_experiment_starts_as_many_workers_as_the_segmenter(experiment, tmp_path, monkeypatch):
+    """One rule (limits.worker_count): ``jobs`` or all CPUs, at most DEMOSKILL_MAX_JOBS."""
+    monkeypatch.setattr(protocol, "ExperimentRun", _stop)
+    monkeypatch.setattr(library, "ExperimentRun", _stop)
+    cpus = limits.available_cpus()
+    cases = [(None, None, cpus), (None, "1", 1), (cpus + 5, None, cpus), (1, None, 1),
+             (cpus + 5, str(cpus + 2), cpus + 2), (None, str(cpus + 2), cpus)]  # fmt: skip
+    for jobs, variable, expected in cases:
+        if variable is None:
+            monkeypatch.delenv(limits.JOBS_VARIABLE, raising=False)
+        else:
+            monkeypatch.setenv(limits.JOBS_VARIABLE, variable)
+        run = experiment(out_dir=tmp_path, jobs=jobs, progress=False, video=False)
+        with pytest.raises(_Started):
+            run.run()
+        assert run.jobs == expected == BPARHMM(n_chains=10**6, n_jobs=jobs)._workers()
+    with pytest.raises(SimulationError, match="jobs must be an integer >= 1; got 0"):
+        experiment(out_dir=tmp_path, jobs=0, progress=False, video=False).run()

@@ -127,6 +127,7 @@ def test_worker_count_is_capped_at_the_cpus_unless_raised(monkeypatch) -> None:
     monkeypatch.setenv(limits.JOBS_VARIABLE, str(cpus + 3))
     assert BPARHMM(n_chains=1000, n_jobs=1000)._workers() == cpus + 3
     assert BPARHMM(n_chains=1000)._workers() == cpus  # the default is still the CPUs
+    assert limits.worker_count(None, 2) == min(2, cpus + 3) and limits.worker_count(1) == 1
     monkeypatch.setenv(limits.JOBS_VARIABLE, "lots")
     with pytest.raises(DemoskillError, match="DEMOSKILL_MAX_JOBS='lots': expected a positive"):
         limits.max_jobs()

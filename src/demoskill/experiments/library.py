@@ -52,6 +52,7 @@ from demoskill.experiments.pickplace import ORACLE_STEPS
 from demoskill.experiments.runner import ExperimentRun, check_choice, check_settings, demonstrate
 from demoskill.experiments.scoring import phase_index_of_rows, true_phases
 from demoskill.library import SkillLibrary
+from demoskill.limits import worker_count
 from demoskill.segment.result import Segmentation
 from demoskill.viz.video import tile_clips
 
@@ -191,7 +192,8 @@ class LibraryExperiment:
     chains, iters : int
         BP-AR-HMM chains and sweeps for the new demonstration (best chain kept).
     jobs : int, optional
-        Worker processes for the chains (default the CPU count); results do not depend on it.
+        Worker processes (default all CPUs, at most :func:`demoskill.limits.max_jobs`:
+        :func:`demoskill.limits.worker_count`); results do not depend on it.
     grouping : {"motion", "oracle"}
         Steps of the ``given`` library (:data:`LIBRARY_STEPS` or Experiment 1's oracle steps).
     variants : sequence of {"given", "learned"}
@@ -226,7 +228,8 @@ class LibraryExperiment:
 
     def check(self) -> None:
         """Refuse bad settings before any work."""
-        counts = ("seeds", "chains", "iters", "jobs", "exp1_chains", "exp1_iters")
+        counts = ("seeds", "chains", "iters", "exp1_chains", "exp1_iters")
+        counts += ("jobs",) if self.jobs is not None else ()
         check_settings(**{k: (getattr(self, k), 1) for k in counts})
         check_choice("grouping", self.grouping, tuple(GROUPINGS))
         if not self.variants or any(v not in VARIANTS for v in self.variants):
@@ -271,8 +274,8 @@ class LibraryExperiment:
         from demoskill.experiments.library_report import write_figures, write_report
         from demoskill.sim.pickplace import PickPlace
 
-        self.jobs = self.jobs or os.cpu_count() or 1
         self.check()
+        self.jobs = worker_count(self.jobs)
         run = ExperimentRun(EXPERIMENT, self.out_dir, self.settings(), self.progress)
         task = PickPlace()
         scene_seed, sampler_seed, exp1_seed = spawn_seeds(self.seed, 3)

@@ -34,6 +34,7 @@ from demoskill.experiments.runner import (
     trial_summary,
 )
 from demoskill.experiments.scoring import score_task
+from demoskill.limits import worker_count
 
 
 @dataclass
@@ -53,7 +54,9 @@ class TaskExperiment:
     chains, iters : int
         BP-AR-HMM chains and sweeps per chain (the paper: 10 x 1000); the best chain is kept.
     jobs : int, optional
-        Worker processes; default ``os.cpu_count()``. The results do not depend on it.
+        Worker processes; default all CPUs, at most :func:`demoskill.limits.max_jobs`
+        (:func:`demoskill.limits.worker_count`, the segmenter's rule). The results do not
+        depend on it.
     progress : bool
         Stage lines on standard error (and progress bars on a terminal).
     video : bool
@@ -95,7 +98,9 @@ class TaskExperiment:
 
     def check(self) -> None:
         """Refuse bad settings before any work."""
-        counts = {k: (getattr(self, k), 1) for k in ("chains", "iters", "jobs")}
+        counts = {k: (getattr(self, k), 1) for k in ("chains", "iters")}
+        if self.jobs is not None:
+            counts["jobs"] = (self.jobs, 1)
         counts |= {k: (v, 1) for k in self.extra_settings if isinstance(v := getattr(self, k), int)}
         check_settings(n_random=(self.n_random, 0), **counts)
 
@@ -145,8 +150,8 @@ class TaskExperiment:
     # -- the protocol ------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
         """Run the experiment end to end; returns the content of ``results.json``."""
-        self.jobs = self.jobs or os.cpu_count() or 1
         self.check()
+        self.jobs = worker_count(self.jobs)
         run = ExperimentRun(self.name, self.out_dir, self.settings(), self.progress)
         task = self.sim_task()
         seeds = dict(zip(self.streams, spawn_seeds(self.seed, len(self.streams)), strict=True))

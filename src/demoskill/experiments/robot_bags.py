@@ -61,6 +61,7 @@ from demoskill._atomic import write_bytes_atomic, write_text_atomic
 from demoskill._random import spawn_seeds
 from demoskill.exceptions import DemoskillError, SimulationError
 from demoskill.experiments.runner import check_choice, check_settings, parallel_map
+from demoskill.limits import worker_count
 
 #: The model file written beside the bags and its end-effector site.
 ROBOT_FILE = "panda.xml"
@@ -432,7 +433,8 @@ def run_robot_bags(
         Passed to ``demoskill learn`` as ``--chains`` / ``--iters`` when given (the CLI's
         defaults otherwise: 10 x 1000).
     jobs : int, optional
-        Worker processes (default the CPU count); passed to ``learn`` as ``--jobs`` too.
+        Worker processes (default all CPUs, :func:`demoskill.limits.worker_count`); passed
+        to ``learn`` as ``--jobs`` too.
         Results do not depend on it.
     progress : bool
         Stage lines on standard error.
@@ -445,8 +447,10 @@ def run_robot_bags(
     """
     from demoskill.sim.pickplace import PickPlace
 
-    jobs = jobs or os.cpu_count() or 1
-    check_settings(scenes=(scenes, 1), parts=(parts, 1), jobs=(jobs, 1))
+    check_settings(scenes=(scenes, 1), parts=(parts, 1))
+    if jobs is not None:
+        check_settings(jobs=(jobs, 1))
+    jobs = worker_count(jobs)
     for fmt in formats:
         check_choice("format", fmt, tuple(FORMATS))
     sampler = {k: v for k, v in (("chains", chains), ("iters", iters)) if v is not None}

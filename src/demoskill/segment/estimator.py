@@ -21,7 +21,7 @@ from demoskill._progress import ProgressLike
 from demoskill._random import SeedLike
 from demoskill.demo import Demonstration
 from demoskill.exceptions import DemoskillError, NotFittedError, SegmentationError
-from demoskill.limits import REGRESSORS_VARIABLE, available_cpus, max_jobs, max_regressors_per_step
+from demoskill.limits import REGRESSORS_VARIABLE, max_regressors_per_step, worker_count
 from demoskill.preprocess import DifferenceNormalizer, continuous_quaternions
 from demoskill.segment.ardata import ARData, make_ar_data
 from demoskill.segment.chains import chain_seeds, run_chains
@@ -320,8 +320,7 @@ class BPARHMM:
     def _workers(self) -> int:
         """Worker processes: ``n_jobs`` (default all CPUs), at most one per chain and at most
         :func:`demoskill.limits.max_jobs`."""
-        wanted = self.n_jobs if self.n_jobs is not None else available_cpus()
-        return max(1, min(int(wanted), int(self.n_chains), max_jobs()))
+        return worker_count(self.n_jobs, self.n_chains)
 
     def _settings(self, prior: MNIWPrior) -> SamplerSettings:
         return SamplerSettings(

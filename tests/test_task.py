@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import re
@@ -13,7 +14,8 @@ import numpy as np
 import pytest
 
 import demoskill
-from demoskill.dmp import PoseDMP
+from demoskill._archive import load_arrays, write_named_archive
+from demoskill.dmp import DMP, PoseDMP
 from demoskill.exceptions import DemoskillError, LibraryError, ReplayError
 from demoskill.io import save_demonstration
 from demoskill.preprocess import RESAMPLE_ABOVE
@@ -109,6 +111,48 @@ def test_a_damaged_task_is_one_clear_error(given_task, tmp_path: Path) -> None:
     array_file.write_bytes(bytes(data))
     with pytest.raises(DemoskillError, match="corrupted"):
         demoskill.Task.load(root)
+
+
+def test_stored_dmps_are_checked_field_by_field_without_planning(
+    given_task, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _, _, task = given_task
+    root = tmp_path / "task"
+    task.save(root)
+    document = json.loads((root / "task.json").read_text())
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise AssertionError("loading a task planned a movement")
+
+    monkeypatch.setattr(DMP, "plan_batch", refuse)  # every DMP plan goes through these
+    monkeypatch.setattr(PoseDMP, "plan_batch", refuse)
+    assert demoskill.Task.load(root).dmps[0][1].tau_ == task.dmps[0][1].tau_
+    zero = json.loads(json.dumps(document))
+    zero["dmps"][0][1]["children"]["position_dmp_"]["values"]["tau_"] = 0
+    (root / "task.json").write_text(json.dumps(zero))
+    field = r"dmps\[0\]\[1\]\.children\.position_dmp_\.values\.tau_"
+    with pytest.raises(DemoskillError, match=rf"task\.json: field '{field}' is 0\.0; expected a"):
+        demoskill.Task.load(root)
+    arrays = load_arrays(io.BytesIO((root / document["arrays"]["file"]).read_bytes()))
+    arrays["dmp_0_1/orientation_dmp_/_weights"][2, 1] = np.nan
+    nan = {**document, "arrays": write_named_archive(root, "arrays", arrays)}
+    (root / "task.json").write_text(json.dumps(nan))
+    with pytest.raises(DemoskillError) as caught:
+        demoskill.Task.load(root)
+    assert str(caught.value) == (
+        f"{root / nan['arrays']['file']}: array 'dmp_0_1/orientation_dmp_/_weights' holds "
+        "values that are not finite"
+    )
+    # finite weights that overflow: nothing a field check sees, refused when planned
+    arrays["dmp_0_1/orientation_dmp_/_weights"][2, 1] = 0.0
+    for key in [k for k in arrays if k.endswith("_1/position_dmp_/_weights")]:
+        arrays[key] = np.full_like(arrays[key], 1e307)  # their sum overflows
+    huge = {**document, "arrays": write_named_archive(root, "arrays", arrays)}
+    (root / "task.json").write_text(json.dumps(huge))
+    monkeypatch.undo()
+    loaded = demoskill.Task.load(root)
+    with pytest.raises(ReplayError, match="segment 1 planned a movement that is not finite"):
+        loaded.plan(random_scene(np.random.default_rng(3)))
 
 
 @pytest.mark.filterwarnings("ignore::demoskill.dmp.DMPWarning")  # 5 sweeps: short segments

@@ -426,7 +426,7 @@ def plan_demonstration(
         )
         # the same rotation as the start's hemisphere, so no DMP turns the long way round
         goal[_QUAT] *= np.sign(np.dot(goal[_QUAT], state[_QUAT])) or 1.0
-        t, x = _planned(dmp, state, goal, dt)
+        t, x = _planned(dmp, state, goal, dt, k)
         if k > 0 and len(t) > 1 and np.isclose(t[0], 0.0):
             t, x = t[1:], x[1:]  # the first sample repeats the previous segment's end
         pieces.append((t, x))
@@ -516,16 +516,26 @@ def replay(
 
 
 def _planned(
-    dmp: SegmentDMP, start: np.ndarray, goal: np.ndarray, dt: float
+    dmp: SegmentDMP, start: np.ndarray, goal: np.ndarray, dt: float, segment: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Times (m,) and states (m, 8) of ``dmp`` planned from ``start`` to ``goal``."""
-    trajectory = dmp.plan(start=start, goal=goal, dt=dt)
+    """Times (m,) and states (m, 8) of ``dmp`` planned from ``start`` to ``goal``.
+
+    A plan that overflows (weights or settings far out of range: a stored DMP is checked
+    field by field, not by planning it) is a :class:`ReplayError`, not a plan of NaN.
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        trajectory = dmp.plan(start=start, goal=goal, dt=dt)
     t = np.asarray(trajectory.times, dtype=float)
     x = np.asarray(trajectory.positions, dtype=float)
     if t.ndim != 1 or t.shape[0] == 0 or x.shape != (t.shape[0], 8):
         raise ReplayError(
             f"the DMP returned a trajectory of shape {x.shape} for {t.shape} times; expected "
             "(m, 8) for (m,)"
+        )
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(x))):
+        raise ReplayError(
+            f"the DMP of segment {segment} planned a movement that is not finite (its weights "
+            "or settings are out of range)"
         )
     return t, x
 

@@ -60,7 +60,7 @@ from demoskill.demo import (
 )
 from demoskill.dmp import DMP, min_segment_rows
 from demoskill.dmp.state import dmp_from_state, dmp_to_state
-from demoskill.exceptions import DemoskillError, DMPError, LibraryError, ReplayError
+from demoskill.exceptions import DemoskillError, LibraryError, ReplayError
 from demoskill.frames import FrameAssignment, detect_frames, frames_for_replay
 from demoskill.preprocess import DifferenceNormalizer, decide_preprocessing, preprocess_paper
 from demoskill.replay import (
@@ -730,7 +730,7 @@ def task_from_document(
     if frames is not None:
         frames = FrameAssignment.from_dict(frames, fields, join(where, "frames"))
         _check_frames_match(frames, segmentation, fields, join(where, "frames"))
-    dmps = _read_dmps(document, arrays, fields, where, part)
+    dmps = _read_dmps(document, arrays, fields, where, array_file)
     normalizer = fields.get(document, "normalizer", "object", where, nullable=True)
     if normalizer is not None:
         normalizer = part(DifferenceNormalizer.from_dict, join(where, "normalizer"), normalizer)
@@ -804,8 +804,9 @@ def _read_dmps(
     arrays: Mapping[str, np.ndarray],
     fields: Fields,
     where: str,
-    part: Any,
+    array_file: Any,
 ) -> list[list[Any]] | None:
+    """The stored DMPs, every field of their states checked (:func:`dmp_from_state`)."""
     entries = fields.get(document, "dmps", "list", where, nullable=True)
     if entries is None:
         return None
@@ -813,39 +814,13 @@ def _read_dmps(
     for i in range(len(entries)):
         at = join(join(where, "dmps"), i)
         row = fields.get(entries, i, "list", join(where, "dmps"))
-        dmps = []
-        for k, meta in enumerate(row):
-            fields.check(meta, "object", join(at, k))
-            dmps.append(part(_dmp, join(at, k), meta, arrays, f"dmp_{i}_{k}/"))
-        out.append(dmps)
+        out.append(
+            [
+                dmp_from_state(meta, arrays, fields, join(at, k), array_file, f"dmp_{i}_{k}/")
+                for k, meta in enumerate(row)
+            ]
+        )
     return out
-
-
-def _dmp(meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray], prefix: str) -> Any:
-    mine = {k[len(prefix) :]: a for k, a in arrays.items() if k.startswith(prefix)}
-    dmp = dmp_from_state(meta, mine)
-    _check_dmp_plans(dmp)
-    return dmp
-
-
-def _check_dmp_plans(dmp: Any) -> None:
-    """A DMP read back plans its own movement to a finite trajectory.
-
-    The state of a DMP is its attributes, restored as written (:mod:`demoskill.dmp.state`);
-    an edited value (a string for a stiffness, a basis size of 10**30, a missing attribute)
-    surfaces only when the DMP runs. Running it once here turns every such edit into one
-    error naming the field, before the task is used.
-    """
-    try:
-        with np.errstate(all="ignore"):
-            trajectory = dmp.plan()
-        finite = bool(np.all(np.isfinite(trajectory.positions)))
-    except DemoskillError:
-        raise
-    except Exception as exc:  # an edited state: any error of the DMP's code is possible
-        raise DMPError(f"does not plan its movement ({type(exc).__name__}: {exc})") from None
-    if not finite:
-        raise DMPError("plans a movement that is not finite")
 
 
 def relabel_task(task: Task, mapping: Mapping[int, int], name: str) -> Task:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import re
 import warnings
 
 import numpy as np
@@ -308,6 +310,12 @@ def test_bad_demonstrations_and_plan_arguments_raise_clear_errors():
         dmp.plan_batch(np.zeros((2, 3)), np.zeros((3, 3)))
     with pytest.raises(DMPError, match=r"dt=1e-09 s is too small for tau=4 s"):
         dmp.plan(dt=1e-9)  # would need 4e9 samples: refused, not allocated
+    # sub-steps of one sample, too: 32 per period of the fastest basis function (substeps)
+    n_sub = math.ceil(0.1 / (1e-6 / (16 * max(dmp.n_basis_, 4))))
+    with pytest.raises(DMPError, match=re.escape(f"tau=1e-06 s at dt=0.1 s needs {n_sub:.3g} in")):
+        dmp.plan_batch(np.zeros((2, 3)), tau=1e-6, dt=0.1)
+    quick = dmp.plan(tau=1e-3, dt=0.1)  # a thousand times fewer: planned, to the goal
+    np.testing.assert_allclose(quick.positions[-1], dmp.goal_, atol=1e-12)
 
 
 def test_a_short_segment_warns_once_at_fit_by_name_and_never_at_plan():

@@ -21,7 +21,7 @@ from demoskill.dmp.tangent import (
     tangent_from_angular,
     tangent_path,
 )
-from demoskill.exceptions import InvalidDemonstrationError
+from demoskill.exceptions import DMPError, InvalidDemonstrationError
 from demoskill.rotations import quaternion_exp, quaternion_log, quaternion_multiply
 
 from .demos import angle_between, turn
@@ -164,6 +164,16 @@ def test_bad_quaternion_input_names_the_problem():
     zero[7] = 0.0
     with pytest.raises(InvalidDemonstrationError, match="row 7 has norm ~0"):
         ComponentwiseQuaternionDMP().fit(times, zero)
+
+
+def test_a_plan_too_stiff_to_integrate_is_refused_before_it_allocates():
+    """Ude's system is sub-stepped at ``0.4 τ / √K`` at most: with K = 1e30, τ = 4 s, one
+    sample of 0.1 s needs 0.1 √K / (0.4 τ) = 6.25e13 sub-steps."""
+    times, q = demo()
+    dmp = QuaternionDMP(stiffness=1e30).fit(times, q)
+    with pytest.raises(DMPError, match=r"tau=4 s at dt=0\.1 s needs 6\.25e\+13 integration"):
+        dmp.plan(dt=0.1)
+    assert QuaternionDMP(stiffness=1e4).fit(times, q).plan(dt=0.1).converged
 
 
 def test_orientation_rests_at_the_goal_after_tau():

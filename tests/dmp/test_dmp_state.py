@@ -77,9 +77,145 @@ def test_unsupported_values_and_bad_states_are_errors() -> None:
     with pytest.raises(DMPError, match="extra_"):
         dmp_to_state(dmp)
     meta, arrays = dmp_to_state(_fitted()[0])
-    with pytest.raises(DMPError, match="lacks array"):
+    with pytest.raises(DMPError, match="array '_weights' is missing"):
         dmp_from_state(meta, {})
     with pytest.raises(DMPError, match="unknown DMP class"):
         dmp_from_state({**meta, "class": "Spline"}, arrays)
-    with pytest.raises(DMPError, match="not a valid DMP state"):
+    with pytest.raises(DMPError, match="field 'values' is missing"):
         dmp_from_state({"class": "DMP"}, arrays)
+
+
+def test_an_unfitted_dmp_state_reads_back_unfitted() -> None:
+    meta, arrays = dmp_to_state(PoseDMP(orientation="quaternion", n_basis=9))
+    rebuilt = dmp_from_state(json.loads(json.dumps(meta)), arrays)
+    assert vars(rebuilt) == vars(PoseDMP(orientation="quaternion", n_basis=9))
+    with pytest.raises(DMPError, match=r"field 'values\.alpha_' is not a field of an unfitted"):
+        dmp_from_state({**meta, "values": {**meta["values"], "alpha_": 1.0}}, arrays)
+
+
+def _edit_values(meta: dict, path: tuple[str, ...], key: str, value: object) -> dict:
+    """``meta`` with ``values[key]`` of the part at ``path`` (children names) replaced."""
+    meta = json.loads(json.dumps(meta))
+    part = meta
+    for child in path:
+        part = part["children"][child]
+    part["values"][key] = value
+    return meta
+
+
+def _scaled(arrays: dict, key: str, factor: float, index: tuple = ()) -> dict:
+    out = {k: a.copy() for k, a in arrays.items()}
+    out[key][index] *= factor
+    return out
+
+
+#: An edit of a fitted PoseDMP's state (values at a part, or arrays) and the error it must give.
+STATE_EDITS = {
+    "nan weight": (
+        None,
+        lambda a: _scaled(a, "position_dmp_/_weights", np.nan, (0, 1)),
+        r"array 'position_dmp_/_weights' holds values that are not finite",
+    ),
+    "zero duration": (
+        (("position_dmp_",), "tau_", 0),
+        None,
+        r"field 'children\.position_dmp_\.values\.tau_' is 0\.0; expected a number > 0",
+    ),
+    "negative time step": (
+        (("position_dmp_",), "dt_", -5),
+        None,
+        r"field 'children\.position_dmp_\.values\.dt_' is -5\.0; expected a number > 0",
+    ),
+    "duration not tau": (
+        (("gripper_dmp_",), "duration_", 1.5),
+        None,
+        r"field 'children\.gripper_dmp_\.values\.duration_' is 1\.5; tau_ 2\.0 makes it 2\.0",
+    ),
+    "string stiffness": (
+        (("orientation_dmp_",), "stiffness", "zz"),
+        None,
+        r"field 'children\.orientation_dmp_\.values\.stiffness' has type string",
+    ),
+    "alpha not from convergence": (
+        (("position_dmp_",), "alpha_", 3.5),
+        None,
+        r"'children\.position_dmp_\.values\.alpha_' is 3\.5; -ln\(1 - convergence\) with "
+        r"convergence 0\.95 makes it 2\.9957",
+    ),
+    "stiffness the damping does not fit": (
+        (("position_dmp_",), "stiffness", 10**30),
+        None,
+        r"'children\.position_dmp_\.values\.damping_' is 20\.0; 2 sqrt\(stiffness 1e\+30\) makes "
+        r"it 2000000000000000\.0",
+    ),
+    "convergence of 1": (
+        ((), "convergence", 1),
+        None,
+        r"'values\.convergence' is 1\.0; .*\(0, 1\)",
+    ),
+    "basis count not the weights'": (
+        (("orientation_dmp_",), "n_basis_", 10**30),
+        None,
+        r"'children\.orientation_dmp_\.values\.n_basis_' is 1000000000\.\.\.\(31 digits\)",
+    ),
+    "more basis functions than weights": (
+        (("gripper_dmp_",), "n_basis_", 99),
+        None,
+        r"'children\.gripper_dmp_\.values\.n_basis_' is 99; array 'gripper_dmp_/_weights' "
+        r"has \d+ rows",
+    ),
+    "dimensions not the weights'": (
+        (("gripper_dmp_",), "n_dims_", 2),
+        None,
+        r"'children\.gripper_dmp_\.values\.n_dims_' is 2; array 'gripper_dmp_/_weights' has 1 col",
+    ),
+    "goal not a unit quaternion": (
+        None,
+        lambda a: _scaled(a, "orientation_dmp_/goal_", 1.01),
+        r"array 'orientation_dmp_/goal_' is not a unit quaternion x y z w \(norm 1\.01\)",
+    ),
+    "pose start not its parts'": (
+        None,
+        lambda a: _scaled(a, "start_", 2.0, (2,)),  # z = 0.2
+        r"array 'start_' differs from its parts'",
+    ),
+    "orientation class not the setting": (
+        ((), "orientation", "quaternion"),
+        None,
+        r"field 'children\.orientation_dmp_\.class' is 'LogQuaternionDMP'; expected QuaternionDMP",
+    ),
+    "an attribute fit does not make": (
+        (("position_dmp_",), "extra_", 1.0),
+        None,
+        r"'children\.position_dmp_\.values\.extra_' is not a field of a fitted DMP",
+    ),
+    "gripper range reversed": (
+        ((), "gripper_range_", {"tuple": [1.0, 0.0]}),
+        None,
+        r"'values\.gripper_range_' is \[1\.0, 0\.0\]; expected \[low, high\]",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(STATE_EDITS))
+def test_a_damaged_state_is_refused_by_its_field_without_planning(
+    case: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    edit, change_arrays, message = STATE_EDITS[case]
+    meta, arrays = dmp_to_state(_fitted()[4])
+    meta = json.loads(json.dumps(meta))
+    if edit is not None:
+        meta = _edit_values(meta, *edit)
+    if change_arrays is not None:
+        arrays = change_arrays(arrays)
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise AssertionError("reading a DMP state planned a movement")
+
+    for cls in (DMP, PoseDMP, LogQuaternionDMP, QuaternionDMP):
+        monkeypatch.setattr(cls, "plan_batch", refuse)
+    with pytest.raises(DMPError, match=message) as caught:
+        dmp_from_state(meta, arrays)
+    text = str(caught.value)
+    assert text.startswith(("DMP state: field '", "the DMP's arrays: array '")), text
+    assert "\n" not in text

@@ -37,7 +37,7 @@ from demoskill.dmp.bases import basis_matrix
 from demoskill.dmp.degenerate import degenerate_amplitudes, warn, warn_short_segments
 from demoskill.dmp.derivatives import Derivatives, smoothed_derivatives, uniform_resample
 from demoskill.dmp.linear import single_threaded
-from demoskill.dmp.rollout import ARRIVALS, run_to_goal, run_until_converged
+from demoskill.dmp.rollout import ARRIVALS, check_substeps, run_to_goal, run_until_converged
 from demoskill.dmp.trajectory import Trajectory
 from demoskill.exceptions import DMPError, NotFittedError
 
@@ -644,6 +644,7 @@ class LinearRollout:
     ) -> None:
         self.dmp, self.x0, self.goal, self.tau, self.dt, self.scale = dmp, x0, goal, tau, dt, scale
         self.n_sub = substeps(dt, tau, dmp.n_basis_)
+        check_substeps(self.n_sub, x0.shape[0], tau, dt)
         self.step = dt / self.n_sub
         self.matrices = linear.step_matrices(dmp.stiffness, dmp.damping_, tau, self.step)
         self.x, self.xdot, self.k = x0.copy(), xdot0.copy(), 0

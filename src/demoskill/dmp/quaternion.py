@@ -40,6 +40,7 @@ from demoskill.dmp.dmp import (
     THRESHOLD_FRACTION,
     LinearRollout,
 )
+from demoskill.dmp.rollout import check_substeps
 from demoskill.dmp.so3_kernel import integrate_so3
 from demoskill.dmp.tangent import quaternions_from_tangent, tangent_from_angular
 from demoskill.exceptions import DMPError, InvalidDemonstrationError
@@ -275,6 +276,7 @@ class QuaternionRollout:
         self.e0 = rotation_to(goal, q0)
         h_max = min(tau / (2.0 * max(dmp.n_basis_, 4)), 0.4 * tau / math.sqrt(dmp.stiffness))
         self.n_sub = max(1, math.ceil(dt / h_max - 1e-9))
+        check_substeps(self.n_sub, q0.shape[0], tau, dt)
         self.step = dt / self.n_sub
         self.phi, self.omega, self.k = -self.e0, omega0.copy(), 0
         self.omega_dot = np.zeros_like(omega0)

@@ -29,6 +29,10 @@ from demoskill.exceptions import DMPError
 #: Most output samples (summed over a batch) a plan may need before its convergence can be
 #: checked; a smaller ``dt`` would allocate gigabytes (and be killed) instead of failing.
 MAX_PLAN_SAMPLES = 2_000_000
+#: Most integration steps (sub-steps of the output grid, summed over a batch) up to ``τ``: a
+#: ``τ`` far shorter than ``dt``, or a very stiff orientation DMP, sub-steps every output
+#: sample so finely that the arrays of one ``advance`` would need gigabytes.
+MAX_INTEGRATION_STEPS = 4 * MAX_PLAN_SAMPLES
 
 
 #: The ways a plan may end (see the module).
@@ -124,6 +128,26 @@ def _check_size(k_tau: int, n_batch: int, dt: float, tau: float) -> None:
         raise DMPError(
             f"dt={dt:.3g} s is too small for tau={tau:.4g} s: {n_batch} plan(s) of at least "
             f"{k_tau + 1} samples exceed {MAX_PLAN_SAMPLES} samples; use a larger dt"
+        )
+
+
+def check_substeps(n_sub: int, n_batch: int, tau: float, dt: float) -> None:
+    """Raise :class:`DMPError` when ``n_sub`` sub-steps per output sample (more than one) make
+    more than :data:`MAX_INTEGRATION_STEPS` integration steps up to ``τ`` over the batch.
+
+    Called by a rollout before it builds its step matrices (so a ``τ`` whose square
+    underflows never reaches a division); a plan of one step per sample is bounded by
+    :data:`MAX_PLAN_SAMPLES` in the runners.
+    """
+    if n_sub <= 1:
+        return
+    total = max(1, math.ceil(tau / dt - 1e-9)) * n_sub * n_batch
+    if total > MAX_INTEGRATION_STEPS:
+        raise DMPError(
+            f"tau={tau:.4g} s at dt={dt:.3g} s needs {float(n_sub):.3g} integration sub-steps "
+            f"per sample ({float(total):.3g} for {n_batch} plan(s) up to tau), more than "
+            f"{MAX_INTEGRATION_STEPS}: a tau far shorter than dt, or a DMP this stiff, cannot "
+            "be integrated"
         )
 
 

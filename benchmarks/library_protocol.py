@@ -2,7 +2,7 @@
 
     python benchmarks/library_protocol.py --out DIR [--seeds 10] [--chains 10] [--iters 1000]
         [--exp1-chains 10] [--exp1-iters 1000] [--arrangement any|left] [--grouping motion]
-        [--segmenter default|paper|unframed] [--model '{"kappa": 50}'] [--variants given learned]
+        [--segmenter default|paper|framed] [--model '{"kappa": 50}'] [--variants given learned]
 
 Runs :func:`demoskill.experiments.library.run_library_experiment` (the given library: one
 pre-segmented demonstration; the learned library: Experiment 1's demonstrations segmented by

@@ -2,7 +2,7 @@
 
     python benchmarks/pickplace_any.py --out DIR [--seeds 0 1 2] [--random 100]
                                        [--chains 10] [--iters 1000] [--jobs 2]
-                                       [--demos any|fixed] [--segmenter default|paper|unframed]
+                                       [--demos any|fixed] [--segmenter default|paper|framed]
 
 For each seed ``S`` the whole of Experiment 1 runs (``demoskill experiment pick-place --demos
 any --seed S``, :func:`demoskill.experiments.pickplace.run_pick_place` with ``demos="any"``):

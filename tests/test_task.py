@@ -192,17 +192,17 @@ def sampled_task():
     return demos, demoskill.learn(demos, chains=2, iters=30, seed=0, jobs=1)
 
 
-def test_learn_uses_the_new_defaults_and_records_them(sampled_task) -> None:
-    """Without a segmenter, ``learn`` segments with ``BPARHMM()``'s settings: frames from the
-    scenes' objects, the noise prior from the AR residual, S0 factor 1, the posterior rule."""
+def test_learn_uses_the_defaults_and_records_them(sampled_task) -> None:
+    """Without a segmenter, ``learn`` segments with ``BPARHMM()``'s settings: no frames, the
+    noise prior from the first differences, S0 factor 2.5, the posterior rule."""
     from demoskill.segment.estimator import BPARHMM
 
     _, task = sampled_task
     default = BPARHMM()
-    assert (default.frames, default.prior_scale, default.s0_factor) == ("auto", "residual", 1.0)
+    assert (default.frames, default.prior_scale, default.s0_factor) == ("none", "differences", 2.5)
     settings = task.segmentation.settings
-    assert settings["prior_scale"] == "residual" and settings["s0_factor"] == 1.0
-    assert settings["select"] == "posterior" and {"A", "B"} <= set(settings["frames"])
+    assert settings["prior_scale"] == "differences" and settings["s0_factor"] == 2.5
+    assert settings["select"] == "posterior" and settings["frames"] == []
     recorded = task.settings["segmenter"]
     assert recorded == BPARHMM(n_chains=2, n_iter=30, equalize_speed="auto").model_settings()
     assert (task.settings["chains"], task.settings["iters"], task.settings["seed"]) == (2, 30, 0)
@@ -231,9 +231,12 @@ def test_learn_segments_with_a_copy_of_the_segmenter_and_its_arguments_win() -> 
 
 
 def test_a_sampled_task_keeps_its_segmenter_settings_and_plans_identically(
-    sampled_task, tmp_path: Path
+    tmp_path: Path,
 ) -> None:
-    _, task = sampled_task
+    from demoskill.segment.estimator import BPARHMM
+
+    demos, _ = pick_place_task(2, n_demos=3)
+    task = demoskill.learn(demos, chains=2, iters=30, seed=0, jobs=1, segmenter=BPARHMM.framed())
     task.save(tmp_path / "task")
     loaded = demoskill.Task.load(tmp_path / "task")
     assert loaded.settings["segmenter"] == task.settings["segmenter"]

@@ -14,9 +14,10 @@ from synthetic_tasks import pick_place_task
 def test_make_segmenter_names_the_three_settings():
     assert make_segmenter("default").get_params() == BPARHMM().get_params()
     assert make_segmenter("paper").get_params() == BPARHMM.paper().get_params()
-    unframed = make_segmenter("unframed").get_params()
-    assert unframed == BPARHMM(frames="none").get_params()
-    assert (unframed["prior_scale"], unframed["s0_factor"]) == ("residual", 1.0)
+    framed = make_segmenter("framed").get_params()
+    assert framed == BPARHMM.framed().get_params()
+    chosen = (framed["frames"], framed["prior_scale"], framed["s0_factor"])
+    assert chosen == ("auto", "residual", 1.0)
     with pytest.raises(SimulationError, match="segmenter must be one of default, paper, "):
         make_segmenter("fox")
 
@@ -36,8 +37,8 @@ def test_a_task_experiment_learns_with_its_segmenter_and_records_it(name, tmp_pa
     used = make_segmenter(name).set_params(n_chains=2, n_iter=3, equalize_speed="auto")
     assert learned.settings["segmenter"] == used.model_settings()
     settings = learned.segmentation.settings
-    assert (settings["frames"] == []) == (name != "default")
-    assert settings["prior_scale"] == ("differences" if name == "paper" else "residual")
+    assert (settings["frames"] == []) == (name != "framed")
+    assert settings["prior_scale"] == ("residual" if name == "framed" else "differences")
     asked = experiment.settings()
     assert asked["segmenter"] == name
     command = ExperimentRun(experiment.name, tmp_path, asked, False).command

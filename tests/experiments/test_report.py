@@ -85,9 +85,12 @@ def test_segmenter_row_names_the_settings_that_differ_from_the_defaults():
     assert row("default", BPARHMM(n_chains=2, equalize_speed="auto")) == [
         "segmenter", "default: the BPARHMM() defaults",
     ]  # fmt: skip
-    assert row("unframed", BPARHMM(frames="none")) == ["segmenter", "unframed: frames='none'"]
+    framed = row("framed", BPARHMM.framed())[1]
+    assert framed.startswith("framed: ") and framed.count("=") == 3
+    for setting in ("frames='auto'", "prior_scale='residual'", "s0_factor=1.0"):
+        assert setting in framed
     paper = row("paper", BPARHMM.paper())[1]
-    for setting in ("prior_scale='differences'", "s0_factor=0.75", "kappa_prior=[100.0, 1.0]",
-                    "select='likelihood'", "frames='none'"):  # fmt: skip
+    for setting in ("s0_factor=0.75", "kappa_prior=[100.0, 1.0]", "select='likelihood'"):
         assert setting in paper
+    assert "prior_scale" not in paper and "frames" not in paper  # the defaults' own
     assert row("default", None) == ["segmenter", "default (not used: the segmentation was given)"]

@@ -233,8 +233,9 @@ def test_frames_share_a_reach_across_arrangements() -> None:
     rng = np.random.default_rng(2)
     demos = _arranged_reaches(rng)
     truth = [np.r_[np.zeros(20, int), np.ones(20, int)] for _ in demos]
-    framed = BPARHMM(2, 120, 1, s0_factor=2.5).fit_predict(demos)
-    plain = BPARHMM(2, 120, 1, s0_factor=2.5, frames="none").fit_predict(demos)
+    framed = BPARHMM.framed(n_chains=2, n_iter=120, random_state=1, s0_factor=2.5)
+    framed = framed.fit_predict(demos)
+    plain = BPARHMM(2, 120, 1, prior_scale="residual", s0_factor=2.5).fit_predict(demos)
     assert framed.settings["frames"] == ["robot", "block", "start>block"]
     assert set(framed.settings["skill_frames"]) == {str(k) for k in framed.skills}
     assert "skill_frames" not in plain.settings and plain.settings["frames"] == []
@@ -275,7 +276,8 @@ def test_library_skills_keep_their_frame_and_are_recognised_in_a_new_arrangement
     assert known.n.tolist() == library.known_skills().n.tolist()
     # the reach ends over the block, the return at the start: frames that see each end fixed
     assert [known.frame_names[f] for f in known.frames] == ["block", "start>block"]
-    seg = BPARHMM(2, 60, 0, known_skills=library.known_skills(), s0_factor=2.5).fit_predict([new])
+    model = BPARHMM.framed(n_chains=2, n_iter=60, random_state=0, s0_factor=2.5)
+    seg = model.set_params(known_skills=library.known_skills()).fit_predict([new])
     labels = seg.demos[0].labels
     known_labels = {int(k): v for k, v in seg.settings["known_skills"].items()}
     for step, library_id in ((0, 0), (1, 1)):

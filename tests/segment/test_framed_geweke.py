@@ -177,6 +177,12 @@ def _assert_all_close(z: np.ndarray) -> None:
 
 
 def test_geweke_sweep_with_frames():
+    """A short run in the default suite (frames are an option, not the default model)."""
+    _assert_all_close(geweke_z(n_forward=4000, n_sweeps=1000, seed=31))
+
+
+@pytest.mark.slow
+def test_geweke_sweep_with_frames_full_length():
     _assert_all_close(geweke_z(n_forward=20000, n_sweeps=5000, seed=31))
 
 

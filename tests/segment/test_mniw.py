@@ -239,17 +239,19 @@ def test_residual_scale_is_the_innovation_at_any_rate() -> None:
 
 
 def test_prior_scale_is_invariant_to_a_channel_rescaling(rng: np.random.Generator) -> None:
-    """A channel in millimetres instead of metres: the raw prior scales with it, the prior of
-    the normalised data is unchanged, for either scale."""
+    """A channel in millimetres instead of metres: the prior of the normalised data (what the
+    estimator uses) is unchanged, for either scale; the residual scale's raw prior scales
+    with the channel too (its variance floor is per channel)."""
     from demoskill.preprocess import DifferenceNormalizer
 
     arrays = [np.cumsum(rng.standard_normal((80, 3)), axis=0) for _ in range(3)]
     C = np.diag([1.0, 1000.0, 1.0])
     rescaled = [a @ C for a in arrays]
     for scale in ("residual", "differences"):
-        raw = MNIWPrior.from_data(arrays, scale=scale)
-        raw_mm = MNIWPrior.from_data(rescaled, scale=scale)
-        np.testing.assert_allclose(raw_mm.S0, C @ raw.S0 @ C, rtol=1e-6)
+        if scale == "residual":
+            raw = MNIWPrior.from_data(arrays, scale=scale)
+            raw_mm = MNIWPrior.from_data(rescaled, scale=scale)
+            np.testing.assert_allclose(raw_mm.S0, C @ raw.S0 @ C, rtol=1e-6)
         normalised = [DifferenceNormalizer().fit(arrays).transform(a) for a in arrays]
         normalised_mm = [DifferenceNormalizer().fit(rescaled).transform(a) for a in rescaled]
         a = MNIWPrior.from_data(normalised, scale=scale)

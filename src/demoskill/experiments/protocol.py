@@ -64,10 +64,10 @@ class TaskExperiment:
         Stage lines on standard error (and progress bars on a terminal).
     video : bool
         Render and encode the videos (rendering is slow on a machine without a GPU).
-    segmenter : {"default", "paper", "unframed"}
+    segmenter : {"default", "paper", "framed"}
         The segmenter settings :func:`demoskill.learn` uses
         (:func:`~demoskill.experiments.runner.make_segmenter`): ``BPARHMM()``,
-        ``BPARHMM.paper()`` or ``BPARHMM(frames="none")``.
+        ``BPARHMM.paper()`` or ``BPARHMM.framed()``.
     """
 
     out_dir: str | os.PathLike[str]

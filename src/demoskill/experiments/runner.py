@@ -258,19 +258,19 @@ def check_choice(name: str, value: Any, choices: Sequence[Any]) -> None:
 
 #: The segmenters an experiment can learn with (``--segmenter``): the estimator whose settings
 #: :func:`demoskill.learn` uses (``learn(..., segmenter=...)``).
-SEGMENTERS = ("default", "paper", "unframed")
+SEGMENTERS = ("default", "paper", "framed")
 
 
 def make_segmenter(name: str) -> Any:
     """The :class:`~demoskill.segment.estimator.BPARHMM` of :data:`SEGMENTERS` ``name``:
     ``"default"`` ``BPARHMM()``, ``"paper"`` ``BPARHMM.paper()`` (Fox et al.'s settings),
-    ``"unframed"`` the defaults without reference frames (``BPARHMM(frames="none")``)."""
+    ``"framed"`` skills with latent reference frames (``BPARHMM.framed()``)."""
     from demoskill.segment.estimator import BPARHMM
 
     check_choice("segmenter", name, SEGMENTERS)
     if name == "paper":
         return BPARHMM.paper()
-    return BPARHMM(frames="none") if name == "unframed" else BPARHMM()
+    return BPARHMM.framed() if name == "framed" else BPARHMM()
 
 
 class ExperimentRun:

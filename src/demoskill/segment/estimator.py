@@ -84,21 +84,21 @@ class BPARHMM:
         Prior of every skill's AR parameters; default :meth:`MNIWPrior.from_data` of the
         (normalised) demonstrations with ``prior_scale`` and ``s0_factor`` (the derivation and
         the protocol that chose them: ``docs/segmentation.md``).
-    prior_scale : {"residual", "differences"}, default "residual"
-        What the noise scale ``S0`` of the default prior follows: the residual covariance of
-        one least-squares AR fit per demonstration, or the covariance of the first
-        differences (Fox et al.; the ``paper`` preset).
-    s0_factor : float, default 1.0
+    prior_scale : {"differences", "residual"}, default "differences"
+        What the noise scale ``S0`` of the default prior follows: the covariance of the first
+        differences (Fox et al.), or the residual covariance of one least-squares AR fit per
+        demonstration (invariant to the recording's rate; :meth:`framed`).
+    s0_factor : float, default 2.5
         Prior mean of a skill's noise covariance, in units of ``prior_scale``.
-    frames : "auto", "none" or sequence of str, default "auto"
+    frames : "none", "auto" or sequence of str, default "none"
         Candidate reference frames of the skills (:mod:`demoskill.segment.framed`): every
         skill acts relative to the robot frame or to one object of each demonstration's
-        scene, so a reach is one skill wherever the object is. ``"auto"``: the objects
-        every demonstration's scene has, when the demonstrations have ``x y z`` channels;
-        otherwise (arrays, no scenes) none, the plain BP-AR-HMM. A sequence names the objects
-        to use. With a library, the objects in the scenes of its demonstrations too; each
-        library skill keeps the frame its library data fit best
-        (:func:`~demoskill.segment.known.framed_known_skills`).
+        scene. ``"none"``: the plain BP-AR-HMM. ``"auto"``: the objects every
+        demonstration's scene has, when the demonstrations have ``x y z`` channels
+        (otherwise none). A sequence names the objects to use. With a library, the objects
+        in the scenes of its demonstrations too; each library skill keeps the frame its
+        library data fit best (:func:`~demoskill.segment.known.framed_known_skills`). Why
+        the default is ``"none"`` (measured): ``docs/segmentation.md``.
     gamma, alpha, kappa, c : float
         Initial IBP mass (5), transition concentration (1), sticky bias (25), IBP
         concentration (1) (Hughes et al. 2012 start values).
@@ -192,9 +192,9 @@ class BPARHMM:
         init: str = "unique_blocks",
         equalize_speed: bool | str = False,
         select: str = "posterior",
-        prior_scale: str = "residual",
-        s0_factor: float = 1.0,
-        frames: str | Sequence[str] = "auto",
+        prior_scale: str = "differences",
+        s0_factor: float = 2.5,
+        frames: str | Sequence[str] = "none",
         client: Any = None,
     ) -> None:
         self.n_chains = n_chains
@@ -251,6 +251,21 @@ class BPARHMM:
             init="unique_blocks",
             select="likelihood",
         )
+        settings.update(overrides)
+        return cls(**settings)
+
+    @classmethod
+    def framed(cls, **overrides: Any) -> BPARHMM:
+        """Skills with a latent reference frame and the noise prior from the AR residual.
+
+        ``frames="auto"`` (every skill acts in the robot frame or in one object's,
+        :mod:`demoskill.segment.framed`) and ``S0`` from each demonstration's least-squares
+        AR residual covariance with factor 1 (:meth:`MNIWPrior.from_data`). Not the default:
+        on the simulator's tasks it finds more skills than the defaults and shares fewer
+        across demonstrations (``docs/segmentation.md`` has the measurements). ``overrides``
+        replace any of them.
+        """
+        settings: dict[str, Any] = dict(frames="auto", prior_scale="residual", s0_factor=1.0)
         settings.update(overrides)
         return cls(**settings)
 

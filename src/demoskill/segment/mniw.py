@@ -126,8 +126,8 @@ class MNIWPrior:
         arrays: Sequence[np.ndarray],
         order: int = 1,
         *,
-        scale: str = "residual",
-        s0_factor: float = 1.0,
+        scale: str = "differences",
+        s0_factor: float = 2.5,
         k_factor: float = 0.1,
         extra_dof: float = 2.0,
         intercept: bool = False,
@@ -185,12 +185,7 @@ class MNIWPrior:
         if scale == "residual":
             residual = ar_residual_covariance(data, int(order), intercept)
             cov = cov if residual is None else residual
-        # a channel that never moves would make S0 singular: floor every variance relative to
-        # the channel's own (so a channel's units do not matter), a still one to the others'
-        variances = np.diag(cov).copy()
-        moving = variances > 0
-        typical = float(np.mean(variances[moving])) if moving.any() else 1.0
-        cov = cov + np.diag(1e-6 * np.where(moving, variances, max(typical, 1e-12)))
+        cov = cov + _variance_floor(cov, per_channel=scale == "residual")
         nu0 = D + float(extra_dof)
         dof_scale = nu0 - D - 1 if nu0 - D - 1 > 0 else 1.0
         S0 = float(s0_factor) * dof_scale * cov
@@ -381,3 +376,19 @@ def log_density(prior: MNIWPrior, A: np.ndarray, Sigma: np.ndarray) -> float:
         - 0.5 * float(np.sum(R * R))
     )
     return float(log_iw + log_mn)
+
+
+def _variance_floor(cov: np.ndarray, per_channel: bool) -> np.ndarray:
+    """A diagonal to add to ``cov`` so that a channel that never moves leaves ``S0`` regular.
+
+    ``per_channel``: each channel's variance times 1e-6 (a channel's units do not matter), a
+    still channel (no variance beyond rounding next to the largest) the moving ones' mean.
+    Otherwise 1e-6 of the mean variance on every channel (the first-differences prior, whose
+    channels the normaliser has already put on one scale).
+    """
+    variances = np.diag(cov).copy()
+    if not per_channel:
+        return 1e-6 * max(float(np.trace(cov)) / cov.shape[0], 1e-12) * np.eye(cov.shape[0])
+    moving = variances > 1e-12 * max(float(variances.max()), 0.0)
+    typical = float(np.mean(variances[moving])) if moving.any() else 1.0
+    return np.diag(1e-6 * np.where(moving, variances, max(typical, 1e-12)))

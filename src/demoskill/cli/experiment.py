@@ -1,12 +1,17 @@
 """``demoskill experiment``: the paper's experiments, end to end, in the MuJoCo simulation.
 
     demoskill experiment pick-place --out DIR [--random N] [--seed S] [--chains C] [--iters I]
-                                    [--jobs J] [--segmentation bparhmm|truth] [--quiet]
+                                    [--jobs J] [--segmentation bparhmm|truth] [--demos fixed|any]
+                                    [--quiet]
     demoskill experiment whiteboard --out DIR [--random N] [--robust-runs R] [...]
     demoskill experiment stack --out DIR [--random N] [--seed S] [--chains C] [--iters I] [...]
     demoskill experiment library --out DIR [--seeds 10] [--seed S] [--chains C] [--iters I]
                                  [--jobs J] [--grouping motion|oracle]
                                  [--variants given learned] [--exp1 DIR] [--quiet]
+
+Every experiment also takes ``--segmenter default|paper|framed``: the settings of the
+segmenter ``demoskill.learn`` uses (``BPARHMM()``, ``BPARHMM.paper()``,
+``BPARHMM.framed()``), recorded in ``results.json`` and the report.
 
 Each experiment is a sub-command of ``experiment`` with its own options; it writes
 ``DIR/results.json``, ``DIR/report.md``, its figures and videos, and prints one line per stage on
@@ -24,7 +29,7 @@ from demoskill.cli._common import add_jobs_and_seed, positive_int, seed_int
 #: The experiments on a simulated task (:class:`demoskill.experiments.protocol.
 #: TaskExperiment`): sub-command -> the module, its run function and its own options.
 TASK_EXPERIMENTS = {
-    "pick-place": ("demoskill.experiments.pickplace", "run_pick_place", ("segmentation",)),
+    "pick-place": ("demoskill.experiments.pickplace", "run_pick_place", ("segmentation", "demos")),
     "whiteboard": ("demoskill.experiments.whiteboard", "run_whiteboard", ("robust_runs",)),
     "stack": ("demoskill.experiments.stack", "run_stack", ()),
 }
@@ -48,6 +53,18 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR", help="folder for the results")
     add_jobs_and_seed(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def _add_segmenter(parser: argparse.ArgumentParser) -> None:
+    from demoskill.experiments.runner import SEGMENTERS
+
+    parser.add_argument(
+        "--segmenter",
+        choices=SEGMENTERS,
+        default="default",
+        help="the segmenter's settings: 'default' BPARHMM(), 'paper' BPARHMM.paper() (Fox et "
+        "al.'s), 'framed' BPARHMM.framed() (latent reference frames)",
+    )
 
 
 def _add_video(parser: argparse.ArgumentParser) -> None:
@@ -86,6 +103,7 @@ def _add_task_experiment(
     parser = experiments.add_parser(name, **texts)
     _add_common(parser)
     _add_sampling(parser, chains=10, iters=1000, random=random)
+    _add_segmenter(parser)
     _add_video(parser)
     parser.set_defaults(func=_run_task_experiment)
     return parser
@@ -105,6 +123,7 @@ def _run_task_experiment(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         progress=not args.quiet,
         video=args.video,
+        segmenter=args.segmenter,
         **{option: getattr(args, option) for option in own},
     )
     if not args.quiet:
@@ -135,6 +154,14 @@ def _register_pick_place(experiments: argparse._SubParsersAction) -> None:
         choices=("bparhmm", "truth"),
         default="bparhmm",
         help="'truth': use the demonstrator's true phases (an oracle ablation)",
+    )
+    parser.add_argument(
+        "--demos",
+        choices=("fixed", "any"),
+        default="fixed",
+        help="demonstration configurations: 'fixed' keeps the red block left of the green "
+        "one; 'any' draws them like the random novel scenes from the seed (the 5th again the "
+        "1st at 1.5x speed) (fixed)",
     )
 
 
@@ -184,6 +211,7 @@ def _register_library(experiments: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--exp1-chains", type=positive_int, default=4, help="(4)")
     parser.add_argument("--exp1-iters", type=positive_int, default=300, help="(300)")
+    _add_segmenter(parser)
     _add_video(parser)
     parser.set_defaults(func=_run_library)
 
@@ -205,6 +233,7 @@ def _run_library(args: argparse.Namespace) -> int:
         exp1_iters=args.exp1_iters,
         progress=not args.quiet,
         video=args.video,
+        segmenter=args.segmenter,
     )
     if not args.quiet:
         for name, v in results["variants"].items():

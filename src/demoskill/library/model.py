@@ -230,7 +230,9 @@ class SkillLibrary:
 
         ``m_k`` counts the distinct ``(task, demo)`` pairs of skill ``k``'s segments and
         ``N_lib`` the library's demonstrations (see :mod:`demoskill.segment.known`); the
-        channels, AR order and normaliser are the library's.
+        channels, AR order and normaliser are the library's, and the library's demonstrations
+        with their labels (library ids) come along, for skills with reference frames
+        (:func:`~demoskill.segment.known.framed_known_skills`).
         """
         from demoskill.segment.known import KnownSkills
 
@@ -249,6 +251,12 @@ class SkillLibrary:
             channels=self.channels,
             order=self.order,
             normalizer=self.normalizer,
+            library_demos=tuple(d for t in self.tasks for d in t.demos),
+            library_labels=tuple(
+                np.asarray(s.labels, dtype=np.int64)
+                for t in self.tasks
+                for s in t.segmentation.demos
+            ),
         )
 
     def normalize(self, demo: Demonstration) -> np.ndarray:

@@ -1,16 +1,24 @@
 """Demonstrations as vector-autoregression regression pairs ``(Y_i, X_i)``.
 
 For AR order ``r`` the steps ``t = r .. T_i - 1`` of demo ``i`` (0-based) are modelled:
-``Y_i[t - r] = y_t`` and ``X_i[t - r] = [y_{t-1}; ...; y_{t-r}]`` (Fox et al. 2009). The first
-``r`` rows are conditioning only. Everything is also kept concatenated over demos (``Y``,
-``X``, ``offsets``) for the numba kernels, with the design matrix ``[Y X]`` built once (every
+``Y_i[t - r] = y_t`` and ``X_i[t - r] = [y_{t-1}; ...; y_{t-r}]`` (Fox et al. 2009), with a
+trailing constant ``1`` in ``X`` when the model has an intercept. The first ``r`` rows are
+conditioning only. Everything is also kept concatenated over demos (``Y``, ``X``,
+``offsets``) for the numba kernels, with the design matrix ``[Y X]`` built once (every
 sweep's likelihood matrix and sufficient statistics are products with it).
+
+With candidate reference frames (:mod:`demoskill.segment.framed`) the data are also kept as
+seen from every frame: :meth:`ARData.view` ``(f)`` is the same demonstrations shifted by
+frame ``f``'s origin, one constant vector per demonstration; :attr:`ARData.frame_design`
+(and ``frame_Y``, ``frame_X``) stack every frame's arrays for the kernels that choose a
+frame per skill.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -35,6 +43,13 @@ class ARData:
         Demo ``i`` is rows ``offsets[i]:offsets[i + 1]`` of ``Y`` and ``X``.
     n_rows : tuple of int
         ``T_i``, the number of input rows per demo.
+    intercept : bool
+        ``X`` ends with a constant ``1`` column.
+    shifted : tuple of ARData
+        The data in the candidate frames ``1 .. F-1`` (frame 0 is this object); empty when
+        the model has no frames.
+    frame_names : tuple of str
+        Names of the frames ``0 .. F-1`` (empty when there are none).
     """
 
     order: int
@@ -45,6 +60,9 @@ class ARData:
     offsets: np.ndarray
     n_rows: tuple[int, ...]
     design: np.ndarray
+    intercept: bool = False
+    shifted: tuple[ARData, ...] = ()
+    frame_names: tuple[str, ...] = ()
 
     @property
     def n_demos(self) -> int:
@@ -66,9 +84,42 @@ class ARData:
     def demo_slice(self, i: int) -> slice:
         return slice(int(self.offsets[i]), int(self.offsets[i + 1]))
 
+    @property
+    def n_frames(self) -> int:
+        """Number of candidate frames ``F`` (1 without frames)."""
+        return 1 + len(self.shifted)
 
-def make_ar_data(arrays: Sequence[np.ndarray], order: int) -> ARData:
+    def view(self, frame: int) -> ARData:
+        """The data as seen from frame ``frame`` (0 is this object)."""
+        return self if frame == 0 else self.shifted[frame - 1]
+
+    @cached_property
+    def frame_design(self) -> np.ndarray:
+        """``(F, n_steps, D + D r)``: :attr:`design` seen from every frame, C-contiguous."""
+        return self._stacked("design")
+
+    @cached_property
+    def frame_Y(self) -> np.ndarray:
+        """``(F, n_steps, D)``: ``Y`` seen from every frame, C-contiguous."""
+        return self._stacked("Y")
+
+    @cached_property
+    def frame_X(self) -> np.ndarray:
+        """``(F, n_steps, D r)``: ``X`` seen from every frame, C-contiguous."""
+        return self._stacked("X")
+
+    def _stacked(self, name: str) -> np.ndarray:
+        if not self.shifted:  # a view, no copy
+            return getattr(self, name)[None]
+        return np.ascontiguousarray(
+            np.stack([getattr(self.view(f), name) for f in range(self.n_frames)])
+        )
+
+
+def make_ar_data(arrays: Sequence[np.ndarray], order: int, intercept: bool = False) -> ARData:
     """Build :class:`ARData` from sequences of shape ``(T_i, D)``.
+
+    With ``intercept`` every regressor row ends with a constant ``1``.
 
     Raises
     ------
@@ -102,9 +153,10 @@ def make_ar_data(arrays: Sequence[np.ndarray], order: int) -> ARData:
     for a in data:
         T = a.shape[0]
         Ys.append(np.ascontiguousarray(a[order:]))
-        Xs.append(
-            np.ascontiguousarray(np.hstack([a[order - j : T - j] for j in range(1, order + 1)]))
-        )
+        lags = [a[order - j : T - j] for j in range(1, order + 1)]
+        if intercept:
+            lags.append(np.ones((T - order, 1)))
+        Xs.append(np.ascontiguousarray(np.hstack(lags)))
     offsets = np.concatenate([[0], np.cumsum([y.shape[0] for y in Ys])]).astype(np.int64)
     Y = np.ascontiguousarray(np.concatenate(Ys, axis=0))
     X = np.ascontiguousarray(np.concatenate(Xs, axis=0))
@@ -117,4 +169,5 @@ def make_ar_data(arrays: Sequence[np.ndarray], order: int) -> ARData:
         offsets=offsets,
         n_rows=tuple(int(a.shape[0]) for a in data),
         design=np.ascontiguousarray(np.hstack([Y, X])),
+        intercept=bool(intercept),
     )

@@ -12,6 +12,7 @@ returns the estimator with ``segmentation_``, ``fit_predict(demos)`` returns the
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from collections.abc import Sequence
 from typing import Any
 
@@ -25,6 +26,12 @@ from demoskill.limits import REGRESSORS_VARIABLE, max_regressors_per_step, worke
 from demoskill.preprocess import DifferenceNormalizer, continuous_quaternions
 from demoskill.segment.ardata import ARData, make_ar_data
 from demoskill.segment.chains import chain_seeds, run_chains
+from demoskill.segment.framed import (
+    common_objects,
+    frame_names_of_skills,
+    frame_transforms,
+    framed_ar_data,
+)
 from demoskill.segment.known import KnownSkills
 from demoskill.segment.mniw import MNIWPrior
 from demoskill.segment.posterior import log_posterior
@@ -40,6 +47,10 @@ from demoskill.segment.speed import equalize_speed, labels_to_rows, speeds_diffe
 
 #: Ways to pick the best chain (``BPARHMM(select=...)``).
 SELECTIONS = ("posterior", "likelihood")
+#: Settings of :class:`BPARHMM` that say where, how or with what it runs, not what model it
+#: samples (left out of :meth:`BPARHMM.model_settings`): the seed, the workers, the progress
+#: display, the cluster, a library's skills.
+RUN_SETTINGS = ("random_state", "n_jobs", "progress", "client", "known_skills")
 
 
 class BPARHMM:
@@ -71,8 +82,23 @@ class BPARHMM:
         AR order ``r``.
     prior : MNIWPrior, optional
         Prior of every skill's AR parameters; default :meth:`MNIWPrior.from_data` of the
-        (normalised) demonstrations (why those factors, measured on real, synthetic and
-        simulated data: ``docs/segmentation.md``).
+        (normalised) demonstrations with ``prior_scale`` and ``s0_factor`` (the derivation and
+        the protocol that chose them: ``docs/segmentation.md``).
+    prior_scale : {"differences", "residual"}, default "differences"
+        What the noise scale ``S0`` of the default prior follows: the covariance of the first
+        differences (Fox et al.), or the residual covariance of one least-squares AR fit per
+        demonstration (invariant to the recording's rate; :meth:`framed`).
+    s0_factor : float, default 2.5
+        Prior mean of a skill's noise covariance, in units of ``prior_scale``.
+    frames : "none", "auto" or sequence of str, default "none"
+        Candidate reference frames of the skills (:mod:`demoskill.segment.framed`): every
+        skill acts relative to the robot frame or to one object of each demonstration's
+        scene. ``"none"``: the plain BP-AR-HMM. ``"auto"``: the objects every
+        demonstration's scene has, when the demonstrations have ``x y z`` channels
+        (otherwise none). A sequence names the objects to use. With a library, the objects
+        in the scenes of its demonstrations too; each library skill keeps the frame its
+        library data fit best (:func:`~demoskill.segment.known.framed_known_skills`). Why
+        the default is ``"none"`` (measured): ``docs/segmentation.md``.
     gamma, alpha, kappa, c : float
         Initial IBP mass (5), transition concentration (1), sticky bias (25), IBP
         concentration (1) (Hughes et al. 2012 start values).
@@ -166,6 +192,9 @@ class BPARHMM:
         init: str = "unique_blocks",
         equalize_speed: bool | str = False,
         select: str = "posterior",
+        prior_scale: str = "differences",
+        s0_factor: float = 2.5,
+        frames: str | Sequence[str] = "none",
         client: Any = None,
     ) -> None:
         self.n_chains = n_chains
@@ -193,7 +222,99 @@ class BPARHMM:
         self.init = init
         self.equalize_speed = equalize_speed
         self.select = select
+        self.prior_scale = prior_scale
+        self.s0_factor = s0_factor
+        self.frames = frames
         self.client = client
+
+    @classmethod
+    def paper(cls, **overrides: Any) -> BPARHMM:
+        """The settings of Fox et al.'s BP-AR-HMM toolbox, as Niekum et al. (2012) used them.
+
+        ``S0 = 0.75 (ν0 - D - 1) cov(Δy)``, ``K = 0.1 I``, ``κ ~ Gamma(100, 1)``,
+        ``α ~ Gamma(1, 1)``, ``γ ~ Gamma(0.1, 1)``, ``c`` fixed at 1, every channel scaled
+        alike, no frames, 5 unique blocks per demo to start, and the best chain by
+        :math:`\\log p(y \\mid F, \\theta, \\eta)`
+        (``../shared/reference/bparhmm.md``, the Fox toolbox column). ``overrides`` replace
+        any of them.
+        """
+        settings: dict[str, Any] = dict(
+            prior_scale="differences",
+            s0_factor=0.75,
+            kappa_prior=(100.0, 1.0),
+            alpha_prior=(1.0, 1.0),
+            gamma_prior=(0.1, 1.0),
+            sample_hyper=("gamma", "alpha", "kappa"),
+            c=1.0,
+            normalize="paper",
+            frames="none",
+            init="unique_blocks",
+            select="likelihood",
+        )
+        settings.update(overrides)
+        return cls(**settings)
+
+    @classmethod
+    def framed(cls, **overrides: Any) -> BPARHMM:
+        """Skills with a latent reference frame and the noise prior from the AR residual.
+
+        ``frames="auto"`` (every skill acts in the robot frame or in one object's,
+        :mod:`demoskill.segment.framed`) and ``S0`` from each demonstration's least-squares
+        AR residual covariance with factor 1 (:meth:`MNIWPrior.from_data`). Not the default:
+        on the simulator's tasks it finds more skills than the defaults and shares fewer
+        across demonstrations (``docs/segmentation.md`` has the measurements). ``overrides``
+        replace any of them.
+        """
+        settings: dict[str, Any] = dict(frames="auto", prior_scale="residual", s0_factor=1.0)
+        settings.update(overrides)
+        return cls(**settings)
+
+    # -- settings (scikit-learn's get_params / set_params) ---------------------------------
+    @classmethod
+    def _param_names(cls) -> list[str]:
+        return [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The constructor settings, ``{name: value}`` (scikit-learn's ``get_params``;
+        ``deep`` is accepted for compatibility: no setting is itself an estimator).
+
+        ``BPARHMM(**model.get_params())`` is a new, unfitted estimator with the same settings
+        (what ``sklearn.base.clone`` makes, without copying the values).
+        """
+        return {name: getattr(self, name) for name in self._param_names()}
+
+    def set_params(self, **params: Any) -> BPARHMM:
+        """Replace constructor settings (scikit-learn's ``set_params``); returns ``self``.
+
+        Raises
+        ------
+        DemoskillError
+            For a name that is not a setting.
+        """
+        names = self._param_names()
+        unknown = sorted(set(params) - set(names))
+        if unknown:
+            raise DemoskillError(
+                f"BPARHMM has no setting(s) {', '.join(unknown)}; its settings: {', '.join(names)}"
+            )
+        for name, value in params.items():
+            setattr(self, name, value)
+        return self
+
+    def model_settings(self) -> dict[str, Any]:
+        """The settings that define the model and the sampler, JSON-ready: every constructor
+        setting but those that only say where and how it runs or with what
+        (:data:`RUN_SETTINGS`). A given ``prior`` is written as ``{"M", "K", "nu0", "S0"}``.
+
+        Without a given prior, ``BPARHMM(**settings)`` rebuilds the estimator.
+        """
+        from demoskill._json import jsonable
+
+        settings = {k: v for k, v in self.get_params().items() if k not in RUN_SETTINGS}
+        prior = settings["prior"]
+        if prior is not None:
+            settings["prior"] = {"M": prior.M, "K": prior.K, "nu0": prior.nu0, "S0": prior.S0}
+        return jsonable(settings)
 
     # -- fitting ---------------------------------------------------------------------------
     def fit(self, demos: Sequence[Demonstration | np.ndarray]) -> BPARHMM:
@@ -232,10 +353,40 @@ class BPARHMM:
         self.equalized_speed_, self.speed_ratio_ = self._decide_speed(arrays, known)
         if self.equalized_speed_:
             arrays, self.speed_warp_ = equalize_speed(arrays, min_rows=self.order + 2)
-        self.data_ = make_ar_data(arrays, self.order)
+        frame_names = self._frame_names(demos)
+        prior_arrays = arrays
+        if known is not None:
+            from demoskill.segment.known import library_demo_arrays, library_frame_names
+
+            shared = set(library_frame_names(known, demos))
+            frame_names = [n for n in frame_names if n in shared]
+            # the prior describes the library's coordinates: estimate it from all their data
+            prior_arrays = [*library_demo_arrays(known), *arrays]
+        if frame_names:
+            self.data_ = self._framed_data(demos, frame_names, arrays)
+        else:
+            self.data_ = make_ar_data(arrays, self.order)
         self.prior_ = (
-            self.prior if self.prior is not None else MNIWPrior.from_data(arrays, self.order)
+            self.prior
+            if self.prior is not None
+            else MNIWPrior.from_data(
+                prior_arrays,
+                self.order,
+                scale=self.prior_scale,
+                s0_factor=self.s0_factor,
+                intercept=self.data_.intercept,
+            )
         )
+        if known is not None and frame_names:
+            from demoskill.segment.known import framed_known_skills
+
+            known = framed_known_skills(known, frame_names, self.order, self.prior_)
+        if self.prior_.n_regressors != self.data_.n_regressors:
+            raise DemoskillError(
+                f"prior has {self.prior_.n_regressors} regressors; the data have "
+                f"{self.data_.n_regressors} (AR order {self.order}"
+                f"{', an intercept' if self.data_.intercept else ''})"
+            )
         self.settings_ = self._settings(self.prior_)
         if known is not None:
             self.settings_ = dataclasses.replace(self.settings_, known=known)
@@ -322,6 +473,31 @@ class BPARHMM:
         :func:`demoskill.limits.max_jobs`."""
         return worker_count(self.n_jobs, self.n_chains)
 
+    def _framed_data(self, demos, names: list[str], arrays: list[np.ndarray]) -> ARData:
+        """The (normalised, resampled) ``arrays`` seen from the robot frame and each object's."""
+        frame_names, origins, rotations = frame_transforms(demos, names, self.normalizer_)
+        return framed_ar_data(arrays, self.order, origins, frame_names, rotations)
+
+    def _frame_names(self, demos: Sequence[Demonstration | np.ndarray]) -> list[str]:
+        """The object frames to use (``frames``); empty for the plain model."""
+        if isinstance(self.frames, str):
+            if self.frames == "none":
+                return []
+            if self.frames != "auto":
+                raise DemoskillError(
+                    f"frames must be 'auto', 'none' or a list of object names; got {self.frames!r}"
+                )
+            return common_objects(demos)
+        names = [str(n) for n in self.frames]
+        available = set(common_objects(demos))
+        missing = [n for n in names if n not in available]
+        if missing:
+            raise DemoskillError(
+                f"frames {missing} are not objects of every demonstration's scene (with x y z "
+                f"channels); available: {sorted(available)}"
+            )
+        return names
+
     def _settings(self, prior: MNIWPrior) -> SamplerSettings:
         return SamplerSettings(
             prior=prior,
@@ -357,16 +533,23 @@ class BPARHMM:
         if not 0 <= index < len(self.chains_):
             raise DemoskillError(f"chain must be in 0..{len(self.chains_) - 1}; got {chain!r}")
         known = self.settings_.known
-        if known is None:
-            labels = labels_from_modes(self.chains_[index].state.modes, self.data_)
-        else:
-            from demoskill.segment.known import labels_and_known
-
-            modes = self.chains_[index].state.modes
-            labels, known_labels = labels_and_known(modes, self.data_.n_rows, known.ids)
+        state = self.chains_[index].state
+        labels, label_of_skill = compact_labels(padded_modes(state.modes, self.data_.n_rows))
+        if known is not None:
+            n_known = len(known.ids)
+            known_labels = {
+                label: int(known.ids[k]) for k, label in label_of_skill.items() if k < n_known
+            }
         if self.speed_warp_ is not None:
             # a run shorter than a given row can vanish: keep the ids 0..K-1
-            labels, _ = compact_labels(labels_to_rows(labels, self.speed_warp_))
+            labels, renumber = compact_labels(labels_to_rows(labels, self.speed_warp_))
+            label_of_skill = {
+                k: renumber[lab] for k, lab in label_of_skill.items() if lab in renumber
+            }
+            if known is not None:
+                known_labels = {
+                    renumber[lab]: v for lab, v in known_labels.items() if lab in renumber
+                }
         summaries = tuple(
             _summary(r, s, ll, lp)
             for r, s, ll, lp in zip(
@@ -389,6 +572,12 @@ class BPARHMM:
             settings["speed_warp"] = self.speed_warp_.to_dict()
         if known is not None:
             settings["known_skills"] = {str(k): v for k, v in sorted(known_labels.items())}
+        settings.update(prior_scale=self.prior_scale, s0_factor=self.s0_factor)
+        settings["frames"] = list(self.data_.frame_names)
+        if self.data_.frame_names:
+            names = frame_names_of_skills(state, self.data_)
+            by_label = sorted(label_of_skill.items(), key=lambda item: item[1])
+            settings["skill_frames"] = {str(label): names[k] for k, label in by_label}
         return Segmentation(
             demos=tuple(
                 DemoSegmentation(n, lab) for n, lab in zip(self._names, labels, strict=True)

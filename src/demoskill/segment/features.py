@@ -31,6 +31,10 @@ and to the demo's skills and to itself (they enter its likelihood); the other de
 of the new skill are auxiliary, redrawn by the eta move's refresh before any use
 (``REQUIRED_MOVES``).
 
+With candidate reference frames (:mod:`demoskill.segment.framed`) the newborn's frame is drawn
+from its uniform prior (the factors cancel) and the window posterior is taken in that frame;
+a death evaluates the proposal at the dying skill's frame.
+
 Every birth and death of a sweep is one kernel call (:func:`births_and_deaths`, reference
 :func:`births_and_deaths_numpy`) fed by the random numbers of :func:`draw_birth_randoms`; it
 leaves each demo's filtered marginals under its new features for FFBS.
@@ -96,7 +100,8 @@ class BirthRandoms(NamedTuple):
     """The random numbers of one :func:`births_and_deaths` call, per demo ``i``.
 
     ``move[i] < p_birth`` chooses a birth; the data-driven window is rows ``start[i]`` to
-    ``start[i] + length[i]`` of the demo; ``mixture[i] >= 0.5`` draws the newborn's
+    ``start[i] + length[i]`` of the demo; ``frame[i]`` is a newborn's reference frame (uniform;
+    all 0 without frames); ``mixture[i] >= 0.5`` draws the newborn's
     ``theta`` from the window posterior (else the prior) with the Bartlett numbers ``chi2[i]``,
     ``normals[i]``; ``fresh_off`` holds ``2 K_i`` Gamma(alpha) weights per demo (from the new
     skill to the demo's skills, then to it) and ``fresh_diag[i]`` its Gamma(alpha + kappa)
@@ -106,6 +111,7 @@ class BirthRandoms(NamedTuple):
     move: np.ndarray
     start: np.ndarray
     length: np.ndarray
+    frame: np.ndarray
     mixture: np.ndarray
     chi2: np.ndarray
     normals: np.ndarray
@@ -118,7 +124,8 @@ class BirthRandoms(NamedTuple):
 def draw_birth_randoms(
     state: ChainState, data: ARData, settings: SamplerSettings, rng: np.random.Generator
 ) -> BirthRandoms:
-    """The random numbers of :func:`births_and_deaths` (the four uniforms in one call)."""
+    """The random numbers of :func:`births_and_deaths` (the four uniforms in one call; the
+    frames drawn only when there are several, so a run without frames draws what it did)."""
     N = state.n_demos
     T = data.lengths.astype(np.int64)
     D, Dr = settings.prior.n_dims, settings.prior.n_regressors
@@ -126,6 +133,10 @@ def draw_birth_randoms(
     shortest, longest = settings.birth_window
     length = np.minimum(rng.integers(shortest, longest + 1, size=N), T)
     start = rng.integers(0, T - length + 1)
+    if data.n_frames > 1:
+        frame = rng.integers(data.n_frames, size=N).astype(np.int64)
+    else:
+        frame = np.zeros(N, dtype=np.int64)
     window = (mixture >= 0.5) & (settings.birth_proposal == "data")
     nu = settings.prior.nu0 + np.where(window, length, 0)
     chi2 = rng.chisquare(np.subtract.outer(nu, np.arange(D)))
@@ -134,16 +145,17 @@ def draw_birth_randoms(
     fresh_off = rng.standard_gamma(state.alpha, size=int(2 * owned.sum()))
     fresh_diag = rng.standard_gamma(state.alpha + state.kappa, size=N)
     return BirthRandoms(
-        move, start.astype(np.int64), length.astype(np.int64), mixture, chi2, normals,
+        move, start.astype(np.int64), length.astype(np.int64), frame, mixture, chi2, normals,
         fresh_off, fresh_diag, death, accept,
     )  # fmt: skip
 
 
 class BirthOutcome(NamedTuple):
     """What :func:`births_and_deaths` did per demo: ``kind[i]`` is 0 (nothing), 1 (a birth:
-    its ``A``, ``Sigma``, ``L_sigma`` and the weights ``eta_out[i, :K_i]`` from it to the demo's
-    skills, ``eta_in[i, :K_i]`` to it, ``eta_self[i]``) or 2 (the death of skill
-    ``killed[i]``, already cleared from the features)."""
+    its ``A``, ``Sigma``, ``L_sigma``, reference frame ``frame[i]`` and the weights
+    ``eta_out[i, :K_i]`` from it to the demo's skills, ``eta_in[i, :K_i]`` to it,
+    ``eta_self[i]``) or 2 (the death of skill ``killed[i]``, already cleared from the
+    features)."""
 
     kind: np.ndarray
     killed: np.ndarray
@@ -153,6 +165,7 @@ class BirthOutcome(NamedTuple):
     eta_out: np.ndarray
     eta_in: np.ndarray
     eta_self: np.ndarray
+    frame: np.ndarray
 
 
 @_jit
@@ -163,9 +176,21 @@ def _log_add_half(a: float, b: float) -> float:
 
 
 @_jit
+def _window_posterior(design, start, length, D, K_prior, MK, MKM, S0, nu0):
+    """The MNIW posterior ``(M, chol K, chol S0, nu)`` of the rows ``start .. start + length``
+    of ``design`` (``[Y X]``), from their Gram matrix."""
+    window = design[start : start + length]
+    G = np.dot(window.T, window)
+    return kernels.mniw_posterior(
+        G[D:, D:].copy(), G[:D, D:].copy(), G[:D, :D].copy(), float(length), K_prior, MK, MKM,
+        S0, nu0,
+    )  # fmt: skip
+
+
+@_jit
 def births_and_deaths(
-    lik, shift, log_lik, design, offsets, features, eta, A, L_sigma, demo_ll, n_known, lam,
-    max_skills, data_proposal, prior, r, messages,
+    lik, shift, log_lik, designs, frames, offsets, features, eta, A, L_sigma, demo_ll, n_known,
+    lam, max_skills, data_proposal, prior, r, messages,
 ):  # fmt: skip
     """One reversible-jump birth or death per demo, in demo order (module docstring).
 
@@ -173,7 +198,9 @@ def births_and_deaths(
     ----------
     lik, shift, log_lik : :func:`forward.scaled_likelihoods` and the log densities (n_steps,
         K); every pass is a :func:`forward.forward_scaled`, a birth's against the larger of
-        the row's shift and the newborn's density. design : ``[Y X]`` rows. offsets : (N + 1,).
+        the row's shift and the newborn's density. designs : (F, n_steps, D + D r), the
+        ``[Y X]`` rows seen from every frame (:attr:`ARData.frame_design`). frames : (K,)
+        each skill's frame. offsets : (N + 1,).
     features : (N, K) bool, deaths are cleared in place. eta : (N, K, K). A, L_sigma : (K, ...).
     demo_ll : (N,) each demo's current log likelihood (NaN: computed here); updated in place.
     lam : the birth rate :math:`\\gamma c / (c + N - 1)`. max_skills : cap on ``K+`` (< 0:
@@ -202,6 +229,7 @@ def births_and_deaths(
     eta_out = np.zeros((N, max_owned))
     eta_in = np.zeros((N, max_owned))
     eta_self = np.zeros(N)
+    new_frame = np.zeros(N, dtype=np.int64)
     owners = np.zeros(K, dtype=np.int64)
     for i in range(N):
         for k in range(K):
@@ -222,27 +250,26 @@ def births_and_deaths(
         if not np.isfinite(ll):
             ll = forward.forward_scaled(scaled, sh, rows, eta[i], owned, messages[r0:r1])
             demo_ll[i] = ll
-        # the proposal: the prior, or the 50/50 mixture with a window's posterior
+        # the proposal: the prior, or the 50/50 mixture with the posterior of a window seen
+        # from the newborn's (uniform) frame, or the dying skill's
         Mw, LKw, LSw, nuw = M, chol_K, chol_S0, nu0
-        if data_proposal:
-            window = design[r0 + r.start[i] : r0 + r.start[i] + r.length[i]]
-            G = np.dot(window.T, window)
-            Mw, LKw, LSw, nuw = kernels.mniw_posterior(
-                G[D:, D:].copy(), G[:D, D:].copy(), G[:D, :D].copy(), float(r.length[i]),
-                K_prior, MK, MKM, S0, nu0,
-            )  # fmt: skip
         if r.move[i] < p_birth:
             take = fresh
             fresh += 2 * Ka
             if max_skills >= 0 and live >= max_skills:
                 continue
+            f = r.frame[i]
+            if data_proposal:
+                Mw, LKw, LSw, nuw = _window_posterior(
+                    designs[f], r0 + r.start[i], r.length[i], D, K_prior, MK, MKM, S0, nu0
+                )
             lower = r.normals[i, :per_skill].copy()
             Z = r.normals[i, per_skill:].copy().reshape(D, Dr)
             if data_proposal and r.mixture[i] >= 0.5:
                 A_new, S_new, L_new = kernels.mniw_draw(Mw, LKw, LSw, r.chi2[i], lower, Z)
             else:
                 A_new, S_new, L_new = kernels.mniw_draw(M, chol_K, chol_S0, r.chi2[i], lower, Z)
-            new = kernels.skill_log_densities(design[r0:r1], A_new, L_new)
+            new = kernels.skill_log_densities(designs[f, r0:r1], A_new, L_new)
             logs, lik_b, shift_b = _with_newborn(rows, scaled, sh, owned, new)
             W = np.empty((Ka + 1, Ka + 1))
             for a in range(Ka):
@@ -266,12 +293,18 @@ def births_and_deaths(
                 eta_out[i, :Ka] = W[Ka, :Ka]
                 eta_in[i, :Ka] = W[:Ka, Ka]
                 eta_self[i] = W[Ka, Ka]
+                new_frame[i] = f
                 messages[r0:r1, : Ka + 1] = alpha
                 demo_ll[i] = ll_new
                 live += 1
         else:
             fresh += 2 * Ka
             k = unique[min(int(r.death[i] * n_u), n_u - 1)]
+            if data_proposal:
+                Mw, LKw, LSw, nuw = _window_posterior(
+                    designs[frames[k]], r0 + r.start[i], r.length[i], D, K_prior, MK, MKM, S0,
+                    nu0,
+                )  # fmt: skip
             remaining = np.array([j for j in owned if j != k], dtype=np.int64)
             alpha = np.empty((r1 - r0, Ka - 1))
             ll_new = forward.forward_scaled(scaled, sh, rows, eta[i], remaining, alpha)
@@ -291,7 +324,7 @@ def births_and_deaths(
                 live -= 1
                 messages[r0:r1, : Ka - 1] = alpha
                 demo_ll[i] = ll_new
-    return kind, killed, new_A, new_Sigma, new_L, eta_out, eta_in, eta_self
+    return kind, killed, new_A, new_Sigma, new_L, eta_out, eta_in, eta_self, new_frame
 
 
 @_jit
@@ -314,8 +347,8 @@ def _with_newborn(rows, scaled, shift, owned, new):
 
 
 def births_and_deaths_numpy(
-    lik, shift, log_lik, design, offsets, features, eta, A, L_sigma, demo_ll, n_known, lam,
-    max_skills, data_proposal, prior, r, messages,
+    lik, shift, log_lik, designs, frames, offsets, features, eta, A, L_sigma, demo_ll, n_known,
+    lam, max_skills, data_proposal, prior, r, messages,
 ):  # fmt: skip
     """NumPy reference of :func:`births_and_deaths` (``mniw`` and log-sum-exp passes)."""
     from demoskill.segment.mniw import MNIWPrior, SufficientStats, log_density, posterior
@@ -329,6 +362,7 @@ def births_and_deaths_numpy(
     new_A, new_Sigma, new_L = np.zeros((N, D, Dr)), np.zeros((N, D, D)), np.zeros((N, D, D))
     width = max(1, int(features.sum(axis=1).max()))
     eta_out, eta_in, eta_self = np.zeros((N, width)), np.zeros((N, width)), np.zeros(N)
+    new_frame = np.zeros(N, dtype=np.int64)
     live = int(features.any(axis=0).sum())
     fresh = 0
 
@@ -353,15 +387,18 @@ def births_and_deaths_numpy(
         if not np.isfinite(demo_ll[i]):
             demo_ll[i] = forward.forward_log_likelihood_numpy(rows, eta[i], owned)
         ll = demo_ll[i]
-        rows_design = design[offsets[i] : offsets[i + 1]]
-        window = rows_design[r.start[i] : r.start[i] + r.length[i]]
-        stats = SufficientStats.from_data(window[:, :D], window[:, D:])
-        post = posterior(base, stats)
 
-        def log_q(A_k, Sigma_k, post=post) -> float:
+        def window_posterior(frame: int, i: int = i) -> MNIWPrior:
+            """The posterior given demo ``i``'s window seen from ``frame``."""
+            rows_design = designs[frame][offsets[i] : offsets[i + 1]]
+            window = rows_design[r.start[i] : r.start[i] + r.length[i]]
+            return posterior(base, SufficientStats.from_data(window[:, :D], window[:, D:]))
+
+        def log_q(A_k, Sigma_k, frame: int) -> float:
             lp0 = log_density(base, A_k, Sigma_k)
             if not data_proposal:
                 return lp0
+            post = window_posterior(frame)
             return float(np.logaddexp(lp0, log_density(post, A_k, Sigma_k)) + np.log(0.5))
 
         if r.move[i] < p_birth:
@@ -369,8 +406,10 @@ def births_and_deaths_numpy(
             fresh += 2 * Ka
             if max_skills >= 0 and live >= max_skills:
                 continue
+            f = int(r.frame[i])  # uniform, the frame prior: its factors cancel
+            rows_design = designs[f][offsets[i] : offsets[i + 1]]
             use_window = data_proposal and r.mixture[i] >= 0.5
-            A_new, S_new, L_new = draw(post if use_window else base, i)
+            A_new, S_new, L_new = draw(window_posterior(f) if use_window else base, i)
             column = kernels.ar_log_likelihoods_numpy(
                 rows_design[:, :D], rows_design[:, D:], A_new[None], L_new[None]
             )
@@ -382,12 +421,13 @@ def births_and_deaths_numpy(
             both = np.hstack([rows[:, owned], column])
             ll_new = forward.forward_log_likelihood_numpy(both, W, np.arange(Ka + 1))
             lp0 = log_density(base, A_new, S_new)
-            log_a = ll_new - ll + np.log(lam / (n_u + 1)) + lp0 - log_q(A_new, S_new)
+            log_a = ll_new - ll + np.log(lam / (n_u + 1)) + lp0 - log_q(A_new, S_new, f)
             log_a += np.log(0.5 / p_birth)
             if np.log(r.accept[i]) < log_a:
                 out_kind[i] = 1
                 new_A[i], new_Sigma[i], new_L[i] = A_new, S_new, L_new
                 eta_out[i, :Ka], eta_in[i, :Ka], eta_self[i] = W[Ka, :Ka], W[:Ka, Ka], W[Ka, Ka]
+                new_frame[i] = f
                 demo_ll[i] = ll_new
                 live += 1
         else:
@@ -398,14 +438,14 @@ def births_and_deaths_numpy(
             Sigma_k = L_sigma[k] @ L_sigma[k].T
             lp0 = log_density(base, A[k], Sigma_k)
             p_after = 0.5 if (n_u - 1 >= 1 and Ka - 1 >= 2) else 1.0
-            log_a = ll_new - ll - np.log(lam / n_u) + log_q(A[k], Sigma_k) - lp0
+            log_a = ll_new - ll - np.log(lam / n_u) + log_q(A[k], Sigma_k, int(frames[k])) - lp0
             log_a += np.log(p_after / 0.5)
             if np.log(r.accept[i]) < log_a:
                 out_kind[i], killed[i] = 2, k
                 features[i, k] = False
                 demo_ll[i] = ll_new
                 live -= 1
-    return out_kind, killed, new_A, new_Sigma, new_L, eta_out, eta_in, eta_self
+    return out_kind, killed, new_A, new_Sigma, new_L, eta_out, eta_in, eta_self, new_frame
 
 
 def sample_unique_features(
@@ -438,8 +478,8 @@ def sample_unique_features(
     cap = -1 if settings.max_skills is None else int(settings.max_skills)
     outcome = BirthOutcome(
         *kernel(
-            lik, shift, log_lik, data.design, data.offsets, state.features, np.stack(state.eta),
-            state.A, state.L_sigma, demo_ll, state.n_known, lam, cap,
+            lik, shift, log_lik, data.frame_design, state.frames, data.offsets, state.features,
+            np.stack(state.eta), state.A, state.L_sigma, demo_ll, state.n_known, lam, cap,
             settings.birth_proposal == "data", prior, randoms, messages,
         )
     )  # fmt: skip
@@ -456,7 +496,7 @@ def sample_unique_features(
             weights.append((row, col, own))
         owners = np.zeros(N, dtype=bool)
         owners[i] = True
-        state.append_skill(owners, outcome.A[i], outcome.Sigma[i], weights)
+        state.append_skill(owners, outcome.A[i], outcome.Sigma[i], weights, int(outcome.frame[i]))
     if np.any(outcome.kind == 2):
         keep = state.features.any(axis=0)
         keep[: state.n_known] = True

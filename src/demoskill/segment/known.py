@@ -51,6 +51,7 @@ import numpy as np
 
 from demoskill.exceptions import SegmentationError
 from demoskill.segment import forward, kernels
+from demoskill.segment.framed import skill_log_likelihoods
 from demoskill.segment.modes import sample_modes
 from demoskill.segment.params import draw_theta, refresh_eta, update_parameters
 from demoskill.segment.result import compact_labels, padded_modes
@@ -88,6 +89,17 @@ class KnownSkills:
         AR order of the skills.
     normalizer : DifferenceNormalizer or None
         The library's normalisation, applied to new demonstrations (never refitted).
+    frames : ndarray of int, shape (K,), optional
+        With reference frames (:mod:`demoskill.segment.framed`): each skill's frame, an index
+        into ``frame_names``; the statistics are then those of the library's data seen from
+        that frame, with an intercept. ``None`` for the plain model.
+    frame_names : tuple of str
+        The candidate frames (empty for the plain model).
+    library_demos : tuple of Demonstration
+        The library's task demonstrations (with their scenes), from which
+        :func:`framed_known_skills` rebuilds the statistics in every frame; empty: not kept.
+    library_labels : tuple of ndarray of int
+        Per library demonstration, the library skill id of every row (``-1``: no skill).
     """
 
     ids: np.ndarray
@@ -100,6 +112,10 @@ class KnownSkills:
     channels: tuple[str, ...] = ()
     order: int = 1
     normalizer: Any = None
+    frames: np.ndarray | None = None
+    frame_names: tuple[str, ...] = ()
+    library_demos: tuple[Any, ...] = ()
+    library_labels: tuple[np.ndarray, ...] = ()
 
     def __post_init__(self) -> None:
         K = len(self.ids)
@@ -125,12 +141,87 @@ class KnownSkills:
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready summary (ids and counts; the statistics stay in the library)."""
-        return {
+        out = {
             "ids": [int(k) for k in self.ids],
             "steps": [int(v) for v in self.n],
             "demo_counts": [int(v) for v in self.demo_counts],
             "n_library_demos": int(self.n_library_demos),
         }
+        if self.frames is not None:
+            out["frames"] = [self.frame_names[int(f)] for f in self.frames]
+        return out
+
+
+def framed_known_skills(
+    known: KnownSkills, names: Sequence[str], order: int, prior: Any
+) -> KnownSkills:
+    """``known`` with reference frames, rebuilt from the library's demonstrations.
+
+    Every library demonstration (``known.library_demos``) is seen from the candidate frames of
+    its own scene (:func:`~demoskill.segment.framed.frame_transforms` with the objects
+    ``names``, in the library's normalised coordinates), and each library skill's rows
+    (``known.library_labels``, library ids) are summed in every frame, with an intercept. A
+    skill keeps the frame in which its library data are most probable,
+    :math:`\\arg\\max_f p(Y^{(f)}_k)` under ``prior`` (the frame Gibbs step's conditional,
+    at its mode), and the statistics seen from it. The counts ``m_k`` and ``N_lib`` are
+    ``known``'s.
+
+    Raises
+    ------
+    SegmentationError
+        ``known`` does not carry the library's demonstrations.
+    """
+    import dataclasses
+
+    from demoskill.segment.framed import frame_log_marginals, frame_transforms, framed_ar_data
+
+    if not known.library_demos or len(known.library_demos) != len(known.library_labels):
+        raise SegmentationError(
+            "known skills with reference frames need the library's demonstrations and their "
+            "labels (SkillLibrary.known_skills() provides them)"
+        )
+    index = {int(k): j for j, k in enumerate(known.ids)}
+    K = known.n_skills
+    demos = list(known.library_demos)
+    arrays = [_normalized(known, d) for d in demos]
+    frame_names, origins, rotations = frame_transforms(demos, names, known.normalizer)
+    data = framed_ar_data(arrays, order, origins, frame_names, rotations)
+    z = np.concatenate(
+        [
+            np.array([index.get(int(v), -1) for v in labels[order:]], dtype=np.int64)
+            for labels in known.library_labels
+        ]
+    )
+    per_frame = [
+        kernels.accumulate_stats(data.view(f).design, z, K, data.n_dims)
+        for f in range(data.n_frames)
+    ]
+    totals = tuple(np.stack([s[j] for s in per_frame]) for j in range(4))
+    frames = np.argmax(frame_log_marginals(totals, prior), axis=0).astype(np.int64)
+    cols = np.arange(K)
+    Sxx, Syx, Syy, n = (t[frames, cols] for t in totals)
+    return dataclasses.replace(
+        known, Sxx=Sxx, Syx=Syx, Syy=Syy, n=n, frames=frames, frame_names=tuple(frame_names)
+    )
+
+
+def _normalized(known: KnownSkills, demo: Any) -> np.ndarray:
+    values = np.asarray(demo.values, dtype=np.float64)
+    return values if known.normalizer is None else known.normalizer.transform(values)
+
+
+def library_frame_names(known: KnownSkills, demos: Sequence[Any]) -> list[str]:
+    """Objects in the scene of every library demonstration and every new one (else none)."""
+    from demoskill.segment.framed import common_objects
+
+    if not known.library_demos:
+        return []
+    return common_objects([*known.library_demos, *demos])
+
+
+def library_demo_arrays(known: KnownSkills) -> list[np.ndarray]:
+    """The library's demonstrations in its normalised coordinates."""
+    return [_normalized(known, d) for d in known.library_demos]
 
 
 # -- the moves ----------------------------------------------------------------------------------
@@ -190,6 +281,10 @@ def init_known_state(
             f"the library's skills have D = {known.n_dims}, D r = {known.n_regressors}; the "
             f"data have D = {D}, D r = {Dr}"
         )
+    if (data.n_frames > 1) != (known.frames is not None):
+        raise SegmentationError(
+            "the library's skills and the data disagree on reference frames (both or neither)"
+        )
     pa = settings.prior.arrays
     K = Kn + N
     A, Sigma = np.zeros((K, D, Dr)), np.tile(np.eye(D), (K, 1, 1))
@@ -201,6 +296,9 @@ def init_known_state(
         z = np.zeros(int(data.lengths[i]), dtype=np.int64)
         whole = kernels.accumulate_stats(data.design[data.demo_slice(i)], z, 1, D)
         A[Kn + i], Sigma[Kn + i], _ = draw_theta(pa, tuple(s[0] for s in whole), rng)
+    frames = np.zeros(K, dtype=np.int64)
+    if known.frames is not None:
+        frames[:Kn] = known.frames
     features = np.zeros((N, K), dtype=bool)
     features[np.arange(N), Kn + np.arange(N)] = True
     state = ChainState(
@@ -214,9 +312,10 @@ def init_known_state(
         kappa=float(settings.kappa),
         c=float(settings.c),
         n_known=Kn,
+        frames=frames,
     )
     refresh_eta(state, rng)
-    log_lik = kernels.ar_log_likelihoods(data.design, state.A, state.L_sigma)
+    log_lik = skill_log_likelihoods(state, data)
     for i in range(N):
         candidates = _initial_known(log_lik[data.demo_slice(i)], Kn)
         state.features[i, :Kn] = candidates
@@ -225,7 +324,7 @@ def init_known_state(
     keep[:Kn] = True
     state.keep_skills(keep)
     sample_modes(state, data, rng, log_lik[:, keep])
-    state.stats = compute_stats(state, data)
+    state.stats = compute_stats(state, data)  # each skill in its own frame
     update_parameters(state, settings, rng, theta=False, hyper=False)
     refresh_eta(state, rng)
     return state

@@ -23,7 +23,10 @@ checks the whole score against the independent enumeration helper.
 
 With known skills from a library (:mod:`demoskill.segment.known`) the first ``n_known``
 features also carry their ownership prior and their *predictive* likelihood given the
-library's data, :math:`\\log p(Y^\\text{lib}_k, Y_k) - \\log p(Y^\\text{lib}_k)`.
+library's data, :math:`\\log p(Y^\\text{lib}_k, Y_k) - \\log p(Y^\\text{lib}_k)`. With
+candidate reference frames (:mod:`demoskill.segment.framed`) each skill's frame is integrated
+out too: its term is :math:`\\log \\sum_f \\tfrac1F p(Y^{(f)}_k)` (a library skill keeps the frame
+the library gave it).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ import numpy as np
 
 from demoskill.segment import kernels
 from demoskill.segment.densities import log_ibp, log_modes_collapsed
+from demoskill.segment.framed import collapsed_log_marginals
 from demoskill.segment.splitmerge import prior_constants
 from demoskill.segment.state import ChainState, compute_stats
 
@@ -60,12 +64,15 @@ def log_posterior(state: ChainState, data: ARData, settings: SamplerSettings) ->
         lp += log_modes_collapsed(
             state.modes[i], state.active(i), state.n_skills, state.alpha, state.kappa
         )
-    Sxx, Syx, Syy, n = compute_stats(state, data)
+    Sxx, Syx, Syy, n = compute_stats(state, data)  # each skill in its own frame
+    collapsed = collapsed_log_marginals(state, data, settings.prior) if data.n_frames > 1 else None
     for k in range(state.n_skills):
         if k < nk:
             lib = (known.Sxx[k], known.Syx[k], known.Syy[k], float(known.n[k]))
             both = (lib[0] + Sxx[k], lib[1] + Syx[k], lib[2] + Syy[k], lib[3] + float(n[k]))
             lp += kernels.log_marginal(*both, *consts) - kernels.log_marginal(*lib, *consts)
+        elif collapsed is not None:
+            lp += float(collapsed[k])
         elif n[k] > 0:
             lp += kernels.log_marginal(Sxx[k], Syx[k], Syy[k], float(n[k]), *consts)
     return float(lp)

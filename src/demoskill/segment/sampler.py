@@ -9,7 +9,9 @@ in :attr:`SamplerSettings.moves`:
 4. ``split_merge``: sequentially-allocated split-merge trials (collapsed);
 5. ``eta``: transition weights (the Dirichlet directions here; the scales and auxiliary
    entries, which carry no data, at the start of the sweep: :mod:`demoskill.segment.params`);
-6. ``theta``: AR parameters from their MNIW posterior;
+6. ``theta``: with reference frames (:mod:`demoskill.segment.framed`) each skill's frame
+   given the modes, :math:`\theta` integrated out; then the AR parameters from their MNIW
+   posterior;
 7. ``hyper``: ``gamma`` (Gibbs), ``alpha``, ``kappa``, ``c`` (Metropolis);
 8. skills no demo owns are dropped (always).
 
@@ -29,9 +31,11 @@ import numpy as np
 
 from demoskill._random import SeedLike, as_generator
 from demoskill.exceptions import DemoskillError
-from demoskill.segment import forward, kernels
+from demoskill.segment import forward
 from demoskill.segment.ardata import ARData
 from demoskill.segment.features import sample_shared_features, sample_unique_features
+from demoskill.segment.framed import sample_frames
+from demoskill.segment.framed import skill_log_likelihoods as framed_log_likelihoods
 from demoskill.segment.known import init_known_state, sample_known_features
 from demoskill.segment.mniw import MNIWPrior
 from demoskill.segment.modes import sample_modes
@@ -184,10 +188,11 @@ class SamplerSettings:
             )
         if self.max_skills is not None and int(self.max_skills) < 1:
             raise DemoskillError(f"max_skills must be >= 1 or None; got {self.max_skills!r}")
-        if self.prior.n_regressors != self.prior.n_dims * self.order:
+        lags = self.prior.n_dims * self.order
+        if self.prior.n_regressors not in (lags, lags + 1):
             raise DemoskillError(
                 f"prior has {self.prior.n_regressors} regressors; AR order {self.order} with "
-                f"D = {self.prior.n_dims} needs {self.prior.n_dims * self.order}"
+                f"D = {self.prior.n_dims} needs {lags} (or {lags + 1} with an intercept)"
             )
 
     def to_dict(self) -> dict:
@@ -231,7 +236,7 @@ def skill_log_likelihoods(state: ChainState, data: ARData) -> np.ndarray:
     cached = state.cache.get("log_lik")
     if cached is not None and cached[0] is data and cached[1] == state.theta_version:
         return cached[2]
-    log_lik = kernels.ar_log_likelihoods(data.design, state.A, state.L_sigma)
+    log_lik = framed_log_likelihoods(state, data)
     state.cache["log_lik"] = (data, state.theta_version, log_lik)
     return log_lik
 
@@ -287,6 +292,7 @@ def init_state(data: ARData, settings: SamplerSettings, rng: np.random.Generator
         c=float(settings.c),
     )
     state.stats = compute_stats(state, data)
+    sample_frames(state, data, settings, rng)  # no-op without frames
     update_parameters(state, settings, rng, hyper=False)
     refresh_eta(state, rng)
     return state
@@ -320,9 +326,13 @@ def sweep(
             messages = sample_unique_features(state, data, settings, rng, log_lik, flips)
         if "modes" in moves:
             sample_modes(state, data, rng, log_lik, messages)
-        state.stats = compute_stats(state, data)
+        state.stats = compute_stats(state, data)  # each skill in its own frame
     if "split_merge" in moves:
         split_merge(state, data, settings, rng)
+    if "theta" in moves:
+        # the frames given the modes (theta integrated out), then theta given them in the
+        # kernel below: one blocked Gibbs step; a no-op without frames
+        sample_frames(state, data, settings, rng)
     if {"eta", "theta", "hyper"} & set(moves):
         update_parameters(
             state, settings, rng, eta="eta" in moves, theta="theta" in moves, hyper="hyper" in moves

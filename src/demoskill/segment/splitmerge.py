@@ -27,6 +27,12 @@ and the merge rejected, when a demo's ownership is not what that split could pro
 accepted state's :math:`\\theta` and :math:`\\eta` are redrawn by the sweep's next steps
 (``REQUIRED_MOVES``).
 
+With candidate reference frames (:mod:`demoskill.segment.framed`) the target also has the
+uniform prior :math:`1/F` of every skill's frame: a split allocates in the frame of the skill
+it splits and gives both parts that frame (:math:`\\log\\pi` gains :math:`-\\log F`), and
+only two skills of one frame are merged (:math:`+\\log F`); a merge of skills in different
+frames has no reverse split and is rejected.
+
 All trials of a sweep are one kernel call (:func:`split_merge_trials`) on copies of the
 features, modes and statistics with room for the new skills; a merged skill's column is
 emptied and dropped afterwards. Random numbers (:class:`SplitMergeRandoms`) are drawn before
@@ -144,9 +150,11 @@ def apply_split_merge(
     )
     z = np.concatenate(state.modes).astype(np.int64)
     cap = -1 if settings.max_skills is None else int(settings.max_skills)
+    frames = np.zeros(room, dtype=np.int64)
+    frames[:K] = state.frames
     accepted, K_new, parent = split_merge_trials(
-        data.Y, data.X, data.offsets, z, F, stats, K, state.alpha, state.kappa, state.gamma,
-        state.c, state.n_known, cap, prior_constants(settings.prior),
+        data.frame_Y, data.frame_X, frames, data.offsets, z, F, stats, K, state.alpha,
+        state.kappa, state.gamma, state.c, state.n_known, cap, prior_constants(settings.prior),
         allocation_constants(settings.prior), r,
     )  # fmt: skip
     if accepted == 0:
@@ -156,7 +164,9 @@ def apply_split_merge(
     for k in range(K, K_new):
         p = int(parent[k])
         placeholders = [(np.ones(k), np.ones(k), 1.0)] * N
-        state.append_skill(F[:, k], state.A[p].copy(), state.Sigma[p].copy(), placeholders)
+        state.append_skill(
+            F[:, k], state.A[p].copy(), state.Sigma[p].copy(), placeholders, int(frames[k])
+        )
     state.features = F[:, :K_new].copy()
     state.stats = tuple(s[:K_new].copy() for s in stats)  # type: ignore[assignment]
     offsets = data.offsets
@@ -239,12 +249,14 @@ def _order(F, k1, k2, keys):
 
 @_jit
 def split_merge_trials(
-    Y, X, offsets, z, F, stats, K, alpha, kappa, gamma, c, n_known, max_skills, marginal,
-    allocation, r,
+    Ys, Xs, frames, offsets, z, F, stats, K, alpha, kappa, gamma, c, n_known, max_skills,
+    marginal, allocation, r,
 ):  # fmt: skip
     """Every split-merge trial of a sweep (module docstring), in place on the labels ``z``,
-    the features ``F`` (N, room) and ``stats`` (room, ...) whose first ``K`` columns are the
-    chain's; a split adds column ``K``, ``K + 1``, ...; a merge empties the second skill's.
+    the features ``F`` (N, room), ``stats`` (room, ...) and ``frames`` (room,) whose first
+    ``K`` columns are the chain's; a split adds column ``K``, ``K + 1``, ... in the frame of
+    the skill it splits; a merge empties the second skill's. ``Ys``, ``Xs`` are
+    ``(F, n_steps, ·)``: the data seen from every frame (:attr:`ARData.frame_Y`).
 
     ``marginal`` and ``allocation`` are :func:`prior_constants` and
     :func:`allocation_constants`; ``r`` is :class:`SplitMergeRandoms`.
@@ -257,6 +269,7 @@ def split_merge_trials(
     """
     Sxx, Syx, Syy, ns = stats
     N = F.shape[0]
+    log_F = math.log(Ys.shape[0])  # the frame prior of one skill is 1 / F
     parent = np.full(F.shape[1], -1, dtype=np.int64)
     none = np.empty(0, dtype=np.bool_)
     live = 0
@@ -275,10 +288,11 @@ def split_merge_trials(
             if max_skills >= 0 and live >= max_skills:
                 continue
             k = k1
+            f = frames[k]
             order = _order(F, k, k, r.keys[t])
             steps, starts, fixed, _, counts = _steps_of(z, offsets, order, k, k, r1, r2)
             labels, log_q, Sxx2, Syx2, Syy2, n2, log_marg = kernels.sequential_allocation(
-                Y, X, steps, starts, fixed, np.full(steps.shape[0], -1, dtype=np.int64),
+                Ys[f], Xs[f], steps, starts, fixed, np.full(steps.shape[0], -1, dtype=np.int64),
                 r.allocation[t, : steps.shape[0]], alpha, kappa, *allocation,
             )  # fmt: skip
             new_F = F.copy()
@@ -307,6 +321,7 @@ def split_merge_trials(
                 + log_marg[0]
                 + log_marg[1]
                 - kernels.log_marginal(Sxx[k], Syx[k], Syy[k], ns[k], *marginal)
+                - log_F  # the new skill's frame prior
             )
             for d in order:
                 r0_, r1_ = offsets[d], offsets[d + 1]
@@ -319,11 +334,15 @@ def split_merge_trials(
             Sxx[k], Syx[k], Syy[k], ns[k] = Sxx2[0], Syx2[0], Syy2[0], n2[0]
             Sxx[K], Syx[K], Syy[K], ns[K] = Sxx2[1], Syx2[1], Syy2[1], n2[1]
             parent[K] = k
+            frames[K] = f
             K += 1
             live += 1
             accepted += 1
         else:
             ka, kb = k1, k2
+            if frames[ka] != frames[kb]:
+                continue  # no split (which keeps the frame) could produce this pair
+            f = frames[ka]
             order = _order(F, ka, kb, r.keys[t])
             steps, starts, fixed, given, counts = _steps_of(z, offsets, order, ka, kb, r1, r2)
             log_q = 0.0
@@ -364,6 +383,7 @@ def split_merge_trials(
                 + kernels.log_marginal(*m_stats, *marginal)
                 - kernels.log_marginal(Sxx[ka], Syx[ka], Syy[ka], ns[ka], *marginal)
                 - kernels.log_marginal(Sxx[kb], Syx[kb], Syy[kb], ns[kb], *marginal)
+                + log_F  # one frame prior fewer
             )
             for d in order:
                 r0_, r1_ = offsets[d], offsets[d + 1]
@@ -373,7 +393,7 @@ def split_merge_trials(
             if log_pi + log_q < log_u:
                 continue
             _, log_alloc, _, _, _, _, _ = kernels.sequential_allocation(
-                Y, X, steps, starts, fixed, given, np.zeros(steps.shape[0]), alpha, kappa,
+                Ys[f], Xs[f], steps, starts, fixed, given, np.zeros(steps.shape[0]), alpha, kappa,
                 *allocation,
             )  # fmt: skip
             if log_pi + log_q + log_alloc < log_u:
@@ -440,12 +460,14 @@ def _allocation_inputs(state, data, order, skills, r1, r2, z_all):
 
 def _split(state, data, r, t, consts, k, r1, r2, z_all) -> bool:
     F = state.features
+    frame = int(state.frames[k])
+    view = data.view(frame)
     order = _visiting_order(F[:, k], r.keys[t])
     steps, starts, fixed, _, counts = _allocation_inputs(state, data, order, [k], r1, r2, z_all)
     u = r.allocation[t, : steps.size]
     none = np.full(steps.size, -1, dtype=np.int64)
     labels, log_q, Sxx2, Syx2, Syy2, n2, log_marg = kernels.sequential_allocation(
-        data.Y, data.X, steps, starts, fixed, none, u, state.alpha, state.kappa, *consts[1]
+        view.Y, view.X, steps, starts, fixed, none, u, state.alpha, state.kappa, *consts[1]
     )
     K = state.n_skills
     new_F = np.concatenate([F, np.zeros((F.shape[0], 1), dtype=bool)], axis=1)
@@ -473,6 +495,7 @@ def _split(state, data, r, t, consts, k, r1, r2, z_all) -> bool:
         + log_marg[0]
         + log_marg[1]
         - _log_marginal(state.stats, k, consts[0])
+        - math.log(data.n_frames)  # the new skill's frame prior
     )
     log_a = log_pi - log_q
     if not math.log(r.accept[t]) < log_a:
@@ -481,7 +504,7 @@ def _split(state, data, r, t, consts, k, r1, r2, z_all) -> bool:
     # placeholders: the eta move that must follow (REQUIRED_MOVES) redraws the owned blocks
     # and the next sweep's refresh the auxiliary entries
     etas = [(np.ones(K), np.ones(K), 1.0)] * state.n_demos
-    state.append_skill(owners_b, state.A[k].copy(), state.Sigma[k].copy(), etas)
+    state.append_skill(owners_b, state.A[k].copy(), state.Sigma[k].copy(), etas, frame)
     state.features[:, k] = new_F[:, k]
     state.modes = new_modes
     for s, new in zip(state.stats, (Sxx2, Syx2, Syy2, n2), strict=True):
@@ -491,6 +514,9 @@ def _split(state, data, r, t, consts, k, r1, r2, z_all) -> bool:
 
 
 def _merge(state, data, r, t, consts, ka, kb, r1, r2, z_all) -> bool:
+    if state.frames[ka] != state.frames[kb]:
+        return False  # no split (which keeps the frame) could produce this pair
+    view = data.view(int(state.frames[ka]))
     F = state.features
     owners = F[:, ka] | F[:, kb]
     order = _visiting_order(owners, r.keys[t])
@@ -528,6 +554,7 @@ def _merge(state, data, r, t, consts, ka, kb, r1, r2, z_all) -> bool:
         + _stats_log_marginal(*m_stats, consts[0])
         - _log_marginal(state.stats, ka, consts[0])
         - _log_marginal(state.stats, kb, consts[0])
+        + math.log(data.n_frames)  # one frame prior fewer
     )
     # log q <= 0: decide against the uniform first and skip the allocation when it cannot win
     log_u = math.log(r.accept[t])
@@ -535,7 +562,7 @@ def _merge(state, data, r, t, consts, ka, kb, r1, r2, z_all) -> bool:
         return False
     u = np.zeros(steps.size)
     _, log_alloc, _, _, _, _, _ = kernels.sequential_allocation(
-        data.Y, data.X, steps, starts, fixed, given, u, state.alpha, state.kappa, *consts[1]
+        view.Y, view.X, steps, starts, fixed, given, u, state.alpha, state.kappa, *consts[1]
     )
     if log_pi + log_q + log_alloc < log_u:
         return False

@@ -1,0 +1,62 @@
+"""Experiment 1 with demonstrations in any arrangement of the blocks (issue 17, item 2).
+
+    python benchmarks/pickplace_any.py --out DIR [--seeds 0 1 2] [--random 100]
+                                       [--chains 10] [--iters 1000] [--jobs 2]
+                                       [--demos any|fixed] [--segmenter default|paper|framed]
+
+For each seed ``S`` the whole of Experiment 1 runs (``demoskill experiment pick-place --demos
+any --seed S``, :func:`demoskill.experiments.pickplace.run_pick_place` with ``demos="any"``):
+the 5 demonstration configurations are drawn like the random novel scenes
+(:meth:`demoskill.sim.pickplace.PickPlace.random_demonstration_configurations`, both blocks
+anywhere on the table, at least 15 cm apart), the 5th again the 1st at 1.5x speed, from a seed
+stream of their own, so the sampler's and the random novel scenes' streams are those of
+``--demos fixed``. Prints one row per seed: segments per demonstration, demonstrator phases
+with one skill in all 5 demonstrations, segments of a repeated skill with a wrong or missing
+frame, fixed and random replay successes.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def run(seed: int, args: argparse.Namespace) -> dict:
+    from demoskill.experiments.pickplace import run_pick_place
+
+    return run_pick_place(
+        args.out / f"seed{seed}", n_random=args.random, seed=seed, chains=args.chains,
+        iters=args.iters, jobs=args.jobs, progress=False, video=False, demos=args.demos,
+        segmenter=args.segmenter,
+    )  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--random", type=int, default=100)
+    parser.add_argument("--chains", type=int, default=10)
+    parser.add_argument("--iters", type=int, default=1000)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--demos", choices=("any", "fixed"), default="any")
+    parser.add_argument("--segmenter", default="default")
+    args = parser.parse_args()
+    print("| seed | segments per demo | phases sharing a skill | frames wrong / missing "
+          "(of segments needing one) | fixed novel | random novel |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
+    for seed in args.seeds:
+        r = run(seed, args)
+        novel, random = r["novel"], r["random"]
+        print(
+            f"| {seed} | {', '.join(map(str, r['segments_per_demo']))} | "
+            f"{r['phases_with_a_shared_skill']} / {len(r['phase_skills'])} | "
+            f"{r['frames_wrong']} / {r['frames_missing']} (of {r['frames_needed']}) | "
+            f"{novel['successes']} / {novel['trials']} | "
+            f"{random['successes']} / {random['trials']} |",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()

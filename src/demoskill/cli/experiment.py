@@ -196,7 +196,7 @@ def _register_library(experiments: argparse._SubParsersAction) -> None:
     )
     _add_common(parser)
     parser.add_argument("--seeds", type=positive_int, default=10, help="repetitions (10)")
-    _add_sampling(parser, chains=4, iters=300)
+    _add_sampling(parser, chains=10, iters=1000)
     parser.add_argument(
         "--grouping",
         choices=("motion", "oracle"),
@@ -209,8 +209,8 @@ def _register_library(experiments: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--exp1", default=None, metavar="DIR", help="Experiment 1 output to take the library from"
     )
-    parser.add_argument("--exp1-chains", type=positive_int, default=4, help="(4)")
-    parser.add_argument("--exp1-iters", type=positive_int, default=300, help="(300)")
+    parser.add_argument("--exp1-chains", type=positive_int, default=10, help="(10)")
+    parser.add_argument("--exp1-iters", type=positive_int, default=1000, help="(1000)")
     _add_segmenter(parser)
     _add_video(parser)
     parser.set_defaults(func=_run_library)

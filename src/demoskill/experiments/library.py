@@ -16,9 +16,9 @@ the MuJoCo pick-and-place scene of :mod:`demoskill.sim.pickplace`:
    grouping of Experiment 1's oracle (:data:`~demoskill.experiments.pickplace.
    ORACLE_STEPS`) is an option (``grouping="oracle"``).
 2. *Library* (``learned``): the library Experiment 1 learns: the task
-   :func:`demoskill.learn` makes of its 5 demonstrations (a reduced run, or Experiment 1's
-   saved ``task/``), added to an empty library; its steps are :data:`FINE_STEPS` (each oracle
-   step on its own).
+   :func:`demoskill.learn` makes of its 5 demonstrations (learned here, 10 x 1000 by
+   default, or Experiment 1's saved ``task/``), added to an empty library; its steps are
+   :data:`FINE_STEPS` (each oracle step on its own).
 3. *New demonstration*, per seed: the scripted demonstrator in a random configuration in the
    arrangement of the library's demonstrations, the red block to the left of the green one
    (:meth:`demoskill.sim.pickplace.PickPlace.random_configurations`; a reach to the right is
@@ -218,14 +218,14 @@ class LibraryExperiment:
     out_dir: str | os.PathLike[str]
     seeds: int = 10
     seed: int = 0
-    chains: int = 4
-    iters: int = 300
+    chains: int = 10
+    iters: int = 1000
     jobs: int | None = None
     grouping: str = "motion"
     variants: Sequence[str] = VARIANTS
     exp1_dir: str | os.PathLike[str] | None = None
-    exp1_chains: int = 4
-    exp1_iters: int = 300
+    exp1_chains: int = 10
+    exp1_iters: int = 1000
     progress: bool = True
     video: bool = True
     segmenter: str = "default"

@@ -88,7 +88,7 @@ def write_report(out: Path, results: Mapping[str, Any], timer: StageTimer) -> Pa
             "`learned`: the library Experiment 1 learned (its 5 demonstrations and their "
             "BP-AR-HMM segmentation"
             + (f", from `{settings['exp1_dir']}`)." if settings["exp1_dir"] else
-               f", a reduced run of {settings['exp1_chains']} chains x "
+               f", learned here with {settings['exp1_chains']} chains x "
                f"{settings['exp1_iters']} sweeps).")
             + " A step's expected skills: the label covering most of its rows in each library "
             "demonstration (a broad set when Experiment 1 split the step differently).",

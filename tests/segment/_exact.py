@@ -66,6 +66,9 @@ import numpy as np
 from scipy import stats
 from scipy.special import betaln, gammaln, logsumexp
 
+from demoskill.segment.mniw import MNIWPrior
+from demoskill.segment.sampler import SamplerSettings
+
 Key = tuple[tuple[tuple[int, ...], ...], tuple[tuple[int, ...], ...], tuple[tuple[int, ...], ...]]
 
 
@@ -564,3 +567,35 @@ def chain_chi_square(
     return ChainChiSquare(
         statistic, dof, float(stats.chi2.sf(statistic, dof)), n, inflation, cells_of, p
     )
+
+
+def sampler_settings(model, prior: MNIWPrior, moves, **overrides) -> SamplerSettings:
+    """The sampler run against an exact posterior: ``model``'s fixed hyperparameters and skill
+    cap, ``prior``, only ``moves``, births from the prior, one shared skill to start."""
+    options = dict(
+        prior=prior,
+        order=1,
+        gamma=model.gamma,
+        alpha=model.alpha,
+        kappa=model.kappa,
+        c=model.c,
+        moves=tuple(moves),
+        max_skills=model.max_skills,
+        birth_proposal="prior",
+        split_merge_trials=2,
+        init="one_shared",
+    )
+    options.update(overrides)
+    return SamplerSettings(**options)
+
+
+def ibp_draw(gamma: float, c: float, n_demos: int, rng: np.random.Generator) -> np.ndarray:
+    """Two-parameter IBP by its sequential construction (Ghahramani et al. 2007)."""
+    columns: list[list[bool]] = []
+    for i in range(n_demos):
+        for col in columns:
+            m = sum(col)
+            col.append(bool(rng.random() < m / (c + i)))
+        for _ in range(rng.poisson(gamma * c / (c + i))):
+            columns.append([False] * i + [True])
+    return np.array(columns, dtype=bool).T.reshape(n_demos, len(columns))

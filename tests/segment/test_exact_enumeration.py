@@ -64,6 +64,7 @@ from _exact import (
     chain_chi_square,
     exact_posterior,
     exact_posterior_hyper,
+    sampler_settings,
 )
 from scipy import stats
 
@@ -122,21 +123,7 @@ def feature_class(key: Key) -> tuple:
 # -- running the sampler ------------------------------------------------------------------------
 def _settings(model: TinyModel, moves, **overrides) -> SamplerSettings:
     prior = MNIWPrior([[model.M]], [[model.K]], model.nu0, [[model.S0]])
-    options = dict(
-        prior=prior,
-        order=1,
-        gamma=model.gamma,
-        alpha=model.alpha,
-        kappa=model.kappa,
-        c=model.c,
-        moves=tuple(moves),
-        max_skills=model.max_skills,
-        birth_proposal="prior",
-        split_merge_trials=2,
-        init="one_shared",
-    )
-    options.update(overrides)
-    return SamplerSettings(**options)
+    return sampler_settings(model, prior, moves, **overrides)
 
 
 def _start(data, settings, rng, wanted: Callable[[Key], bool] | None):

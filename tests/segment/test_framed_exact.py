@@ -18,7 +18,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from _exact import chain_chi_square
+from _exact import chain_chi_square, sampler_settings
 from _exact_frames import FramedModel, exact_posterior, framed_key
 from scipy import stats
 
@@ -40,21 +40,7 @@ def _data():
 
 def _settings(model: FramedModel, moves, **overrides) -> SamplerSettings:
     prior = MNIWPrior([[0.0, 0.0]], model.K, model.nu0, [[model.S0]])
-    options = dict(
-        prior=prior,
-        order=1,
-        gamma=model.gamma,
-        alpha=model.alpha,
-        kappa=model.kappa,
-        c=model.c,
-        moves=tuple(moves),
-        max_skills=model.max_skills,
-        birth_proposal="prior",
-        split_merge_trials=2,
-        init="one_shared",
-    )
-    options.update(overrides)
-    return SamplerSettings(**options)
+    return sampler_settings(model, prior, moves, **overrides)
 
 
 def _sample(model, moves, n_sweeps, seed, **overrides) -> list:

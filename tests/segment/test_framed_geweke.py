@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _exact import ibp_draw
 
 from demoskill.segment.framed import framed_ar_data, own_frame_stats
 from demoskill.segment.mniw import MNIWPrior
@@ -60,17 +61,6 @@ def _settings(birth_proposal: str = "data") -> SamplerSettings:
     )
 
 
-def _ibp(gamma: float, c: float, n_demos: int, rng: np.random.Generator) -> np.ndarray:
-    """Two-parameter IBP by its sequential construction (Ghahramani et al. 2007)."""
-    columns: list[list[bool]] = []
-    for i in range(n_demos):
-        for col in columns:
-            col.append(bool(rng.random() < sum(col) / (c + i)))
-        for _ in range(rng.poisson(gamma * c / (c + i))):
-            columns.append([False] * i + [True])
-    return np.array(columns, dtype=bool).T.reshape(n_demos, len(columns))
-
-
 def _batch_means_se(x: np.ndarray, n_batches: int = 10) -> np.ndarray:
     usable = x[: x.shape[0] // n_batches * n_batches]
     batches = usable.reshape(n_batches, -1, x.shape[1]).mean(axis=1)
@@ -83,7 +73,7 @@ def forward_state(rng: np.random.Generator, lengths=LENGTHS) -> ChainState:
     while True:
         gamma = rng.gamma(PRIORS["gamma_prior"][0], 1 / PRIORS["gamma_prior"][1])
         c = rng.gamma(PRIORS["c_prior"][0], 1 / PRIORS["c_prior"][1])
-        F = _ibp(gamma, c, n_demos, rng)
+        F = ibp_draw(gamma, c, n_demos, rng)
         if 1 <= F.shape[1] <= MAX_SKILLS and F.any(axis=1).all():
             break
     alpha = rng.gamma(PRIORS["alpha_prior"][0], 1 / PRIORS["alpha_prior"][1])

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _exact import ibp_draw
 from scipy import stats
 
 from demoskill.segment.ardata import make_ar_data
@@ -69,18 +70,6 @@ def _settings(D: int, birth_proposal: str = "data") -> SamplerSettings:
     )
 
 
-def _ibp(gamma: float, c: float, n_demos: int, rng: np.random.Generator) -> np.ndarray:
-    """Two-parameter IBP by its sequential construction (Ghahramani et al. 2007)."""
-    columns: list[list[bool]] = []
-    for i in range(n_demos):
-        for col in columns:
-            m = sum(col)
-            col.append(bool(rng.random() < m / (c + i)))
-        for _ in range(rng.poisson(gamma * c / (c + i))):
-            columns.append([False] * i + [True])
-    return np.array(columns, dtype=bool).T.reshape(n_demos, len(columns))
-
-
 def _theta_from_prior(K: int, D: int, rng: np.random.Generator):
     """K draws of (A, Sigma): Sigma ~ IW(nu0, S0), A | Sigma ~ MN(0, Sigma, K^-1)."""
     nu0 = D + NU0_EXTRA
@@ -104,7 +93,7 @@ def forward_state(rng: np.random.Generator, lengths=LENGTHS, D: int = 1) -> Chai
     while True:
         gamma = rng.gamma(PRIORS["gamma_prior"][0], 1 / PRIORS["gamma_prior"][1])
         c = rng.gamma(PRIORS["c_prior"][0], 1 / PRIORS["c_prior"][1])
-        F = _ibp(gamma, c, n_demos, rng)
+        F = ibp_draw(gamma, c, n_demos, rng)
         if 1 <= F.shape[1] <= MAX_SKILLS and F.any(axis=1).all():
             break
     alpha = rng.gamma(PRIORS["alpha_prior"][0], 1 / PRIORS["alpha_prior"][1])
@@ -240,7 +229,7 @@ def geweke(n_forward: int, n_sweeps: int, seed: int, lengths=LENGTHS, D: int = 1
 def test_forward_ibp_matches_its_rate():
     # E[K+] of the unrestricted two-parameter IBP is gamma * sum_i c / (c + i - 1)
     rng = np.random.default_rng(5)
-    draws = [_ibp(2.0, 1.5, 2, rng).shape[1] for _ in range(20000)]
+    draws = [ibp_draw(2.0, 1.5, 2, rng).shape[1] for _ in range(20000)]
     expected = 2.0 * (1 + 1.5 / 2.5)
     assert np.mean(draws) == pytest.approx(expected, abs=4 * np.sqrt(expected / 20000))
     assert stats.poisson(expected).pmf(0) == pytest.approx(np.mean(np.equal(draws, 0)), abs=0.01)

@@ -8,10 +8,9 @@ Runs :func:`demoskill.experiments.library.run_library_experiment` (the given lib
 pre-segmented demonstration; the learned library: Experiment 1's demonstrations segmented by
 the BP-AR-HMM) and prints, per variant, the seeds in which every segment of the new
 demonstration was recognised, the segment recognition rate and every segment that was not
-recognised (its step, the library skill it got, the ones expected). ``--segmenter`` is the
-experiment's own option; ``--model`` passes further settings to every
-:class:`~demoskill.segment.estimator.BPARHMM` the experiment makes (the library's and the new
-demonstration's), to compare settings without editing the experiment.
+recognised (its step, the library skill it got, the ones expected). ``--segmenter`` names the
+preset and ``--model`` changes settings of it (``BPARHMM.set_params``); the experiment learns
+the library and segments the new demonstrations with that configured estimator.
 ``--arrangement any`` draws the new demonstrations' configurations without the experiment's
 red-left-of-green condition (the library's demonstrations keep theirs).
 """
@@ -21,18 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-
-
-def _patch_model(overrides: dict) -> None:
-    import demoskill.segment.estimator as estimator
-
-    base = estimator.BPARHMM
-
-    class Configured(base):  # type: ignore[misc, valid-type]
-        def __init__(self, **kwargs):
-            super().__init__(**{**overrides, **kwargs})
-
-    estimator.BPARHMM = Configured
 
 
 def _patch_arrangement() -> None:
@@ -63,9 +50,9 @@ def main() -> None:
     parser.add_argument("--segmenter", default="default")
     parser.add_argument("--model", default="{}", help="JSON BPARHMM settings")
     args = parser.parse_args()
-    overrides = json.loads(args.model)
-    if overrides:
-        _patch_model(overrides)
+    from demoskill.experiments.runner import make_segmenter
+
+    segmenter = make_segmenter(args.segmenter).set_params(**json.loads(args.model))
     if args.arrangement == "any":
         _patch_arrangement()
     from demoskill.experiments.library import run_library_experiment
@@ -83,7 +70,7 @@ def main() -> None:
         exp1_chains=args.exp1_chains,
         exp1_iters=args.exp1_iters,
         progress=False,
-        segmenter=args.segmenter,
+        segmenter=segmenter,
     )
     print(f"settings: {json.dumps(vars(args), default=str)}")
     for name, variant in results["variants"].items():

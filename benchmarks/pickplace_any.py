@@ -3,6 +3,7 @@
     python benchmarks/pickplace_any.py --out DIR [--seeds 0 1 2] [--random 100]
                                        [--chains 10] [--iters 1000] [--jobs 2]
                                        [--demos any|fixed] [--segmenter default|paper|framed]
+                                       [--model '{"order": 2}']
 
 For each seed ``S`` the whole of Experiment 1 runs (``demoskill experiment pick-place --demos
 any --seed S``, :func:`demoskill.experiments.pickplace.run_pick_place` with ``demos="any"``):
@@ -12,22 +13,26 @@ anywhere on the table, at least 15 cm apart), the 5th again the 1st at 1.5x spee
 stream of their own, so the sampler's and the random novel scenes' streams are those of
 ``--demos fixed``. Prints one row per seed: segments per demonstration, demonstrator phases
 with one skill in all 5 demonstrations, segments of a repeated skill with a wrong or missing
-frame, fixed and random replay successes.
+frame, fixed and random replay successes. ``--model`` changes settings of the ``--segmenter``
+preset (``BPARHMM.set_params``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 
 def run(seed: int, args: argparse.Namespace) -> dict:
     from demoskill.experiments.pickplace import run_pick_place
+    from demoskill.experiments.runner import make_segmenter
 
+    segmenter = make_segmenter(args.segmenter).set_params(**json.loads(args.model))
     return run_pick_place(
         args.out / f"seed{seed}", n_random=args.random, seed=seed, chains=args.chains,
         iters=args.iters, jobs=args.jobs, progress=False, video=False, demos=args.demos,
-        segmenter=args.segmenter,
+        segmenter=segmenter,
     )  # fmt: skip
 
 
@@ -41,6 +46,7 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--demos", choices=("any", "fixed"), default="any")
     parser.add_argument("--segmenter", default="default")
+    parser.add_argument("--model", default="{}", help="JSON BPARHMM settings")
     args = parser.parse_args()
     print("| seed | segments per demo | phases sharing a skill | frames wrong / missing "
           "(of segments needing one) | fixed novel | random novel |")  # fmt: skip

@@ -43,3 +43,32 @@ def test_a_task_experiment_learns_with_its_segmenter_and_records_it(name, tmp_pa
     assert asked["segmenter"] == name
     command = ExperimentRun(experiment.name, tmp_path, asked, False).command
     assert f"--segmenter {name} --segmentation bparhmm --demos fixed" in command
+
+
+def test_a_configured_segmenter_is_copied_and_recorded_as_custom(tmp_path):
+    given = BPARHMM(order=2, prior_scale="residual", s0_factor=1.0)
+    made = make_segmenter(given)
+    assert made is not given
+    assert made.get_params() == given.get_params()
+    made.set_params(kappa=3.0)
+    assert given.kappa == 25.0  # the caller's estimator is not changed
+    experiment = PickPlaceExperiment(tmp_path, chains=2, iters=3, jobs=1, segmenter=given)
+    experiment.check()
+    assert experiment.settings()["segmenter"] == "custom"
+
+
+@pytest.mark.filterwarnings("ignore::demoskill.dmp.DMPWarning")  # 3 sweeps: short segments
+def test_a_task_experiment_learns_with_a_configured_segmenter(tmp_path):
+    demos, _ = pick_place_task(2, n_demos=3)
+    given = BPARHMM(kappa=7.0, s0_factor=1.5)
+    experiment = PickPlaceExperiment(tmp_path, chains=2, iters=3, jobs=1, segmenter=given)
+    learned = experiment.learn(demos, experiment.seed_streams(), bars=False)
+    recorded = learned.settings["segmenter"]
+    assert (recorded["kappa"], recorded["s0_factor"]) == (7.0, 1.5)
+    assert recorded["n_chains"] == 2 and recorded["n_iter"] == 3
+
+
+def test_a_segmenter_that_is_neither_a_name_nor_a_bparhmm_is_refused(tmp_path):
+    with pytest.raises(SimulationError, match=r"or a BPARHMM; got dict"):
+        run_pick_place(tmp_path / "out", segmenter={"kappa": 7.0})
+    assert not (tmp_path / "out").exists()

@@ -50,12 +50,13 @@ from demoskill.demo import Demonstration
 from demoskill.exceptions import SimulationError
 from demoskill.experiments.pickplace import ORACLE_STEPS
 from demoskill.experiments.runner import (
-    SEGMENTERS,
     ExperimentRun,
     check_choice,
+    check_segmenter,
     check_settings,
     demonstrate,
     make_segmenter,
+    segmenter_name,
 )
 from demoskill.experiments.scoring import phase_index_of_rows, true_phases
 from demoskill.library import SkillLibrary
@@ -209,7 +210,7 @@ class LibraryExperiment:
         default: learn Experiment 1's task here with ``exp1_chains`` x ``exp1_iters`` sweeps.
     progress, video : bool
         Stage lines on standard error; the video of the first new demonstrations.
-    segmenter : {"default", "paper", "framed"}
+    segmenter : {"default", "paper", "framed"} or BPARHMM
         The segmenter settings of every :func:`demoskill.learn` the experiment runs (the
         learned library's and the new demonstrations'; :func:`~demoskill.experiments.
         runner.make_segmenter`).
@@ -228,7 +229,7 @@ class LibraryExperiment:
     exp1_iters: int = 1000
     progress: bool = True
     video: bool = True
-    segmenter: str = "default"
+    segmenter: Any = "default"
 
     def settings(self) -> dict[str, Any]:
         """What the run was asked (``results["settings"]``, the command in the report)."""
@@ -236,7 +237,8 @@ class LibraryExperiment:
                 "exp1_dir", "exp1_chains", "exp1_iters")  # fmt: skip
         values = {k: getattr(self, k) for k in keys}
         exp1 = self.exp1_dir
-        return values | {"variants": list(self.variants), "exp1_dir": exp1 and str(exp1)}
+        return values | {"variants": list(self.variants), "exp1_dir": exp1 and str(exp1),
+                         "segmenter": segmenter_name(self.segmenter)}  # fmt: skip
 
     def check(self) -> None:
         """Refuse bad settings before any work."""
@@ -244,7 +246,7 @@ class LibraryExperiment:
         counts += ("jobs",) if self.jobs is not None else ()
         check_settings(**{k: (getattr(self, k), 1) for k in counts})
         check_choice("grouping", self.grouping, tuple(GROUPINGS))
-        check_choice("segmenter", self.segmenter, SEGMENTERS)
+        check_segmenter(self.segmenter)
         if not self.variants or any(v not in VARIANTS for v in self.variants):
             raise SimulationError(
                 f"variants must be a non-empty subset of {VARIANTS}; got {self.variants}"

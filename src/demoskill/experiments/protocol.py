@@ -27,13 +27,13 @@ from typing import Any, ClassVar
 from demoskill._random import spawn_seeds
 from demoskill.experiments.report import StageTimer, fraction
 from demoskill.experiments.runner import (
-    SEGMENTERS,
     ExperimentRun,
-    check_choice,
+    check_segmenter,
     check_settings,
     demonstrate,
     make_segmenter,
     run_trials,
+    segmenter_name,
     trial_summary,
 )
 from demoskill.experiments.scoring import score_task
@@ -64,7 +64,7 @@ class TaskExperiment:
         Stage lines on standard error (and progress bars on a terminal).
     video : bool
         Render and encode the videos (rendering is slow on a machine without a GPU).
-    segmenter : {"default", "paper", "framed"}
+    segmenter : {"default", "paper", "framed"} or BPARHMM
         The segmenter settings :func:`demoskill.learn` uses
         (:func:`~demoskill.experiments.runner.make_segmenter`): ``BPARHMM()``,
         ``BPARHMM.paper()`` or ``BPARHMM.framed()``.
@@ -78,7 +78,7 @@ class TaskExperiment:
     jobs: int | None = None
     progress: bool = True
     video: bool = True
-    segmenter: str = "default"
+    segmenter: Any = "default"
 
     #: The experiment's name (``demoskill experiment NAME``), also its simulated task's
     #: (:func:`demoskill.sim.tasks.get_task`).
@@ -102,7 +102,7 @@ class TaskExperiment:
     def settings(self) -> dict[str, Any]:
         """What the run was asked (``results["settings"]``, the command in the report)."""
         keys = ("n_random", "seed", "chains", "iters", "jobs", "segmenter", *self.extra_settings)
-        return {k: getattr(self, k) for k in keys}
+        return {k: getattr(self, k) for k in keys} | {"segmenter": segmenter_name(self.segmenter)}
 
     def check(self) -> None:
         """Refuse bad settings before any work."""
@@ -111,7 +111,7 @@ class TaskExperiment:
             counts["jobs"] = (self.jobs, 1)
         counts |= {k: (v, 1) for k in self.extra_settings if isinstance(v := getattr(self, k), int)}
         check_settings(n_random=(self.n_random, 0), **counts)
-        check_choice("segmenter", self.segmenter, SEGMENTERS)
+        check_segmenter(self.segmenter)
 
     def seed_streams(self) -> dict[str, Any]:
         """``{stream: SeedSequence}`` for every name of :attr:`streams`, spawned from

@@ -261,16 +261,42 @@ def check_choice(name: str, value: Any, choices: Sequence[Any]) -> None:
 SEGMENTERS = ("default", "paper", "framed")
 
 
-def make_segmenter(name: str) -> Any:
-    """The :class:`~demoskill.segment.estimator.BPARHMM` of :data:`SEGMENTERS` ``name``:
-    ``"default"`` ``BPARHMM()``, ``"paper"`` ``BPARHMM.paper()`` (Fox et al.'s settings),
-    ``"framed"`` skills with latent reference frames (``BPARHMM.framed()``)."""
+def make_segmenter(segmenter: Any) -> Any:
+    """A fresh :class:`~demoskill.segment.estimator.BPARHMM` for an experiment's learn.
+
+    ``segmenter`` is a name of :data:`SEGMENTERS` (``"default"`` ``BPARHMM()``, ``"paper"``
+    ``BPARHMM.paper()``, Fox et al.'s settings, ``"framed"`` skills with latent reference
+    frames, ``BPARHMM.framed()``) or a configured ``BPARHMM``, whose settings are copied
+    (an unfitted estimator with the same ``get_params()``; the given one is not changed).
+    """
     from demoskill.segment.estimator import BPARHMM
 
-    check_choice("segmenter", name, SEGMENTERS)
-    if name == "paper":
+    check_segmenter(segmenter)
+    if isinstance(segmenter, BPARHMM):
+        return BPARHMM(**segmenter.get_params())
+    if segmenter == "paper":
         return BPARHMM.paper()
-    return BPARHMM.framed() if name == "framed" else BPARHMM()
+    return BPARHMM.framed() if segmenter == "framed" else BPARHMM()
+
+
+def check_segmenter(segmenter: Any) -> None:
+    """``segmenter`` must be a name of :data:`SEGMENTERS` or a ``BPARHMM``
+    (:class:`SimulationError` otherwise)."""
+    from demoskill.segment.estimator import BPARHMM
+
+    if not isinstance(segmenter, BPARHMM):
+        if not isinstance(segmenter, str):
+            raise SimulationError(
+                f"segmenter must be one of {', '.join(SEGMENTERS)} or a BPARHMM; got "
+                f"{type(segmenter).__name__}"
+            )
+        check_choice("segmenter", segmenter, SEGMENTERS)
+
+
+def segmenter_name(segmenter: Any) -> str:
+    """What ``results["settings"]["segmenter"]`` records: the name, or ``"custom"`` for a
+    configured ``BPARHMM`` (its settings are in ``results["segmenter_settings"]``)."""
+    return segmenter if isinstance(segmenter, str) else "custom"
 
 
 class ExperimentRun:

@@ -19,8 +19,9 @@ the Hamming distance to the human labels (on the 10 Hz rows).
 - ``mocap6``: the 10 Hz recordings as given; 30 and 100 Hz interpolated from them (PCHIP, a
   smooth stand-in for a faster recording); the ``mm`` variant has channel 0 times 1000.
 
-Preprocessing is :func:`demoskill.learn`'s (``preprocess="auto"``): resampled to 10 Hz and
-smoothed (0.5 s Savitzky-Golay) when the median rate is above 15 Hz, left alone otherwise;
+Preprocessing is :func:`demoskill.learn`'s (``preprocess="auto"``,
+:func:`demoskill.preprocess.preprocess_auto`): resampled to 10 Hz when the median rate is above
+15 Hz, and smoothed (0.5 s Savitzky-Golay) at every rate;
 ``equalize_speed="auto"``; every other setting the default (``--preset paper`` for Fox's).
 """
 
@@ -90,9 +91,9 @@ def mocap6_variants() -> dict[str, list]:
 
 def preprocess(demos: list) -> list:
     """What :func:`demoskill.learn` does with ``preprocess="auto"``."""
-    from demoskill.preprocess import decide_preprocessing, preprocess_paper
+    from demoskill.preprocess import preprocess_auto
 
-    return preprocess_paper(demos) if decide_preprocessing(demos)["apply"] else list(demos)
+    return preprocess_auto(demos)
 
 
 def _on_times(labels: list[np.ndarray], demos: list, reference: list) -> np.ndarray:

@@ -58,6 +58,8 @@ def test_equalize_speed_labels_every_input_row(tmp_path):
     np.savetxt(tmp_path / "demos" / "demo3.dat", slow, fmt="%.6f")
     out = tmp_path / "seg.json"
     args = ["segment", str(tmp_path / "demos"), "--chains", "1", "--iters", "5", "--seed", "2"]
+    # as recorded: smoothing would change the noise demos' path speeds, not the slow one's
+    args += ["--preprocess", "none"]
     assert main([*args, "--equalize-speed", "--quiet", "--out", str(out)]) == 0
     data = json.loads(out.read_text())
     assert data["settings"]["equalize_speed"] is True

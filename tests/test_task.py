@@ -158,7 +158,7 @@ def test_stored_dmps_are_checked_field_by_field_without_planning(
 
 @pytest.mark.filterwarnings("ignore::demoskill.dmp.DMPWarning")  # 5 sweeps: short segments
 def test_preprocessing_is_decided_from_the_rate() -> None:
-    """A 100 Hz recording is segmented at 10 Hz; a 10 Hz one as recorded."""
+    """A 100 Hz recording is segmented at 10 Hz; a 10 Hz one at its rate; both smoothed."""
     demos, seg = pick_place_task(2, n_demos=3)
     fast = [d.replace(times=d.times / 10.0) for d in demos]  # the same rows at 100 Hz
     assert fast[0].rate > RESAMPLE_ABOVE
@@ -167,8 +167,12 @@ def test_preprocessing_is_decided_from_the_rate() -> None:
     assert abs(task.demos[0].rate - 10.0) < 1e-9
     assert task.demos[0].n_steps == pytest.approx(fast[0].duration * 10 + 1, abs=1)
     kept = demoskill.learn(demos, segmentation=seg)
-    assert "kept as is" in kept.decisions["preprocess"]
+    assert "kept at that rate and smoothed" in kept.decisions["preprocess"]
     assert kept.demos[0].n_steps == demos[0].n_steps
+    np.testing.assert_array_equal(kept.demos[0].times, demos[0].times)
+    assert not np.allclose(kept.demos[0].values, demos[0].values)  # smoothed
+    raw = demoskill.learn(demos, segmentation=seg, preprocess="none")
+    np.testing.assert_array_equal(raw.demos[0].values, demos[0].values)
 
 
 def test_learn_refuses_what_it_cannot_use() -> None:

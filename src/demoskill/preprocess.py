@@ -555,41 +555,63 @@ def preprocess_paper(
 #: The rate the paper segments at (Niekum et al. 2012, section IV), Hz.
 PAPER_RATE = 10.0
 
-#: Recordings whose median rate is above this (Hz) are resampled to :data:`PAPER_RATE` and
-#: smoothed before segmenting; slower ones are segmented as recorded.
+#: Recordings whose median rate is above this (Hz) are resampled to :data:`PAPER_RATE` before
+#: segmenting; slower ones keep their rate (resampling them up would invent rows).
 RESAMPLE_ABOVE = 1.5 * PAPER_RATE
 
 
 def decide_preprocessing(demos: Sequence[Demonstration]) -> dict[str, Any]:
-    """Whether :func:`preprocess_paper` should run on ``demos``, decided from their rate.
+    """How ``demoskill.learn(preprocess="auto")`` prepares ``demos``, decided from their rate.
 
     An AR skill is a relation between consecutive rows, so its dynamics change with the rate a
-    recording was made at; the BP-AR-HMM is therefore given every recording at the paper's 10 Hz
-    (after smoothing), whatever rate it came at. Recordings at or below
-    :data:`RESAMPLE_ABOVE` are left as they are (resampling them up would invent rows).
+    recording was made at and with how smooth it is. Every recording is therefore given the
+    same treatment in time units: recordings faster than :data:`RESAMPLE_ABOVE` are resampled
+    to the paper's 10 Hz, slower ones keep their rate, and all of them are smoothed with the
+    same :data:`DEFAULT_SMOOTHING_WINDOW` (seconds). A recording made at 10 Hz and the same
+    motion recorded at 100 Hz then reach the sampler as the same rows (the 10 Hz grid is part
+    of the 100 Hz one); before, only the faster one was smoothed, and the two segmented
+    differently (``docs/segmentation.md``, "Rate and units").
 
     Returns
     -------
     dict
-        ``{"apply": bool, "recorded_rate_hz": median rate, "rate_hz": rate segmented at,
-        "reason": str}``.
+        ``{"resample": bool, "recorded_rate_hz": median rate, "rate_hz": rate segmented at,
+        "window_s": smoothing window, "reason": str}``.
     """
     rates = [d.rate for d in demos if d.n_steps > 1]
     rate = float(np.median(rates)) if rates else PAPER_RATE
-    apply = rate > RESAMPLE_ABOVE
-    if apply:
+    resample = rate > RESAMPLE_ABOVE
+    window = DEFAULT_SMOOTHING_WINDOW
+    if resample:
         reason = (
             f"recorded at {rate:.4g} Hz (median), above {RESAMPLE_ABOVE:g} Hz: resampled to "
-            f"{PAPER_RATE:g} Hz and smoothed ({DEFAULT_SMOOTHING_WINDOW:g} s window)"
+            f"{PAPER_RATE:g} Hz and smoothed ({window:g} s window)"
         )
     else:
-        reason = f"recorded at {rate:.4g} Hz (median), at most {RESAMPLE_ABOVE:g} Hz: kept as is"
+        reason = (
+            f"recorded at {rate:.4g} Hz (median), at most {RESAMPLE_ABOVE:g} Hz: kept at that "
+            f"rate and smoothed ({window:g} s window, as at every rate)"
+        )
     return {
-        "apply": bool(apply),
+        "resample": bool(resample),
         "recorded_rate_hz": rate,
-        "rate_hz": PAPER_RATE if apply else rate,
+        "rate_hz": PAPER_RATE if resample else rate,
+        "window_s": window,
         "reason": reason,
     }
+
+
+def preprocess_auto(
+    demos: Sequence[Demonstration], decision: dict[str, Any] | None = None
+) -> list[Demonstration]:
+    """The preprocessing :func:`decide_preprocessing` decides (``decision``, default: decided
+    from ``demos``): :func:`preprocess_paper` at 10 Hz for fast recordings, the same
+    smoothing at the recorded rate for the others. Returns a new list."""
+    decision = decide_preprocessing(demos) if decision is None else decision
+    window = float(decision["window_s"])
+    if decision["resample"]:
+        return preprocess_paper(demos, float(decision["rate_hz"]), window)
+    return [continuous_quaternions(smooth(continuous_quaternions(d), window)) for d in demos]
 
 
 # -- forward kinematics ----------------------------------------------------------------------

@@ -3,7 +3,9 @@
 :func:`learn` turns a few continuous demonstrations into a :class:`Task`:
 
 1. *preprocess*, decided from the data (:func:`~demoskill.preprocess.decide_preprocessing`):
-   recordings faster than the paper's 10 Hz are resampled to it and smoothed;
+   recordings faster than the paper's 10 Hz are resampled to it, and every recording is
+   smoothed with the same window in seconds, so the rate a motion was recorded at does not
+   change what the sampler sees;
 2. *segment* all demonstrations jointly with the BP-AR-HMM
    (:class:`~demoskill.segment.BPARHMM`, the best of ``chains`` chains), with a library's skills
    as known features when a library is given, and with the demonstrations resampled to one
@@ -62,7 +64,12 @@ from demoskill.dmp import DMP, min_segment_rows
 from demoskill.dmp.state import dmp_from_state, dmp_to_state
 from demoskill.exceptions import DemoskillError, LibraryError, ReplayError
 from demoskill.frames import FrameAssignment, detect_frames, frames_for_replay
-from demoskill.preprocess import DifferenceNormalizer, decide_preprocessing, preprocess_paper
+from demoskill.preprocess import (
+    DifferenceNormalizer,
+    decide_preprocessing,
+    preprocess_auto,
+    preprocess_paper,
+)
 from demoskill.replay import (
     Plan,
     default_dmp_factory,
@@ -399,8 +406,9 @@ def learn(
     name : str, optional
         The task's name.
     preprocess : {"auto", "paper", "none"}
-        ``"auto"``: resample to 10 Hz and smooth when recorded faster
-        (:func:`~demoskill.preprocess.decide_preprocessing`); ``"paper"``: always; ``"none"``.
+        ``"auto"``: resample to 10 Hz when recorded faster, and smooth at every rate
+        (:func:`~demoskill.preprocess.decide_preprocessing`); ``"paper"``: resample to 10 Hz
+        and smooth whatever the rate; ``"none"``.
     equalize_speed : {"auto", True, False}
         ``"auto"``: resample the demonstrations to one speed when their speeds differ (never
         with a library's skills, which were learned at their recorded rate).
@@ -443,8 +451,10 @@ def learn(
         demos = _cartesian(demos, robot)
         decisions["robot"] = f"joints to end-effector poses with {robot.describe()}"
     decision = decide_preprocessing(demos)
-    if preprocess == "paper" or (preprocess == "auto" and decision["apply"]):
+    if preprocess == "paper":
         demos = preprocess_paper(demos)
+    elif preprocess == "auto":
+        demos = preprocess_auto(demos, decision)
     decisions["preprocess"] = (
         decision["reason"] if preprocess == "auto" else f"preprocess={preprocess!r} (asked)"
     )

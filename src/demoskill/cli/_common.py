@@ -61,8 +61,8 @@ def add_sampler_arguments(parser: argparse.ArgumentParser) -> None:
         "--preprocess",
         choices=("auto", "paper", "none"),
         default="auto",
-        help="'auto' (default): resample to 10 Hz and smooth when recorded faster; 'paper': "
-        "always; 'none'",
+        help="'auto' (default): resample to 10 Hz when recorded faster than 15 Hz and smooth "
+        "(0.5 s) at every rate; 'paper': resample to 10 Hz and smooth whatever the rate; 'none'",
     )
     parser.add_argument(
         "--equalize-speed",

@@ -10,7 +10,8 @@ Runs ``--chains`` independent MCMC chains of ``--iters`` sweeps each (the protoc
 al. 2012), keeps the best chain, prints a short summary and optionally writes the segmentation
 as JSON (the format of DESIGN.md) and the figure of the paper's Figure 3. With ``--scheduler``
 the chains run on a dask cluster (``docs/cluster.md``). Recordings faster
-than 10 Hz are first resampled to 10 Hz and smoothed (``--preprocess auto``); the labels have
+than 15 Hz are first resampled to 10 Hz, and every recording is smoothed with the same 0.5 s
+window (``--preprocess auto``); the labels have
 one entry per input row all the same (each input row takes the label of the nearest resampled
 step). With ``--robot``, joint recordings are segmented as end-effector poses (the robot's
 forward kinematics).
@@ -46,7 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from demoskill.preprocess import decide_preprocessing, preprocess_paper
+    from demoskill.preprocess import preprocess_auto, preprocess_paper
     from demoskill.segment.estimator import BPARHMM
     from demoskill.segment.result import labels_for_rows
 
@@ -60,11 +61,10 @@ def run(args: argparse.Namespace) -> int:
         raise DemoskillError(f"no demonstrations found in {' '.join(args.inputs)}")
     demos = cartesian_inputs(demos, robot)
     modelled = demos
-    resample = args.preprocess == "paper"
-    if args.preprocess == "auto":
-        resample = decide_preprocessing(demos)["apply"]
-    if resample:
+    if args.preprocess == "paper":
         modelled = preprocess_paper(demos)
+    elif args.preprocess == "auto":
+        modelled = preprocess_auto(demos)
     model = BPARHMM(
         n_chains=args.chains,
         n_iter=args.iters,

@@ -50,7 +50,23 @@ import numpy as np
 from _common import environment, git
 
 ROOT = Path(__file__).resolve().parents[1]
-MOCAP6 = ROOT.parent / "shared" / "data" / "mocap6"
+
+
+def _shared_data() -> Path:
+    """``../shared/data`` beside the repository, or beside the main checkout when this is a
+    git worktree (``git worktree add`` elsewhere)."""
+    here = ROOT.parent / "shared" / "data"
+    if here.is_dir():
+        return here
+    try:
+        common = Path(git("rev-parse", "--path-format=absolute", "--git-common-dir"))
+    except (OSError, subprocess.CalledProcessError):
+        return here
+    main = common.parent.parent / "shared" / "data"
+    return main if main.is_dir() else here
+
+
+MOCAP6 = _shared_data() / "mocap6"
 RESULTS = ROOT / "benchmarks" / "results"
 #: main before the sweep rework of issue 14 was merged (its sampler is that of c62ad5f).
 DEFAULT_BASELINE = "7124cc6"

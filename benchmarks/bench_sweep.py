@@ -19,7 +19,8 @@ each, so that a change in the machine's load hits both; the table gives the medi
 - the floor: the numba log-likelihood matrix of all rows and skills plus every forward pass a
   sweep must make (per demonstration one for its current skills, one per shared-feature flip
   candidate, the forward filter and backward draw of FFBS, one birth), with the version's
-  fastest kernels;
+  fastest kernels (the sweep's flips may cost less than their share of it: a candidate's
+  pass stops, or never starts, once a bound shows it cannot be accepted);
 - each move of ``sampler.sweep`` (its module-level functions wrapped with a timer) over
   ``--sweeps`` sweeps from the start state, and the whole sweep including the per-sweep
   bookkeeping of ``run_chain`` (the log-likelihood trace);

@@ -72,14 +72,62 @@ def test_scaled_passes_survive_underflow(rng: np.random.Generator) -> None:
     assert scaled == pytest.approx(ref, abs=1e-10)
 
 
-def test_shared_flips_match_numpy(rng: np.random.Generator) -> None:
-    # log densities of scale 1 so that some flips are accepted and some rejected
+def test_bounded_pass_stops_only_when_it_cannot_reach_the_threshold(
+    rng: np.random.Generator,
+) -> None:
+    # 300 steps: several checks; thresholds on both sides of the true value
+    stopped = finished = 0
+    for _ in range(20):
+        log_lik, eta, _ = _random_hmm(rng, 300, 6)
+        owned = rng.random(6) < 0.6
+        owned[0] = True
+        active = np.flatnonzero(owned)
+        lik, shift = forward.scaled_likelihoods(log_lik)
+        exact = forward.forward_scaled(lik, shift, log_lik, eta, active, _no_messages())
+        bound = log_lik[:, active].max(axis=1)
+        assert exact <= bound.sum() + 1e-9  # equal up to rounding with one skill
+        P = forward.transition_matrix(eta, active)
+        for threshold in exact + np.array([-50.0, -1.0, -1e-3, 1e-3, 1.0, 50.0, 1e4]):
+            value = forward.scaled_pass(
+                lik, shift, log_lik, P, active, _no_messages(), bound, threshold
+            )
+            if value == -np.inf:
+                assert exact < threshold
+                stopped += 1
+            else:
+                assert value == exact  # the same operations: bit for bit
+                finished += 1
+        # without a bound: forward_scaled
+        none = np.empty(0)
+        assert forward.scaled_pass(lik, shift, log_lik, P, active, _no_messages(), none, 0.0) == (
+            exact
+        )
+    assert stopped > 0 and finished > 0
+
+
+def test_flip_bounds_are_the_largest_owned_density(rng: np.random.Generator) -> None:
+    log_lik = rng.standard_normal((50, 6))
+    log_lik[:, 4] = log_lik[:, 1]  # ties
+    owned = np.array([True, True, False, True, True, False])
+    best, top, second = forward.top_two(log_lik, owned)
+    out = np.empty(50)
+    for k in range(6):
+        trial = owned.copy()
+        trial[k] = not owned[k]
+        forward.flip_bound(log_lik, best, top, second, k, bool(owned[k]), out)
+        np.testing.assert_array_equal(out, log_lik[:, trial].max(axis=1))
+
+
+@pytest.mark.parametrize("scale", [1.0, 8.0])
+def test_shared_flips_match_numpy(rng: np.random.Generator, scale: float) -> None:
+    # log densities of scale 1 so that some flips are accepted and some rejected; of scale 8
+    # so that most switch-offs are rejected by the bound before or during their pass
     accepted = rejected = 0
     for _ in range(10):
         N, K = 4, 7
-        lengths = rng.integers(20, 40, size=N)
+        lengths = rng.integers(20, 40, size=N) if scale == 1.0 else rng.integers(60, 200, size=N)
         offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
-        log_lik = rng.standard_normal((offsets[-1], K))
+        log_lik = scale * rng.standard_normal((offsets[-1], K))
         eta = rng.gamma(1.0, size=(N, K, K))
         features = rng.random((N, K)) < 0.5
         features[:, 0] = True

@@ -18,9 +18,10 @@ skills (Fox et al. 2009). The kernels:
   running product of the normalisers and takes a logarithm only when it would underflow (a
   step where the demo's skills all underflow is redone from the log densities);
 - :func:`shared_flips`: every shared-feature flip of every demo in one call, one scaled pass
-  per candidate; it leaves each demo's filtered marginals for FFBS. (Passes of all of a
-  demo's candidates in one sweep over the steps, recomputed after an accept, were measured
-  slower on mocap6: docs/segmentation.md, "Speed".)
+  per candidate, cut short (or skipped) once it provably cannot reach the acceptance
+  threshold (:func:`scaled_pass`); it leaves each demo's filtered marginals for FFBS.
+  (Passes of all of a demo's candidates in one sweep over the steps, recomputed after an
+  accept, were measured slower on mocap6: docs/segmentation.md, "Speed".)
 - :func:`backward_sample`: the backward draw of forward-filtering backward-sampling.
 
 Random numbers come in drawn by NumPy; the ``*_numpy`` functions are the references the tests
@@ -39,6 +40,11 @@ _jit = numba.njit(cache=True, nogil=True)
 _UNDERFLOW = 1e-280
 #: The running product of normalisers is folded into the log sum below this.
 _FOLD = 1e-250
+#: A bounded pass stops only when its bound misses the threshold by this much per unit of
+#: ``|bound| + T`` (far above the rounding of the sums, so a stop never changes a decision).
+_BOUND_SLACK = 1e-8
+#: Steps between two checks of a bounded pass (one logarithm each).
+_CHECK_EVERY = 32
 
 
 # -- log-sum-exp recursions ---------------------------------------------------------------------
@@ -187,10 +193,45 @@ def forward_scaled(
     into the log sum only when it nears underflow. If ``messages`` has rows, the filtered
     marginals go to ``messages[:, :K_i]`` (for FFBS).
     """
+    P = transition_matrix(eta, active)
+    return scaled_pass(lik, shift, log_lik, P, active, messages, np.empty(0), -np.inf)
+
+
+@_jit
+def scaled_pass(
+    lik: np.ndarray,
+    shift: np.ndarray,
+    log_lik: np.ndarray,
+    P: np.ndarray,
+    active: np.ndarray,
+    messages: np.ndarray,
+    bound: np.ndarray,
+    threshold: float,
+) -> float:
+    r"""The recursion of :func:`forward_scaled` with the transition matrix ``P`` given,
+    optionally cut short when its result cannot reach ``threshold``.
+
+    ``bound`` (T,), if it has entries, bounds every step's log normaliser from above,
+    :math:`\log c_t \le b_t` (e.g. :math:`b_t = \max_{k \in \text{active}} \log p(y_t | k)`,
+    since :math:`c_t = \sum_k \hat\alpha_{t|t-1}(k)\, p(y_t | k)` with predictions summing
+    to 1). Then :math:`\log p(y_{1:T}) \le \log p(y_{1:t}) + \sum_{s > t} b_s`: the pass
+    returns ``-inf`` before its first step when :math:`\sum_s b_s` is below ``threshold``,
+    and at every :data:`_CHECK_EVERY`-th step when the partial sum plus the remaining bound
+    is, both with a slack of :data:`_BOUND_SLACK` ``(|sum b| + T)``. Otherwise it returns
+    exactly what :func:`forward_scaled` does (the same operations in the same order).
+    """
     T = lik.shape[0]
     Ka = active.shape[0]
-    P = transition_matrix(eta, active)
     store = messages.shape[0] > 0
+    checked = bound.shape[0] > 0
+    remaining = 0.0
+    limit = -np.inf
+    if checked:
+        for t in range(T):
+            remaining += bound[t]
+        limit = threshold - _BOUND_SLACK * (abs(remaining) + T)
+        if remaining < limit:
+            return -np.inf
     prev = np.empty(Ka)
     pred = np.empty(Ka)
     post = np.empty(Ka)
@@ -232,7 +273,53 @@ def forward_scaled(
         if store:
             for b in range(Ka):
                 messages[t, b] = prev[b]
+        if checked:
+            remaining -= bound[t]
+            if t % _CHECK_EVERY == _CHECK_EVERY - 1:
+                if log_sum + math.log(product) + remaining < limit:
+                    return -np.inf
     return log_sum + math.log(product)
+
+
+@_jit
+def top_two(log_lik: np.ndarray, owned: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row of ``log_lik`` (T, K): the largest entry among the ``owned`` (K,) columns, its
+    column (the first of ties) and the largest among the others (``-inf`` if none)."""
+    T, K = log_lik.shape
+    best = np.full(T, -np.inf)
+    top = np.full(T, -1, dtype=np.int64)
+    second = np.full(T, -np.inf)
+    for t in range(T):
+        for k in range(K):
+            if owned[k]:
+                v = log_lik[t, k]
+                if top[t] < 0 or v > best[t]:
+                    second[t] = best[t]
+                    best[t] = v
+                    top[t] = k
+                elif v > second[t]:
+                    second[t] = v
+    return best, top, second
+
+
+@_jit
+def flip_bound(
+    log_lik: np.ndarray,
+    best: np.ndarray,
+    top: np.ndarray,
+    second: np.ndarray,
+    k: int,
+    switch_off: bool,
+    out: np.ndarray,
+) -> None:
+    """Into ``out`` (T,): the per-step bound of :func:`scaled_pass` for the owned skills of
+    :func:`top_two` with skill ``k`` switched off (or on): the largest log density among
+    them."""
+    for t in range(out.shape[0]):
+        if switch_off:
+            out[t] = second[t] if top[t] == k else best[t]
+        else:
+            out[t] = max(best[t], log_lik[t, k])
 
 
 # -- the shared-feature flips -------------------------------------------------------------------
@@ -256,7 +343,9 @@ def shared_flips(
     other demos is proposed in skill order (never the demo's last skill), :math:`f_{ik} \to
     1 - f_{ik}`, and accepted when :math:`\log u_{ik} < \pm\log\frac{\text{denom} - m}{m} +
     \Delta \log p(y^{(i)} | F, \theta, \eta)` (``+`` for 1 -> 0), each candidate's
-    likelihood by one :func:`forward_scaled` pass.
+    likelihood by one :func:`scaled_pass`, stopped as soon as its bound (the largest log
+    density among the candidate's skills at every step, :func:`flip_bound`) shows that it
+    cannot be accepted: the decisions, and so the results, are those of full passes.
 
     Parameters
     ----------
@@ -279,6 +368,7 @@ def shared_flips(
             owners[k] += features[i, k]
     no_messages = np.empty((0, 0))
     demo_ll = np.empty(N)
+    bound = np.empty(log_lik.shape[0])
     for i in order:
         r0, r1 = offsets[i], offsets[i + 1]
         rows, scaled, sh, msg = log_lik[r0:r1], lik[r0:r1], shift[r0:r1], messages[r0:r1]
@@ -286,18 +376,27 @@ def shared_flips(
         ll = forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg)
         n = int(owned.sum())
         changed = False
+        best, top, second = top_two(rows, owned)
+        b = bound[: r1 - r0]
         for k in range(first, K):
             m = owners[k] - owned[k]
             if m <= 0 or (owned[k] and n == 1):
                 continue
             was = owned[k]
             owned[k] = not was
-            ll_new = forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), no_messages)
             log_prior = math.log((denom - m) / m)
-            if log_u[i, k] < (log_prior if was else -log_prior) + ll_new - ll:
+            prior_term = log_prior if was else -log_prior
+            flip_bound(rows, best, top, second, k, was, b)
+            active = np.flatnonzero(owned)
+            ll_new = scaled_pass(
+                scaled, sh, rows, transition_matrix(eta[i], active), active, no_messages, b,
+                ll + log_u[i, k] - prior_term,
+            )  # fmt: skip
+            if log_u[i, k] < prior_term + ll_new - ll:
                 ll = ll_new
                 n += -1 if was else 1
                 changed = True
+                best, top, second = top_two(rows, owned)
             else:
                 owned[k] = was
         if changed:

@@ -306,8 +306,6 @@ def births_and_deaths(
                     nu0,
                 )  # fmt: skip
             remaining = np.array([j for j in owned if j != k], dtype=np.int64)
-            alpha = np.empty((r1 - r0, Ka - 1))
-            ll_new = forward.forward_scaled(scaled, sh, rows, eta[i], remaining, alpha)
             lp0 = kernels.mniw_log_density(M, chol_K, chol_S0, nu0, A[k], L_sigma[k])
             log_q = lp0
             if data_proposal:
@@ -315,6 +313,14 @@ def births_and_deaths(
                 log_q = _log_add_half(lp0, lpw)
             # the reverse birth: chosen with p_b of the smaller state, one of n_u newborns
             p_after = 0.5 if (n_u - 1 >= 1 and Ka - 1 >= 2) else 1.0
+            # the pass stops once the remaining skills' largest densities show that the death
+            # cannot be accepted (forward.scaled_pass): a rejection either way
+            rest = -math.log(lam / n_u) + log_q - lp0 + math.log(p_after / 0.5)
+            alpha = np.empty((r1 - r0, Ka - 1))
+            ll_new = forward.scaled_pass(
+                scaled, sh, rows, forward.transition_matrix(eta[i], remaining), remaining, alpha,
+                _largest(rows, remaining), math.log(r.accept[i]) + ll - rest,
+            )  # fmt: skip
             log_a = ll_new - ll - math.log(lam / n_u) + log_q - lp0 + math.log(p_after / 0.5)
             if math.log(r.accept[i]) < log_a:
                 kind[i] = 2
@@ -325,6 +331,18 @@ def births_and_deaths(
                 messages[r0:r1, : Ka - 1] = alpha
                 demo_ll[i] = ll_new
     return kind, killed, new_A, new_Sigma, new_L, eta_out, eta_in, eta_self, new_frame
+
+
+@_jit
+def _largest(rows: np.ndarray, columns: np.ndarray) -> np.ndarray:
+    """``(T,)``: the largest of ``rows[t, columns]`` at every step."""
+    out = np.empty(rows.shape[0])
+    for t in range(rows.shape[0]):
+        m = rows[t, columns[0]]
+        for a in range(1, columns.shape[0]):
+            m = max(m, rows[t, columns[a]])
+        out[t] = m
+    return out
 
 
 @_jit

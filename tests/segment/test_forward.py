@@ -166,6 +166,26 @@ def test_backward_sample_matches_numpy(rng: np.random.Generator) -> None:
         np.testing.assert_array_equal(forward.backward_sample(wide, trans, u), expected)
 
 
+def test_backward_samples_of_all_demos_match_numpy(rng: np.random.Generator) -> None:
+    N, K = 3, 5
+    offsets = np.array([0, 40, 65, 120], dtype=np.int64)
+    log_lik = 3.0 * rng.standard_normal((120, K))
+    eta = rng.gamma(1.0, size=(N, K, K))
+    features = np.array([[1, 0, 1, 1, 0], [0, 1, 0, 0, 0], [1, 1, 1, 1, 1]], dtype=bool)
+    messages = np.full((120, K + 1), np.nan)
+    u = rng.random(120)
+    expected = []
+    for i in range(N):
+        rows = slice(offsets[i], offsets[i + 1])
+        active = np.flatnonzero(features[i])
+        trans = forward.transition_matrix(eta[i], active)
+        alpha, _ = forward.forward_filter(np.ascontiguousarray(log_lik[rows][:, active]), trans)
+        messages[rows, : active.size] = alpha
+        expected.append(active[forward.backward_sample_numpy(alpha, trans, u[rows])])
+    z = forward.backward_samples(messages, eta, features, offsets, u)
+    np.testing.assert_array_equal(z, np.concatenate(expected))
+
+
 def test_ffbs_frequencies_match_exact_posterior(rng: np.random.Generator) -> None:
     T, K = 4, 2
     log_lik, _, trans = _random_hmm(rng, T, K)

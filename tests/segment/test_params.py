@@ -100,3 +100,19 @@ def test_eta_refresh_keeps_the_owned_directions(rng: np.random.Generator) -> Non
         if outside.any():
             assert np.all(new[outside] != old[outside])
         assert np.all(new > 0)
+
+
+def test_owned_row_scaling_matches_numpy(rng: np.random.Generator) -> None:
+    N, K = 3, 5
+    features = rng.random((N, K)) < 0.5
+    features[:, 0] = True
+    eta = rng.gamma(1.0, size=(N, K, K))
+    aux = rng.gamma(0.5, size=(N, K, K))
+    aux[0, 1, 2] = 0.0  # floored at the smallest positive float
+    diagonal = rng.gamma(3.0, size=(N, K))
+    scales = rng.gamma(4.0, size=(N, K))
+    fast, ref = eta.copy(), eta.copy()
+    params._scale_owned_rows(fast, features, aux, diagonal, scales)
+    params._scale_owned_rows_numpy(ref, features, aux, diagonal, scales)
+    np.testing.assert_allclose(fast, ref, rtol=1e-14, atol=0.0)
+    assert np.all(fast > 0)

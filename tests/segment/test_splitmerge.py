@@ -72,3 +72,18 @@ def test_split_merge_kernel_matches_reference(framed: bool, rng: np.random.Gener
     assert splits > 0 and merges > 0, (accepted, splits, merges)
     if framed:
         assert len(set(state.frames.tolist())) > 1, state.frames
+
+
+def test_room_for_new_skills_appends_empty_columns(rng: np.random.Generator) -> None:
+    N, K, D, Dr = 3, 4, 2, 3
+    features = rng.random((N, K)) < 0.5
+    stats = (
+        rng.random((K, Dr, Dr)), rng.random((K, D, Dr)), rng.random((K, D, D)), rng.random(K)
+    )  # fmt: skip
+    frames = rng.integers(3, size=K).astype(np.int64)
+    F, padded, fr = splitmerge._with_room(features, *stats, frames, 2)
+    np.testing.assert_array_equal(F, np.hstack([features, np.zeros((N, 2), dtype=bool)]))
+    for mine, s in zip(padded, stats, strict=True):
+        np.testing.assert_array_equal(mine, np.concatenate([s, np.zeros((2, *s.shape[1:]))]))
+    np.testing.assert_array_equal(fr, np.concatenate([frames, [0, 0]]))
+    assert F.flags.c_contiguous and fr.dtype == np.int64

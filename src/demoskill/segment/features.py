@@ -65,13 +65,15 @@ class FlipResult(NamedTuple):
 
     ``demo_ll`` (N,): each demo's final :math:`\\log p(y^{(i)} | F_i, \\theta, \\eta^{(i)})`;
     ``messages`` (n_steps, K + 1): its filtered marginals under its final features; ``lik``,
-    ``shift``: :func:`forward.scaled_likelihoods` of the log densities.
+    ``shift``: :func:`forward.scaled_likelihoods` of the log densities; ``eta`` (N, K, K):
+    the demos' transition weights stacked (the flips leave them as they were).
     """
 
     demo_ll: np.ndarray
     messages: np.ndarray
     lik: np.ndarray
     shift: np.ndarray
+    eta: np.ndarray
 
 
 def sample_shared_features(
@@ -88,11 +90,12 @@ def sample_shared_features(
     order = rng.permutation(N)
     log_u = np.log1p(-rng.random((N, K)))  # logs of uniforms on (0, 1]
     messages = np.empty((log_lik.shape[0], K + 1))
+    eta = np.stack(state.eta)
     demo_ll = forward.shared_flips(
-        lik, shift, log_lik, data.offsets, np.stack(state.eta), state.features, order, log_u,
+        lik, shift, log_lik, data.offsets, eta, state.features, order, log_u,
         N + state.c - 1.0, state.n_known, messages,
     )  # fmt: skip
-    return FlipResult(demo_ll, messages, lik, shift)
+    return FlipResult(demo_ll, messages, lik, shift, eta)
 
 
 # -- unique features: births and deaths ---------------------------------------------------------
@@ -127,27 +130,27 @@ def draw_birth_randoms(
     """The random numbers of :func:`births_and_deaths` (the four uniforms in one call; the
     frames drawn only when there are several, so a run without frames draws what it did)."""
     N = state.n_demos
-    T = data.lengths.astype(np.int64)
+    T = np.diff(data.offsets)  # int64, as the integers drawn below
     D, Dr = settings.prior.n_dims, settings.prior.n_regressors
     move, mixture, death, accept = rng.random((4, N))  # one call for the four uniforms
     shortest, longest = settings.birth_window
-    length = np.minimum(rng.integers(shortest, longest + 1, size=N), T)
-    start = rng.integers(0, T - length + 1)
+    length = np.minimum(rng.integers(shortest, longest + 1, size=N, dtype=np.int64), T)
+    start = rng.integers(0, T - length + 1, dtype=np.int64)
     if data.n_frames > 1:
         frame = rng.integers(data.n_frames, size=N).astype(np.int64)
     else:
         frame = np.zeros(N, dtype=np.int64)
-    window = (mixture >= 0.5) & (settings.birth_proposal == "data")
-    nu = settings.prior.nu0 + np.where(window, length, 0)
+    if settings.birth_proposal == "data":  # the window posterior's degrees of freedom
+        nu = settings.prior.nu0 + length * (mixture >= 0.5)
+    else:
+        nu = np.full(N, settings.prior.nu0)
     chi2 = rng.chisquare(np.subtract.outer(nu, np.arange(D)))
     normals = rng.standard_normal((N, D * (D - 1) // 2 + D * Dr))
-    owned = state.features.sum(axis=1)
-    fresh_off = rng.standard_gamma(state.alpha, size=int(2 * owned.sum()))
+    fresh_off = rng.standard_gamma(state.alpha, size=2 * int(state.features.sum()))
     fresh_diag = rng.standard_gamma(state.alpha + state.kappa, size=N)
     return BirthRandoms(
-        move, start.astype(np.int64), length.astype(np.int64), frame, mixture, chi2, normals,
-        fresh_off, fresh_diag, death, accept,
-    )  # fmt: skip
+        move, start, length, frame, mixture, chi2, normals, fresh_off, fresh_diag, death, accept
+    )
 
 
 class BirthOutcome(NamedTuple):
@@ -488,8 +491,9 @@ def sample_unique_features(
         lik, shift = forward.scaled_likelihoods(log_lik)
         demo_ll = np.full(N, np.nan)
         messages = np.empty((log_lik.shape[0], K + 1))
+        eta = np.stack(state.eta)
     else:
-        demo_ll, messages, lik, shift = flips
+        demo_ll, messages, lik, shift, eta = flips
     pa = settings.prior.arrays
     prior = (pa.M, pa.chol_K, pa.chol_S0, pa.nu0, pa.K, pa.MK, pa.MKM, pa.S0)
     lam = state.gamma * state.c / (state.c + N - 1.0)
@@ -497,11 +501,12 @@ def sample_unique_features(
     outcome = BirthOutcome(
         *kernel(
             lik, shift, log_lik, data.frame_design, state.frames, data.offsets, state.features,
-            np.stack(state.eta), state.A, state.L_sigma, demo_ll, state.n_known, lam, cap,
+            eta, state.A, state.L_sigma, demo_ll, state.n_known, lam, cap,
             settings.birth_proposal == "data", prior, randoms, messages,
         )
     )  # fmt: skip
-    for i in np.flatnonzero(outcome.kind == 1):
+    kinds = outcome.kind.tolist()
+    for i in (i for i, kind in enumerate(kinds) if kind == 1):
         owned = state.active(i)
         K_now = state.n_skills
         weights = []
@@ -515,7 +520,7 @@ def sample_unique_features(
         owners = np.zeros(N, dtype=bool)
         owners[i] = True
         state.append_skill(owners, outcome.A[i], outcome.Sigma[i], weights, int(outcome.frame[i]))
-    if np.any(outcome.kind == 2):
+    if 2 in kinds:
         keep = state.features.any(axis=0)
         keep[: state.n_known] = True
         state.keep_skills(keep)

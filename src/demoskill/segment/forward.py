@@ -22,7 +22,8 @@ skills (Fox et al. 2009). The kernels:
   threshold (:func:`scaled_pass`); it leaves each demo's filtered marginals for FFBS.
   (Passes of all of a demo's candidates in one sweep over the steps, recomputed after an
   accept, were measured slower on mocap6: docs/segmentation.md, "Speed".)
-- :func:`backward_sample`: the backward draw of forward-filtering backward-sampling.
+- :func:`backward_sample`: the backward draw of forward-filtering backward-sampling
+  (:func:`backward_samples`: every demo's in one call).
 
 Random numbers come in drawn by NumPy; the ``*_numpy`` functions are the references the tests
 compare against.
@@ -463,6 +464,26 @@ def backward_sample(alpha: np.ndarray, trans: np.ndarray, u: np.ndarray) -> np.n
                 pick = j
                 break
         z[t] = pick
+    return z
+
+
+@_jit
+def backward_samples(
+    messages: np.ndarray, eta: np.ndarray, features: np.ndarray, offsets: np.ndarray, u: np.ndarray
+) -> np.ndarray:
+    """:func:`backward_sample` of every demo, in skill indices: ``(n_steps,)``.
+
+    ``messages`` (n_steps, >= K_i) are each demo's filtered marginals under its features
+    ``features[i]`` and weights ``eta[i]`` (N, K, K); ``u`` one uniform per step.
+    """
+    N = features.shape[0]
+    z = np.empty(offsets[N], dtype=np.int64)
+    for i in range(N):
+        r0, r1 = offsets[i], offsets[i + 1]
+        active = np.flatnonzero(features[i])
+        local = backward_sample(messages[r0:r1], transition_matrix(eta[i], active), u[r0:r1])
+        for t in range(r1 - r0):
+            z[r0 + t] = active[local[t]]
     return z
 
 

@@ -30,15 +30,18 @@ def sample_modes(
 
     ``messages`` (n_steps, >= K_i), if given, are every demo's filtered marginals under its
     current features and ``eta`` (left by the feature moves): then only the backward draws
-    remain; else the forward passes run here from ``log_lik``.
+    remain, every demo's in one call (:func:`forward.backward_samples`; the new mode
+    sequences are views of one array); else the forward passes run here from ``log_lik``.
     """
     u = rng.random(log_lik.shape[0])
+    if messages is not None:
+        z = forward.backward_samples(messages, np.stack(state.eta), state.features, data.offsets, u)
+        offsets = data.offsets.tolist()
+        state.modes = [z[offsets[i] : offsets[i + 1]] for i in range(state.n_demos)]
+        return
     for i in range(state.n_demos):
         sl = data.demo_slice(i)
         active = state.active(i).astype(np.int64)
         trans = forward.transition_matrix(state.eta[i], active)
-        if messages is not None:
-            alpha = messages[sl]
-        else:
-            alpha, _ = forward.forward_filter(np.ascontiguousarray(log_lik[sl][:, active]), trans)
+        alpha, _ = forward.forward_filter(np.ascontiguousarray(log_lik[sl][:, active]), trans)
         state.modes[i] = active[forward.backward_sample(alpha, trans, u[sl])]

@@ -67,10 +67,10 @@ def refresh_eta(state: ChainState, rng: np.random.Generator) -> None:
     F = state.features
     eta = np.stack(state.eta)
     aux = _standard_gamma(rng, state.alpha, (N, K, K))
-    aux[:, np.arange(K), np.arange(K)] = rng.standard_gamma(state.alpha + state.kappa, (N, K))
-    rows = F.sum(axis=1) * state.alpha + state.kappa
-    scales = rng.standard_gamma(np.repeat(rows, K).reshape(N, K))
-    _scale_owned_rows(eta, F, aux, scales)
+    diagonal = rng.standard_gamma(state.alpha + state.kappa, (N, K))
+    # one shape per demo, broadcast over its K rows (drawn in the order of an (N, K) array)
+    scales = rng.standard_gamma((F.sum(axis=1) * state.alpha + state.kappa)[:, None], (N, K))
+    _scale_owned_rows(eta, F, aux, diagonal, scales)
     state.eta = list(eta)
 
 
@@ -83,9 +83,12 @@ def _standard_gamma(rng: np.random.Generator, shape: float, size: tuple) -> np.n
 
 
 @_jit
-def _scale_owned_rows(eta: np.ndarray, features: np.ndarray, aux: np.ndarray, scales) -> None:
+def _scale_owned_rows(
+    eta: np.ndarray, features: np.ndarray, aux: np.ndarray, diagonal: np.ndarray, scales
+) -> None:
     """In place: each demo's owned rows become direction times ``scales``, every other entry
-    the auxiliary draw ``aux`` (floored at the smallest positive float)."""
+    the auxiliary draw ``aux`` off the diagonal and ``diagonal`` on it (floored at the
+    smallest positive float)."""
     N, K = features.shape
     for i in range(N):
         for j in range(K):
@@ -97,8 +100,23 @@ def _scale_owned_rows(eta: np.ndarray, features: np.ndarray, aux: np.ndarray, sc
             for k in range(K):
                 if features[i, j] and features[i, k]:
                     eta[i, j, k] = max(eta[i, j, k] / total * scales[i, j], _TINY)
+                elif j == k:
+                    eta[i, j, k] = max(diagonal[i, j], _TINY)
                 else:
                     eta[i, j, k] = max(aux[i, j, k], _TINY)
+
+
+def _scale_owned_rows_numpy(eta, features, aux, diagonal, scales) -> None:
+    """NumPy reference of :func:`_scale_owned_rows`."""
+    N, K = features.shape
+    for i in range(N):
+        owned = np.outer(features[i], features[i])
+        rows = np.where(owned, eta[i], 0.0).sum(axis=1, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            scaled = eta[i] / rows * scales[i][:, None]
+        other = aux[i].copy()
+        other[np.diag_indices(K)] = diagonal[i]
+        eta[i] = np.maximum(np.where(owned, scaled, other), _TINY)
 
 
 @_jit
@@ -412,16 +430,18 @@ def draw_randoms(
     empty = np.zeros(0)
     off, diag, exps = empty, empty, empty
     if do_eta:
-        Ka = F.sum(axis=1)
-        off = rng.standard_gamma(state.alpha, size=int(np.sum(Ka * (Ka - 1))))
-        diag = rng.standard_gamma(state.alpha + state.kappa, size=int(Ka.sum()))
+        Ka = F.sum(axis=1).tolist()
+        off = rng.standard_gamma(state.alpha, size=sum(k * (k - 1) for k in Ka))
+        diag = rng.standard_gamma(state.alpha + state.kappa, size=sum(Ka))
         exps = rng.standard_exponential(sum(max(z.size - 1, 0) for z in state.modes))
     chi2, normals = empty, empty
     if do_theta:
         pa = settings.prior.arrays
         D, Dr = pa.M.shape
-        n = state.stats[3].copy()
-        n[: extra_n.size] += extra_n
+        n = state.stats[3]
+        if extra_n.size:
+            n = n.copy()
+            n[: extra_n.size] += extra_n
         chi2 = rng.chisquare(np.subtract.outer(pa.nu0 + n, np.arange(D)).ravel())
         normals = rng.standard_normal(n.size * (D * (D - 1) // 2 + D * Dr))
     gamma_draw = 0.0
@@ -447,6 +467,28 @@ def _extra_stats(state: ChainState, settings: SamplerSettings) -> tuple:
     )
 
 
+def _kernel_constants(state: ChainState, settings: SamplerSettings, hyper: bool) -> tuple:
+    """What :func:`parameter_kernel` takes from the settings and the demos' lengths: the
+    hyperparameter flags and priors, the library's statistics, the prior's arrays and the
+    mode offsets; kept in ``state.cache`` while the settings object, ``hyper``, ``n_known``
+    and the lengths stay the same."""
+    lengths = tuple(m.size for m in state.modes)
+    key = (settings, bool(hyper), state.n_known, lengths)
+    cached = state.cache.get("parameter_constants")
+    if cached is not None and cached[0][0] is settings and cached[0][1:] == key[1:]:
+        return cached[1]
+    pa = settings.prior.arrays
+    constants = (
+        hyper_flags(settings) & hyper,
+        hyper_priors(settings),
+        _extra_stats(state, settings),
+        (pa.K, pa.MK, pa.MKM, pa.S0, pa.nu0),
+        np.concatenate([[0], np.cumsum(lengths, dtype=np.int64)]).astype(np.int64),
+    )
+    state.cache["parameter_constants"] = (key, constants)
+    return constants
+
+
 def update_parameters(
     state: ChainState,
     settings: SamplerSettings,
@@ -461,23 +503,21 @@ def update_parameters(
     ``state.stats`` must be those of ``state.modes``. ``kernel`` is :func:`parameter_kernel`
     or its NumPy reference.
     """
-    flags = hyper_flags(settings) & hyper
+    flags, priors, extra, prior, offsets = _kernel_constants(state, settings, hyper)
     if not (eta or theta or flags.any()):
         return
     N = state.n_demos
     K = state.n_skills
-    extra = _extra_stats(state, settings)
     randoms = draw_randoms(state, settings, rng, eta, theta, flags, extra[3])
-    z = np.concatenate(state.modes).astype(np.int64) if state.modes else np.zeros(0, np.int64)
-    offsets = np.concatenate([[0], np.cumsum([m.size for m in state.modes])]).astype(np.int64)
+    z = np.concatenate(state.modes) if state.modes else np.zeros(0, np.int64)
+    if z.dtype != np.int64:
+        z = z.astype(np.int64)
     eta3 = np.stack(state.eta) if N else np.zeros((0, K, K))
-    pa = settings.prior.arrays
     values = np.array([state.gamma, state.alpha, state.kappa, state.c])
     kernel(
-        state.features, z, offsets, eta3, state.stats, extra,
-        (pa.K, pa.MK, pa.MKM, pa.S0, pa.nu0), eta, theta, values, flags,
-        hyper_priors(settings), float(settings.hyper_step), int(settings.hyper_mh_steps),
-        state.n_known, randoms, state.A, state.Sigma, state.L_sigma,
+        state.features, z, offsets, eta3, state.stats, extra, prior, eta, theta, values, flags,
+        priors, float(settings.hyper_step), int(settings.hyper_mh_steps), state.n_known,
+        randoms, state.A, state.Sigma, state.L_sigma,
     )  # fmt: skip
     state.eta = list(eta3)
     state.gamma, state.alpha, state.kappa, state.c = (float(v) for v in values)

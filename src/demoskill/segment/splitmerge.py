@@ -141,17 +141,11 @@ def apply_split_merge(
 ) -> int:
     """The trials of ``r`` by :func:`split_merge_trials`, written back to the state."""
     N, K = state.features.shape
-    room = K + r.accept.size
-    F = np.zeros((N, room), dtype=bool)
-    F[:, :K] = state.features
-    Sxx, Syx, Syy, n = state.stats
-    stats = tuple(
-        np.concatenate([s, np.zeros((room - K, *s.shape[1:]))], axis=0) for s in (Sxx, Syx, Syy, n)
-    )
-    z = np.concatenate(state.modes).astype(np.int64)
+    F, stats, frames = _with_room(state.features, *state.stats, state.frames, r.accept.size)
+    z = np.concatenate(state.modes)
+    if z.dtype != np.int64:
+        z = z.astype(np.int64)
     cap = -1 if settings.max_skills is None else int(settings.max_skills)
-    frames = np.zeros(room, dtype=np.int64)
-    frames[:K] = state.frames
     accepted, K_new, parent = split_merge_trials(
         data.frame_Y, data.frame_X, frames, data.offsets, z, F, stats, K, state.alpha,
         state.kappa, state.gamma, state.c, state.n_known, cap, prior_constants(settings.prior),
@@ -178,6 +172,27 @@ def apply_split_merge(
 
 
 _jit = numba.njit(cache=True, nogil=True)
+
+
+@_jit
+def _with_room(features, Sxx, Syx, Syy, n, frames, extra):  # fmt: skip
+    """Copies of the features (N, K), statistics (K, ...) and frames (K,) with ``extra``
+    empty skills appended (zero columns and entries), for :func:`split_merge_trials`."""
+    N, K = features.shape
+    room = K + extra
+    F = np.zeros((N, room), dtype=np.bool_)
+    F[:, :K] = features
+    Sxx2 = np.zeros((room, Sxx.shape[1], Sxx.shape[2]))
+    Sxx2[:K] = Sxx
+    Syx2 = np.zeros((room, Syx.shape[1], Syx.shape[2]))
+    Syx2[:K] = Syx
+    Syy2 = np.zeros((room, Syy.shape[1], Syy.shape[2]))
+    Syy2[:K] = Syy
+    n2 = np.zeros(room)
+    n2[:K] = n
+    frames2 = np.zeros(room, dtype=np.int64)
+    frames2[:K] = frames
+    return F, (Sxx2, Syx2, Syy2, n2), frames2
 
 
 @_jit

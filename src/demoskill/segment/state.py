@@ -186,7 +186,9 @@ def compute_stats(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Sufficient statistics of every skill from the concatenated modes, each skill's seen
     from its own reference frame ``state.frames[k]`` (:mod:`demoskill.segment.framed`)."""
-    z = np.concatenate(state.modes).astype(np.int64)
+    z = np.concatenate(state.modes)
+    if z.dtype != np.int64:
+        z = z.astype(np.int64)
     K, D = state.n_skills, data.n_dims
     if data.n_frames == 1:
         return kernels.accumulate_stats(data.design, z, K, D)

@@ -281,14 +281,21 @@ def births_and_deaths(
                 W[Ka, a] = max(r.fresh_off[take + a], _TINY)
                 W[a, Ka] = max(r.fresh_off[take + Ka + a], _TINY)
             W[Ka, Ka] = max(r.fresh_diag[i], _TINY)
-            alpha = np.empty((r1 - r0, Ka + 1))
-            ll_new = forward.forward_scaled(lik_b, shift_b, logs, W, np.arange(Ka + 1), alpha)
             lp0 = kernels.mniw_log_density(M, chol_K, chol_S0, nu0, A_new, L_new)
             log_q = lp0
             if data_proposal:
                 lpw = kernels.mniw_log_density(Mw, LKw, LSw, nuw, A_new, L_new)
                 log_q = _log_add_half(lp0, lpw)
-            # the reverse death is chosen with probability 1/2 (possible after a birth)
+            # the reverse death is chosen with probability 1/2 (possible after a birth); the
+            # pass stops once the skills' largest densities show that the birth cannot be
+            # accepted (forward.scaled_pass), as a death's below
+            rest = math.log(lam / (n_u + 1)) + lp0 - log_q + math.log(0.5 / p_birth)
+            both = np.arange(Ka + 1)
+            alpha = np.empty((r1 - r0, Ka + 1))
+            ll_new = forward.scaled_pass(
+                lik_b, shift_b, logs, forward.transition_matrix(W, both), both, alpha,
+                _largest(logs, both), math.log(r.accept[i]) + ll - rest,
+            )  # fmt: skip
             log_a = ll_new - ll + math.log(lam / (n_u + 1)) + lp0 - log_q + math.log(0.5 / p_birth)
             if math.log(r.accept[i]) < log_a:
                 kind[i] = 1
@@ -317,7 +324,8 @@ def births_and_deaths(
             # the reverse birth: chosen with p_b of the smaller state, one of n_u newborns
             p_after = 0.5 if (n_u - 1 >= 1 and Ka - 1 >= 2) else 1.0
             # the pass stops once the remaining skills' largest densities show that the death
-            # cannot be accepted (forward.scaled_pass): a rejection either way
+            # cannot be accepted (forward.scaled_pass): a rejection either way, so the results
+            # are those of a full pass
             rest = -math.log(lam / n_u) + log_q - lp0 + math.log(p_after / 0.5)
             alpha = np.empty((r1 - r0, Ka - 1))
             ll_new = forward.scaled_pass(

@@ -101,13 +101,15 @@ def test_sequential_allocation_predictives_sum_to_marginals(rng: np.random.Gener
         Y, X, steps, starts, fixed, none, rng.random(steps.size), 1.0, 10.0,
         *allocation_constants(prior),
     )  # fmt: skip
-    labels, log_q, Sxx, _, _, n, log_marg = out
+    labels, log_q, Sxx, Syx, Syy, n, log_marg = out
     assert labels[3] == 0 and labels[70] == 1
     assert set(np.unique(labels)) == {0, 1}
     for c in range(2):
         rows = steps[labels == c]
         ss = SufficientStats.from_data(Y[rows], X[rows])
         np.testing.assert_allclose(Sxx[c], ss.Sxx, atol=1e-10)
+        np.testing.assert_allclose(Syx[c], ss.Syx, atol=1e-10)
+        np.testing.assert_allclose(Syy[c], ss.Syy, atol=1e-10)
         assert n[c] == rows.size
         assert log_marg[c] == pytest.approx(log_marginal_likelihood(prior, ss), abs=1e-8)
     # evaluating the same labels gives the same proposal probability (the merge's reverse)

@@ -3,7 +3,8 @@
 - :func:`ar_log_likelihoods`: ``L[t, k] = log N(y_t; A_k x_t, Σ_k)`` for every step and skill.
 - :func:`accumulate_stats`: per-skill sufficient statistics from a label vector.
 - :func:`log_marginal`: the MNIW marginal likelihood from raw statistics.
-- :func:`sequential_allocation`: the split proposal of the split-merge move.
+- :func:`sequential_allocation`: the split proposal of the split-merge move
+  (:func:`allocate_split` and :func:`allocation_stats`: its two halves).
 
 The forward passes of the HMM are in :mod:`demoskill.segment.forward`.
 
@@ -384,6 +385,101 @@ def _add_step(Sxx, Syx, Syy, ns, c, y, x):
 
 
 @_jit
+def allocate_split(
+    Y: np.ndarray,
+    X: np.ndarray,
+    steps: np.ndarray,
+    demo_start: np.ndarray,
+    fixed: np.ndarray,
+    given: np.ndarray,
+    u: np.ndarray,
+    alpha: float,
+    kappa: float,
+    chol_K: np.ndarray,
+    M: np.ndarray,
+    chol_S0: np.ndarray,
+    nu0: float,
+) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+    """:func:`sequential_allocation` without the statistics of the two new skills (only
+    their sizes): ``(labels, log_q, n, log_marg)``; :func:`allocation_stats` adds them up
+    when they are needed (an accepted split)."""
+    n_steps = steps.shape[0]
+    D = Y.shape[1]
+    Dr = X.shape[1]
+    ns = np.zeros(2)
+    Lxx = np.empty((2, Dr, Dr))
+    Mn = np.empty((2, D, Dr))
+    LS = np.empty((2, D, D))
+    for c in range(2):
+        Lxx[c] = chol_K
+        Mn[c] = M
+        LS[c] = chol_S0
+    w = np.empty((2, Dr))
+    e = np.empty((2, D))
+    hs = np.empty(2)
+    work_u = np.empty(D)
+    g = np.empty(Dr)
+    v = np.empty(Dr)
+    ve = np.empty(D)
+    log_marg = np.zeros(2)
+    labels = np.full(n_steps, -1, dtype=np.int64)
+    # half log-determinants of S_n, and the log-gamma differences by cluster size
+    half_logdet = np.zeros(2)
+    for c in range(2):
+        for d in range(D):
+            half_logdet[c] += math.log(chol_S0[d, d])
+    lg_diff = np.empty(n_steps + 1)
+    for k in range(n_steps + 1):
+        a = nu0 + k + 1.0
+        lg_diff[k] = math.lgamma(0.5 * a) - math.lgamma(0.5 * (a - D))
+    for s in range(n_steps):
+        c = fixed[s]
+        if c >= 0:
+            row = steps[s]
+            nc = int(ns[c])
+            lp, h = _predictive(Lxx[c], Mn[c], LS[c], half_logdet[c], lg_diff[nc], nu0, ns[c],
+                                Y[row], X[row], w[c], e[c], work_u)  # fmt: skip
+            log_marg[c] += lp
+            half_logdet[c] = _absorb(Lxx[c], Mn[c], LS[c], X[row], w[c], e[c], h, g, v, ve)
+            ns[c] += 1.0
+    counts = np.zeros((2, 2))
+    log_q = 0.0
+    logw = np.empty(2)
+    lps = np.empty(2)
+    for s in range(n_steps):
+        if demo_start[s] == 1:
+            counts[:, :] = 0.0
+        prev = -1
+        if s > 0 and demo_start[s] == 0 and steps[s - 1] == steps[s] - 1:
+            prev = labels[s - 1]
+        row = steps[s]
+        if fixed[s] >= 0:
+            c = fixed[s]
+        else:
+            for c2 in range(2):
+                lps[c2], hs[c2] = _predictive(Lxx[c2], Mn[c2], LS[c2], half_logdet[c2],
+                                              lg_diff[int(ns[c2])], nu0, ns[c2], Y[row],
+                                              X[row], w[c2], e[c2], work_u)  # fmt: skip
+                logw[c2] = lps[c2]
+                if prev >= 0:
+                    logw[c2] += math.log(counts[prev, c2] + alpha + (kappa if prev == c2 else 0.0))
+            m = max(logw[0], logw[1])
+            lse = m + math.log(math.exp(logw[0] - m) + math.exp(logw[1] - m))
+            if given[s] >= 0:
+                c = given[s]
+            else:
+                c = 0 if u[s] < math.exp(logw[0] - lse) else 1
+            log_q += logw[c] - lse
+            log_marg[c] += lps[c]
+            half_logdet[c] = _absorb(Lxx[c], Mn[c], LS[c], X[row], w[c], e[c], hs[c], g, v, ve)
+            ns[c] += 1.0
+        labels[s] = c
+        if prev >= 0:
+            counts[prev, c] += 1.0
+    return labels, log_q, ns, log_marg
+
+
+@_jit
 def sequential_allocation(
     Y: np.ndarray,
     X: np.ndarray,
@@ -425,83 +521,34 @@ def sequential_allocation(
     Sxx, Syx, Syy, n : raw statistics of the two new skills.
     log_marg : (2,) their MNIW log marginal likelihoods (sums of the predictive terms).
     """
-    n_steps = steps.shape[0]
+    labels, log_q, _, log_marg = allocate_split(
+        Y, X, steps, demo_start, fixed, given, u, alpha, kappa, chol_K, M, chol_S0, nu0
+    )
+    Sxx, Syx, Syy, ns = allocation_stats(Y, X, steps, fixed, labels)
+    return labels, log_q, Sxx, Syx, Syy, ns, log_marg
+
+
+@_jit
+def allocation_stats(
+    Y: np.ndarray, X: np.ndarray, steps: np.ndarray, fixed: np.ndarray, labels: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Raw statistics ``(Sxx, Syx, Syy, n)`` of the two skills of a split's ``labels``, summed
+    in the order :func:`allocate_split` allocates the steps (the anchors, ``fixed >= 0``,
+    first, then the others in visiting order), as :func:`sequential_allocation` returns
+    them."""
     D = Y.shape[1]
     Dr = X.shape[1]
     Sxx = np.zeros((2, Dr, Dr))
     Syx = np.zeros((2, D, Dr))
     Syy = np.zeros((2, D, D))
     ns = np.zeros(2)
-    Lxx = np.empty((2, Dr, Dr))
-    Mn = np.empty((2, D, Dr))
-    LS = np.empty((2, D, D))
-    for c in range(2):
-        Lxx[c] = chol_K
-        Mn[c] = M
-        LS[c] = chol_S0
-    w = np.empty((2, Dr))
-    e = np.empty((2, D))
-    hs = np.empty(2)
-    work_u = np.empty(D)
-    g = np.empty(Dr)
-    v = np.empty(Dr)
-    ve = np.empty(D)
-    log_marg = np.zeros(2)
-    labels = np.full(n_steps, -1, dtype=np.int64)
-    # half log-determinants of S_n, and the log-gamma differences by cluster size
-    half_logdet = np.zeros(2)
-    for c in range(2):
-        for d in range(D):
-            half_logdet[c] += math.log(chol_S0[d, d])
-    lg_diff = np.empty(n_steps + 1)
-    for k in range(n_steps + 1):
-        a = nu0 + k + 1.0
-        lg_diff[k] = math.lgamma(0.5 * a) - math.lgamma(0.5 * (a - D))
-    for s in range(n_steps):
-        c = fixed[s]
-        if c >= 0:
-            row = steps[s]
-            nc = int(ns[c])
-            lp, h = _predictive(Lxx[c], Mn[c], LS[c], half_logdet[c], lg_diff[nc], nu0, ns[c],
-                                Y[row], X[row], w[c], e[c], work_u)  # fmt: skip
-            log_marg[c] += lp
-            half_logdet[c] = _absorb(Lxx[c], Mn[c], LS[c], X[row], w[c], e[c], h, g, v, ve)
-            _add_step(Sxx, Syx, Syy, ns, c, Y[row], X[row])
-    counts = np.zeros((2, 2))
-    log_q = 0.0
-    logw = np.empty(2)
-    lps = np.empty(2)
-    for s in range(n_steps):
-        if demo_start[s] == 1:
-            counts[:, :] = 0.0
-        prev = -1
-        if s > 0 and demo_start[s] == 0 and steps[s - 1] == steps[s] - 1:
-            prev = labels[s - 1]
-        row = steps[s]
+    for s in range(steps.shape[0]):
         if fixed[s] >= 0:
-            c = fixed[s]
-        else:
-            for c2 in range(2):
-                lps[c2], hs[c2] = _predictive(Lxx[c2], Mn[c2], LS[c2], half_logdet[c2],
-                                              lg_diff[int(ns[c2])], nu0, ns[c2], Y[row],
-                                              X[row], w[c2], e[c2], work_u)  # fmt: skip
-                logw[c2] = lps[c2]
-                if prev >= 0:
-                    logw[c2] += math.log(counts[prev, c2] + alpha + (kappa if prev == c2 else 0.0))
-            m = max(logw[0], logw[1])
-            lse = m + math.log(math.exp(logw[0] - m) + math.exp(logw[1] - m))
-            if given[s] >= 0:
-                c = given[s]
-            else:
-                c = 0 if u[s] < math.exp(logw[0] - lse) else 1
-            log_q += logw[c] - lse
-            log_marg[c] += lps[c]
-            half_logdet[c] = _absorb(Lxx[c], Mn[c], LS[c], X[row], w[c], e[c], hs[c], g, v, ve)
-            _add_step(Sxx, Syx, Syy, ns, c, Y[row], X[row])
-        labels[s] = c
-        if prev >= 0:
-            counts[prev, c] += 1.0
-    return labels, log_q, Sxx, Syx, Syy, ns, log_marg
+            _add_step(Sxx, Syx, Syy, ns, fixed[s], Y[steps[s]], X[steps[s]])
+    for s in range(steps.shape[0]):
+        if fixed[s] < 0:
+            _add_step(Sxx, Syx, Syy, ns, labels[s], Y[steps[s]], X[steps[s]])
+    return Sxx, Syx, Syy, ns
 
 
 # -- MNIW posterior, draws and densities (the fast paths of ``mniw``) ------------------------

@@ -35,9 +35,10 @@ frames has no reverse split and is rejected.
 
 All trials of a sweep are one kernel call (:func:`split_merge_trials`) on copies of the
 features, modes and statistics with room for the new skills; a merged skill's column is
-emptied and dropped afterwards. Random numbers (:class:`SplitMergeRandoms`) are drawn before
-it; :func:`split_merge_numpy` is the reference, the same trials on the chain state one at a
-time.
+emptied and dropped afterwards. The kernel allocates with :func:`kernels.allocate_split`
+and sums the new skills' statistics (:func:`kernels.allocation_stats`) only for an accepted
+split. Random numbers (:class:`SplitMergeRandoms`) are drawn before it;
+:func:`split_merge_numpy` is the reference, the same trials on the chain state one at a time.
 """
 
 from __future__ import annotations
@@ -306,7 +307,7 @@ def split_merge_trials(
             f = frames[k]
             order = _order(F, k, k, r.keys[t])
             steps, starts, fixed, _, counts = _steps_of(z, offsets, order, k, k, r1, r2)
-            labels, log_q, Sxx2, Syx2, Syy2, n2, log_marg = kernels.sequential_allocation(
+            labels, log_q, _, log_marg = kernels.allocate_split(
                 Ys[f], Xs[f], steps, starts, fixed, np.full(steps.shape[0], -1, dtype=np.int64),
                 r.allocation[t, : steps.shape[0]], alpha, kappa, *allocation,
             )  # fmt: skip
@@ -344,6 +345,8 @@ def split_merge_trials(
                 log_pi -= _demo_log_modes(z, r0_, r1_, F, d, K, alpha, kappa)
             if not log_u < log_pi - log_q:
                 continue
+            # the new skills' statistics, summed as sequential_allocation does: accepted only
+            Sxx2, Syx2, Syy2, n2 = kernels.allocation_stats(Ys[f], Xs[f], steps, fixed, labels)
             F[:, :] = new_F
             z[:] = new_z
             Sxx[k], Syx[k], Syy[k], ns[k] = Sxx2[0], Syx2[0], Syy2[0], n2[0]
@@ -407,7 +410,7 @@ def split_merge_trials(
             # log q <= 0: decide against the uniform first, skip the allocation if it cannot win
             if log_pi + log_q < log_u:
                 continue
-            _, log_alloc, _, _, _, _, _ = kernels.sequential_allocation(
+            _, log_alloc, _, _ = kernels.allocate_split(
                 Ys[f], Xs[f], steps, starts, fixed, given, np.zeros(steps.shape[0]), alpha, kappa,
                 *allocation,
             )  # fmt: skip

@@ -226,6 +226,25 @@ def _demo_log_modes(z, r0, r1, F, d, K, alpha, kappa) -> float:
 
 
 @_jit
+def _current_log_modes(cache, z, offsets, F, d, K, alpha, kappa) -> float:
+    """:func:`_demo_log_modes` of demo ``d`` in the current state, kept in ``cache[d]`` (NaN:
+    not computed since the demo last changed). It does not depend on ``K``."""
+    if np.isnan(cache[d]):
+        cache[d] = _demo_log_modes(z, offsets[d], offsets[d + 1], F, d, K, alpha, kappa)
+    return cache[d]
+
+
+@_jit
+def _skill_marginal(cache, stats, k, marginal) -> float:
+    """:func:`kernels.log_marginal` of skill ``k``'s statistics, kept in ``cache[k]`` (NaN:
+    not computed since the skill last changed)."""
+    if np.isnan(cache[k]):
+        Sxx, Syx, Syy, ns = stats
+        cache[k] = kernels.log_marginal(Sxx[k], Syx[k], Syy[k], ns[k], *marginal)
+    return cache[k]
+
+
+@_jit
 def _steps_of(z, offsets, order, ka, kb, r1, r2):
     """Rows with label ``ka`` or ``kb``, demo by demo in ``order`` and in time order within a
     demo, and the allocation flags (see :func:`kernels.sequential_allocation`)."""
@@ -293,12 +312,18 @@ def split_merge_trials(
         if F[:, k].any():
             live += 1
     accepted = 0
+    # terms of the current state, computed when first needed and kept until an accepted
+    # trial changes them: each demo's log p(z | F), each skill's log marginal, the IBP term
+    modes_now = np.full(N, np.nan)
+    marginal_now = np.full(F.shape[1], np.nan)
+    log_ibp_old = np.nan
     for t in range(r.accept.shape[0]):
         r1, r2 = r.anchors[t, 0], r.anchors[t, 1]
         k1, k2 = z[r1], z[r2]
         if k1 < n_known or k2 < n_known:
             continue
-        log_ibp_old = log_ibp_counts(_alive_counts(F, K, n_known, none), N, gamma, c)
+        if np.isnan(log_ibp_old):
+            log_ibp_old = log_ibp_counts(_alive_counts(F, K, n_known, none), N, gamma, c)
         log_u = math.log(r.accept[t])
         if k1 == k2:
             if max_skills >= 0 and live >= max_skills:
@@ -336,15 +361,19 @@ def split_merge_trials(
                 - log_ibp_old
                 + log_marg[0]
                 + log_marg[1]
-                - kernels.log_marginal(Sxx[k], Syx[k], Syy[k], ns[k], *marginal)
+                - _skill_marginal(marginal_now, stats, k, marginal)
                 - log_F  # the new skill's frame prior
             )
             for d in order:
                 r0_, r1_ = offsets[d], offsets[d + 1]
                 log_pi += _demo_log_modes(new_z, r0_, r1_, new_F, d, K + 1, alpha, kappa)
-                log_pi -= _demo_log_modes(z, r0_, r1_, F, d, K, alpha, kappa)
+                log_pi -= _current_log_modes(modes_now, z, offsets, F, d, K, alpha, kappa)
             if not log_u < log_pi - log_q:
                 continue
+            for d in order:
+                modes_now[d] = np.nan
+            marginal_now[k] = np.nan
+            log_ibp_old = np.nan
             # the new skills' statistics, summed as sequential_allocation does: accepted only
             Sxx2, Syx2, Syy2, n2 = kernels.allocation_stats(Ys[f], Xs[f], steps, fixed, labels)
             F[:, :] = new_F
@@ -399,14 +428,14 @@ def split_merge_trials(
                 log_ibp_counts(_alive_counts(merged_F, K, n_known, none), N, gamma, c)
                 - log_ibp_old
                 + kernels.log_marginal(*m_stats, *marginal)
-                - kernels.log_marginal(Sxx[ka], Syx[ka], Syy[ka], ns[ka], *marginal)
-                - kernels.log_marginal(Sxx[kb], Syx[kb], Syy[kb], ns[kb], *marginal)
+                - _skill_marginal(marginal_now, stats, ka, marginal)
+                - _skill_marginal(marginal_now, stats, kb, marginal)
                 + log_F  # one frame prior fewer
             )
             for d in order:
                 r0_, r1_ = offsets[d], offsets[d + 1]
                 log_pi += _demo_log_modes(merged_z, r0_, r1_, merged_F, d, K, alpha, kappa)
-                log_pi -= _demo_log_modes(z, r0_, r1_, F, d, K, alpha, kappa)
+                log_pi -= _current_log_modes(modes_now, z, offsets, F, d, K, alpha, kappa)
             # log q <= 0: decide against the uniform first, skip the allocation if it cannot win
             if log_pi + log_q < log_u:
                 continue
@@ -416,6 +445,11 @@ def split_merge_trials(
             )  # fmt: skip
             if log_pi + log_q + log_alloc < log_u:
                 continue
+            for d in order:
+                modes_now[d] = np.nan
+            marginal_now[ka] = np.nan
+            marginal_now[kb] = np.nan
+            log_ibp_old = np.nan
             F[:, :] = merged_F
             z[:] = merged_z
             Sxx[ka], Syx[ka], Syy[ka], ns[ka] = m_stats

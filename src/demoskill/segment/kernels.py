@@ -554,15 +554,40 @@ def allocation_stats(
 # -- MNIW posterior, draws and densities (the fast paths of ``mniw``) ------------------------
 @_jit
 def _lower_solve_matrix(L: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``L^{-1} B`` for lower-triangular ``L`` (n, n) and ``B`` (n, m)."""
+    """``L^{-1} B`` for lower-triangular ``L`` (n, n) and ``B`` (n, m).
+
+    Row by row, all ``m`` columns at once (independent chains, contiguous rows); every entry
+    takes the operations of forward substitution in their order.
+    """
     n, m = B.shape
     out = np.empty((n, m))
-    for c in range(m):
-        for i in range(n):
-            acc = B[i, c]
-            for p in range(i):
-                acc -= L[i, p] * out[p, c]
-            out[i, c] = acc / L[i, i]
+    for i in range(n):
+        for c in range(m):
+            out[i, c] = B[i, c]
+        for p in range(i):
+            lip = L[i, p]
+            for c in range(m):
+                out[i, c] -= lip * out[p, c]
+        for c in range(m):
+            out[i, c] /= L[i, i]
+    return out
+
+
+@_jit
+def _lower_t_solve_matrix(L: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``L^{-T} B`` for lower-triangular ``L`` (n, n) and ``B`` (n, m): :func:`_backward_subst_t`
+    of every column, row by row over all columns at once (the same operations per entry)."""
+    n, m = B.shape
+    out = np.empty((n, m))
+    for i in range(n - 1, -1, -1):
+        for c in range(m):
+            out[i, c] = B[i, c]
+        for p in range(i + 1, n):
+            lpi = L[p, i]
+            for c in range(m):
+                out[i, c] -= lpi * out[p, c]
+        for c in range(m):
+            out[i, c] /= L[i, i]
     return out
 
 
@@ -589,12 +614,11 @@ def mniw_posterior(
     D, Dr = Syx.shape
     L = _cholesky(Sxx + K)
     W = _lower_solve_matrix(L, (Syx + MK).T)  # (Dr, D)
+    G = _lower_t_solve_matrix(L, W)  # column d: L^{-T} W[:, d]
     Mn = np.empty((D, Dr))
-    g = np.empty(Dr)
     for d in range(D):
-        _backward_subst_t(L, W[:, d].copy(), g)
         for j in range(Dr):
-            Mn[d, j] = g[j]
+            Mn[d, j] = G[j, d]
     S = np.empty((D, D))
     for a in range(D):
         for b in range(a + 1):
@@ -639,12 +663,11 @@ def mniw_draw(
             Sigma[a, b] = acc
             Sigma[b, a] = acc
     L_sigma = _cholesky(Sigma)
+    G = _lower_t_solve_matrix(L_K, np.ascontiguousarray(Z.T))  # column d: L_K^{-T} Z[d]
     ZL = np.empty((D, Dr))
-    v = np.empty(Dr)
     for d in range(D):
-        _backward_subst_t(L_K, Z[d].copy(), v)
         for j in range(Dr):
-            ZL[d, j] = v[j]
+            ZL[d, j] = G[j, d]
     A = Mn.copy()
     for d in range(D):
         for p in range(d + 1):  # L_sigma is lower triangular

@@ -19,7 +19,8 @@ each, so that a change in the machine's load hits both; the table gives the medi
 - the floor: the numba log-likelihood matrix of all rows and skills plus every forward pass a
   sweep must make (per demonstration one for its current skills, one per shared-feature flip
   candidate, the forward filter and backward draw of FFBS, one birth), with the version's
-  fastest kernels;
+  fastest kernels (the sweep's flips may cost less than their share of it: a candidate's
+  pass stops, or never starts, once a bound shows it cannot be accepted);
 - each move of ``sampler.sweep`` (its module-level functions wrapped with a timer) over
   ``--sweeps`` sweeps from the start state, and the whole sweep including the per-sweep
   bookkeeping of ``run_chain`` (the log-likelihood trace);
@@ -50,7 +51,23 @@ import numpy as np
 from _common import environment, git
 
 ROOT = Path(__file__).resolve().parents[1]
-MOCAP6 = ROOT.parent / "shared" / "data" / "mocap6"
+
+
+def _shared_data() -> Path:
+    """``../shared/data`` beside the repository, or beside the main checkout when this is a
+    git worktree (``git worktree add`` elsewhere)."""
+    here = ROOT.parent / "shared" / "data"
+    if here.is_dir():
+        return here
+    try:
+        common = Path(git("rev-parse", "--path-format=absolute", "--git-common-dir"))
+    except (OSError, subprocess.CalledProcessError):
+        return here
+    main = common.parent.parent / "shared" / "data"
+    return main if main.is_dir() else here
+
+
+MOCAP6 = _shared_data() / "mocap6"
 RESULTS = ROOT / "benchmarks" / "results"
 #: main before the sweep rework of issue 14 was merged (its sampler is that of c62ad5f).
 DEFAULT_BASELINE = "7124cc6"

@@ -65,13 +65,15 @@ class FlipResult(NamedTuple):
 
     ``demo_ll`` (N,): each demo's final :math:`\\log p(y^{(i)} | F_i, \\theta, \\eta^{(i)})`;
     ``messages`` (n_steps, K + 1): its filtered marginals under its final features; ``lik``,
-    ``shift``: :func:`forward.scaled_likelihoods` of the log densities.
+    ``shift``: :func:`forward.scaled_likelihoods` of the log densities; ``eta`` (N, K, K):
+    the demos' transition weights stacked (the flips leave them as they were).
     """
 
     demo_ll: np.ndarray
     messages: np.ndarray
     lik: np.ndarray
     shift: np.ndarray
+    eta: np.ndarray
 
 
 def sample_shared_features(
@@ -88,11 +90,12 @@ def sample_shared_features(
     order = rng.permutation(N)
     log_u = np.log1p(-rng.random((N, K)))  # logs of uniforms on (0, 1]
     messages = np.empty((log_lik.shape[0], K + 1))
+    eta = np.stack(state.eta)
     demo_ll = forward.shared_flips(
-        lik, shift, log_lik, data.offsets, np.stack(state.eta), state.features, order, log_u,
+        lik, shift, log_lik, data.offsets, eta, state.features, order, log_u,
         N + state.c - 1.0, state.n_known, messages,
     )  # fmt: skip
-    return FlipResult(demo_ll, messages, lik, shift)
+    return FlipResult(demo_ll, messages, lik, shift, eta)
 
 
 # -- unique features: births and deaths ---------------------------------------------------------
@@ -127,27 +130,27 @@ def draw_birth_randoms(
     """The random numbers of :func:`births_and_deaths` (the four uniforms in one call; the
     frames drawn only when there are several, so a run without frames draws what it did)."""
     N = state.n_demos
-    T = data.lengths.astype(np.int64)
+    T = np.diff(data.offsets)  # int64, as the integers drawn below
     D, Dr = settings.prior.n_dims, settings.prior.n_regressors
     move, mixture, death, accept = rng.random((4, N))  # one call for the four uniforms
     shortest, longest = settings.birth_window
-    length = np.minimum(rng.integers(shortest, longest + 1, size=N), T)
-    start = rng.integers(0, T - length + 1)
+    length = np.minimum(rng.integers(shortest, longest + 1, size=N, dtype=np.int64), T)
+    start = rng.integers(0, T - length + 1, dtype=np.int64)
     if data.n_frames > 1:
         frame = rng.integers(data.n_frames, size=N).astype(np.int64)
     else:
         frame = np.zeros(N, dtype=np.int64)
-    window = (mixture >= 0.5) & (settings.birth_proposal == "data")
-    nu = settings.prior.nu0 + np.where(window, length, 0)
+    if settings.birth_proposal == "data":  # the window posterior's degrees of freedom
+        nu = settings.prior.nu0 + length * (mixture >= 0.5)
+    else:
+        nu = np.full(N, settings.prior.nu0)
     chi2 = rng.chisquare(np.subtract.outer(nu, np.arange(D)))
     normals = rng.standard_normal((N, D * (D - 1) // 2 + D * Dr))
-    owned = state.features.sum(axis=1)
-    fresh_off = rng.standard_gamma(state.alpha, size=int(2 * owned.sum()))
+    fresh_off = rng.standard_gamma(state.alpha, size=2 * int(state.features.sum()))
     fresh_diag = rng.standard_gamma(state.alpha + state.kappa, size=N)
     return BirthRandoms(
-        move, start.astype(np.int64), length.astype(np.int64), frame, mixture, chi2, normals,
-        fresh_off, fresh_diag, death, accept,
-    )  # fmt: skip
+        move, start, length, frame, mixture, chi2, normals, fresh_off, fresh_diag, death, accept
+    )
 
 
 class BirthOutcome(NamedTuple):
@@ -278,14 +281,21 @@ def births_and_deaths(
                 W[Ka, a] = max(r.fresh_off[take + a], _TINY)
                 W[a, Ka] = max(r.fresh_off[take + Ka + a], _TINY)
             W[Ka, Ka] = max(r.fresh_diag[i], _TINY)
-            alpha = np.empty((r1 - r0, Ka + 1))
-            ll_new = forward.forward_scaled(lik_b, shift_b, logs, W, np.arange(Ka + 1), alpha)
             lp0 = kernels.mniw_log_density(M, chol_K, chol_S0, nu0, A_new, L_new)
             log_q = lp0
             if data_proposal:
                 lpw = kernels.mniw_log_density(Mw, LKw, LSw, nuw, A_new, L_new)
                 log_q = _log_add_half(lp0, lpw)
-            # the reverse death is chosen with probability 1/2 (possible after a birth)
+            # the reverse death is chosen with probability 1/2 (possible after a birth); the
+            # pass stops once the skills' largest densities show that the birth cannot be
+            # accepted (forward.scaled_pass), as a death's below
+            rest = math.log(lam / (n_u + 1)) + lp0 - log_q + math.log(0.5 / p_birth)
+            both = np.arange(Ka + 1)
+            alpha = np.empty((r1 - r0, Ka + 1))
+            ll_new = forward.scaled_pass(
+                lik_b, shift_b, logs, forward.transition_matrix(W, both), both, alpha,
+                _largest(logs, both), math.log(r.accept[i]) + ll - rest,
+            )  # fmt: skip
             log_a = ll_new - ll + math.log(lam / (n_u + 1)) + lp0 - log_q + math.log(0.5 / p_birth)
             if math.log(r.accept[i]) < log_a:
                 kind[i] = 1
@@ -306,8 +316,6 @@ def births_and_deaths(
                     nu0,
                 )  # fmt: skip
             remaining = np.array([j for j in owned if j != k], dtype=np.int64)
-            alpha = np.empty((r1 - r0, Ka - 1))
-            ll_new = forward.forward_scaled(scaled, sh, rows, eta[i], remaining, alpha)
             lp0 = kernels.mniw_log_density(M, chol_K, chol_S0, nu0, A[k], L_sigma[k])
             log_q = lp0
             if data_proposal:
@@ -315,6 +323,15 @@ def births_and_deaths(
                 log_q = _log_add_half(lp0, lpw)
             # the reverse birth: chosen with p_b of the smaller state, one of n_u newborns
             p_after = 0.5 if (n_u - 1 >= 1 and Ka - 1 >= 2) else 1.0
+            # the pass stops once the remaining skills' largest densities show that the death
+            # cannot be accepted (forward.scaled_pass): a rejection either way, so the results
+            # are those of a full pass
+            rest = -math.log(lam / n_u) + log_q - lp0 + math.log(p_after / 0.5)
+            alpha = np.empty((r1 - r0, Ka - 1))
+            ll_new = forward.scaled_pass(
+                scaled, sh, rows, forward.transition_matrix(eta[i], remaining), remaining, alpha,
+                _largest(rows, remaining), math.log(r.accept[i]) + ll - rest,
+            )  # fmt: skip
             log_a = ll_new - ll - math.log(lam / n_u) + log_q - lp0 + math.log(p_after / 0.5)
             if math.log(r.accept[i]) < log_a:
                 kind[i] = 2
@@ -325,6 +342,18 @@ def births_and_deaths(
                 messages[r0:r1, : Ka - 1] = alpha
                 demo_ll[i] = ll_new
     return kind, killed, new_A, new_Sigma, new_L, eta_out, eta_in, eta_self, new_frame
+
+
+@_jit
+def _largest(rows: np.ndarray, columns: np.ndarray) -> np.ndarray:
+    """``(T,)``: the largest of ``rows[t, columns]`` at every step."""
+    out = np.empty(rows.shape[0])
+    for t in range(rows.shape[0]):
+        m = rows[t, columns[0]]
+        for a in range(1, columns.shape[0]):
+            m = max(m, rows[t, columns[a]])
+        out[t] = m
+    return out
 
 
 @_jit
@@ -470,8 +499,9 @@ def sample_unique_features(
         lik, shift = forward.scaled_likelihoods(log_lik)
         demo_ll = np.full(N, np.nan)
         messages = np.empty((log_lik.shape[0], K + 1))
+        eta = np.stack(state.eta)
     else:
-        demo_ll, messages, lik, shift = flips
+        demo_ll, messages, lik, shift, eta = flips
     pa = settings.prior.arrays
     prior = (pa.M, pa.chol_K, pa.chol_S0, pa.nu0, pa.K, pa.MK, pa.MKM, pa.S0)
     lam = state.gamma * state.c / (state.c + N - 1.0)
@@ -479,11 +509,12 @@ def sample_unique_features(
     outcome = BirthOutcome(
         *kernel(
             lik, shift, log_lik, data.frame_design, state.frames, data.offsets, state.features,
-            np.stack(state.eta), state.A, state.L_sigma, demo_ll, state.n_known, lam, cap,
+            eta, state.A, state.L_sigma, demo_ll, state.n_known, lam, cap,
             settings.birth_proposal == "data", prior, randoms, messages,
         )
     )  # fmt: skip
-    for i in np.flatnonzero(outcome.kind == 1):
+    kinds = outcome.kind.tolist()
+    for i in (i for i, kind in enumerate(kinds) if kind == 1):
         owned = state.active(i)
         K_now = state.n_skills
         weights = []
@@ -497,7 +528,7 @@ def sample_unique_features(
         owners = np.zeros(N, dtype=bool)
         owners[i] = True
         state.append_skill(owners, outcome.A[i], outcome.Sigma[i], weights, int(outcome.frame[i]))
-    if np.any(outcome.kind == 2):
+    if 2 in kinds:
         keep = state.features.any(axis=0)
         keep[: state.n_known] = True
         state.keep_skills(keep)

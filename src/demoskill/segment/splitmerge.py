@@ -35,9 +35,10 @@ frames has no reverse split and is rejected.
 
 All trials of a sweep are one kernel call (:func:`split_merge_trials`) on copies of the
 features, modes and statistics with room for the new skills; a merged skill's column is
-emptied and dropped afterwards. Random numbers (:class:`SplitMergeRandoms`) are drawn before
-it; :func:`split_merge_numpy` is the reference, the same trials on the chain state one at a
-time.
+emptied and dropped afterwards. The kernel allocates with :func:`kernels.allocate_split`
+and sums the new skills' statistics (:func:`kernels.allocation_stats`) only for an accepted
+split. Random numbers (:class:`SplitMergeRandoms`) are drawn before it;
+:func:`split_merge_numpy` is the reference, the same trials on the chain state one at a time.
 """
 
 from __future__ import annotations
@@ -141,17 +142,11 @@ def apply_split_merge(
 ) -> int:
     """The trials of ``r`` by :func:`split_merge_trials`, written back to the state."""
     N, K = state.features.shape
-    room = K + r.accept.size
-    F = np.zeros((N, room), dtype=bool)
-    F[:, :K] = state.features
-    Sxx, Syx, Syy, n = state.stats
-    stats = tuple(
-        np.concatenate([s, np.zeros((room - K, *s.shape[1:]))], axis=0) for s in (Sxx, Syx, Syy, n)
-    )
-    z = np.concatenate(state.modes).astype(np.int64)
+    F, stats, frames = _with_room(state.features, *state.stats, state.frames, r.accept.size)
+    z = np.concatenate(state.modes)
+    if z.dtype != np.int64:
+        z = z.astype(np.int64)
     cap = -1 if settings.max_skills is None else int(settings.max_skills)
-    frames = np.zeros(room, dtype=np.int64)
-    frames[:K] = state.frames
     accepted, K_new, parent = split_merge_trials(
         data.frame_Y, data.frame_X, frames, data.offsets, z, F, stats, K, state.alpha,
         state.kappa, state.gamma, state.c, state.n_known, cap, prior_constants(settings.prior),
@@ -181,6 +176,27 @@ _jit = numba.njit(cache=True, nogil=True)
 
 
 @_jit
+def _with_room(features, Sxx, Syx, Syy, n, frames, extra):  # fmt: skip
+    """Copies of the features (N, K), statistics (K, ...) and frames (K,) with ``extra``
+    empty skills appended (zero columns and entries), for :func:`split_merge_trials`."""
+    N, K = features.shape
+    room = K + extra
+    F = np.zeros((N, room), dtype=np.bool_)
+    F[:, :K] = features
+    Sxx2 = np.zeros((room, Sxx.shape[1], Sxx.shape[2]))
+    Sxx2[:K] = Sxx
+    Syx2 = np.zeros((room, Syx.shape[1], Syx.shape[2]))
+    Syx2[:K] = Syx
+    Syy2 = np.zeros((room, Syy.shape[1], Syy.shape[2]))
+    Syy2[:K] = Syy
+    n2 = np.zeros(room)
+    n2[:K] = n
+    frames2 = np.zeros(room, dtype=np.int64)
+    frames2[:K] = frames
+    return F, (Sxx2, Syx2, Syy2, n2), frames2
+
+
+@_jit
 def _alive_counts(F: np.ndarray, K: int, first: int, extra: np.ndarray) -> np.ndarray:
     """Owners of the columns ``first..K-1`` that have owners, then ``extra``'s if it has any
     (the labelled IBP of the live new skills)."""
@@ -207,6 +223,25 @@ def _alive_counts(F: np.ndarray, K: int, first: int, extra: np.ndarray) -> np.nd
 def _demo_log_modes(z, r0, r1, F, d, K, alpha, kappa) -> float:
     active = np.flatnonzero(F[d, :K])
     return kernels.log_modes_collapsed(z[r0:r1], active, K, alpha, kappa)
+
+
+@_jit
+def _current_log_modes(cache, z, offsets, F, d, K, alpha, kappa) -> float:
+    """:func:`_demo_log_modes` of demo ``d`` in the current state, kept in ``cache[d]`` (NaN:
+    not computed since the demo last changed). It does not depend on ``K``."""
+    if np.isnan(cache[d]):
+        cache[d] = _demo_log_modes(z, offsets[d], offsets[d + 1], F, d, K, alpha, kappa)
+    return cache[d]
+
+
+@_jit
+def _skill_marginal(cache, stats, k, marginal) -> float:
+    """:func:`kernels.log_marginal` of skill ``k``'s statistics, kept in ``cache[k]`` (NaN:
+    not computed since the skill last changed)."""
+    if np.isnan(cache[k]):
+        Sxx, Syx, Syy, ns = stats
+        cache[k] = kernels.log_marginal(Sxx[k], Syx[k], Syy[k], ns[k], *marginal)
+    return cache[k]
 
 
 @_jit
@@ -277,12 +312,18 @@ def split_merge_trials(
         if F[:, k].any():
             live += 1
     accepted = 0
+    # terms of the current state, computed when first needed and kept until an accepted
+    # trial changes them: each demo's log p(z | F), each skill's log marginal, the IBP term
+    modes_now = np.full(N, np.nan)
+    marginal_now = np.full(F.shape[1], np.nan)
+    log_ibp_old = np.nan
     for t in range(r.accept.shape[0]):
         r1, r2 = r.anchors[t, 0], r.anchors[t, 1]
         k1, k2 = z[r1], z[r2]
         if k1 < n_known or k2 < n_known:
             continue
-        log_ibp_old = log_ibp_counts(_alive_counts(F, K, n_known, none), N, gamma, c)
+        if np.isnan(log_ibp_old):
+            log_ibp_old = log_ibp_counts(_alive_counts(F, K, n_known, none), N, gamma, c)
         log_u = math.log(r.accept[t])
         if k1 == k2:
             if max_skills >= 0 and live >= max_skills:
@@ -291,7 +332,7 @@ def split_merge_trials(
             f = frames[k]
             order = _order(F, k, k, r.keys[t])
             steps, starts, fixed, _, counts = _steps_of(z, offsets, order, k, k, r1, r2)
-            labels, log_q, Sxx2, Syx2, Syy2, n2, log_marg = kernels.sequential_allocation(
+            labels, log_q, _, log_marg = kernels.allocate_split(
                 Ys[f], Xs[f], steps, starts, fixed, np.full(steps.shape[0], -1, dtype=np.int64),
                 r.allocation[t, : steps.shape[0]], alpha, kappa, *allocation,
             )  # fmt: skip
@@ -320,15 +361,21 @@ def split_merge_trials(
                 - log_ibp_old
                 + log_marg[0]
                 + log_marg[1]
-                - kernels.log_marginal(Sxx[k], Syx[k], Syy[k], ns[k], *marginal)
+                - _skill_marginal(marginal_now, stats, k, marginal)
                 - log_F  # the new skill's frame prior
             )
             for d in order:
                 r0_, r1_ = offsets[d], offsets[d + 1]
                 log_pi += _demo_log_modes(new_z, r0_, r1_, new_F, d, K + 1, alpha, kappa)
-                log_pi -= _demo_log_modes(z, r0_, r1_, F, d, K, alpha, kappa)
+                log_pi -= _current_log_modes(modes_now, z, offsets, F, d, K, alpha, kappa)
             if not log_u < log_pi - log_q:
                 continue
+            for d in order:
+                modes_now[d] = np.nan
+            marginal_now[k] = np.nan
+            log_ibp_old = np.nan
+            # the new skills' statistics, summed as sequential_allocation does: accepted only
+            Sxx2, Syx2, Syy2, n2 = kernels.allocation_stats(Ys[f], Xs[f], steps, fixed, labels)
             F[:, :] = new_F
             z[:] = new_z
             Sxx[k], Syx[k], Syy[k], ns[k] = Sxx2[0], Syx2[0], Syy2[0], n2[0]
@@ -381,23 +428,28 @@ def split_merge_trials(
                 log_ibp_counts(_alive_counts(merged_F, K, n_known, none), N, gamma, c)
                 - log_ibp_old
                 + kernels.log_marginal(*m_stats, *marginal)
-                - kernels.log_marginal(Sxx[ka], Syx[ka], Syy[ka], ns[ka], *marginal)
-                - kernels.log_marginal(Sxx[kb], Syx[kb], Syy[kb], ns[kb], *marginal)
+                - _skill_marginal(marginal_now, stats, ka, marginal)
+                - _skill_marginal(marginal_now, stats, kb, marginal)
                 + log_F  # one frame prior fewer
             )
             for d in order:
                 r0_, r1_ = offsets[d], offsets[d + 1]
                 log_pi += _demo_log_modes(merged_z, r0_, r1_, merged_F, d, K, alpha, kappa)
-                log_pi -= _demo_log_modes(z, r0_, r1_, F, d, K, alpha, kappa)
+                log_pi -= _current_log_modes(modes_now, z, offsets, F, d, K, alpha, kappa)
             # log q <= 0: decide against the uniform first, skip the allocation if it cannot win
             if log_pi + log_q < log_u:
                 continue
-            _, log_alloc, _, _, _, _, _ = kernels.sequential_allocation(
+            _, log_alloc, _, _ = kernels.allocate_split(
                 Ys[f], Xs[f], steps, starts, fixed, given, np.zeros(steps.shape[0]), alpha, kappa,
                 *allocation,
             )  # fmt: skip
             if log_pi + log_q + log_alloc < log_u:
                 continue
+            for d in order:
+                modes_now[d] = np.nan
+            marginal_now[ka] = np.nan
+            marginal_now[kb] = np.nan
+            log_ibp_old = np.nan
             F[:, :] = merged_F
             z[:] = merged_z
             Sxx[ka], Syx[ka], Syy[ka], ns[ka] = m_stats

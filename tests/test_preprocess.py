@@ -14,6 +14,8 @@ from demoskill.preprocess import (
     DifferenceNormalizer,
     cartesian_from_joints,
     continuous_quaternions,
+    decide_preprocessing,
+    preprocess_auto,
     preprocess_paper,
     remove_pauses,
     resample,
@@ -270,6 +272,52 @@ def test_preprocess_paper_pipeline():
     yaw_error = np.mod(yaw - 0.5 * np.sin(out.times) + np.pi, 2 * np.pi) - np.pi
     assert np.max(np.abs(yaw_error)) < 2e-3
     assert set(np.unique(out.channel("gripper")).tolist()) <= {0.0, 0.5, 1.0}
+
+
+def _pose_recording(rate: float, rng: np.random.Generator) -> Demonstration:
+    """A noisy pose recording of 12 s at ``rate`` Hz (the same motion at every rate)."""
+    times = np.arange(0.0, 12.0 + 1e-9, 1.0 / rate)
+    noise = np.random.default_rng(5).normal(scale=1e-3, size=(12001, 3))  # on a 1 kHz grid
+    rows = np.round(times * 1000).astype(int)
+    xyz = np.column_stack([np.cos(times), np.sin(2 * times), 0.1 * times]) + noise[rows]
+    values = np.column_stack([xyz, _z_quaternion(0.3 * np.sin(times)), times > 6])
+    return Demonstration(times, values, CARTESIAN_CHANNELS, name=f"{rate:g} Hz")
+
+
+def test_auto_preprocessing_gives_the_same_rows_at_10_30_and_100_hz(rng):
+    """The rule of decide_preprocessing: one motion recorded at 10, 30 or 100 Hz reaches the
+    sampler as the same rows (the 10 Hz grid is part of the others; every rate is smoothed)."""
+    ready = {rate: preprocess_auto([_pose_recording(rate, rng)])[0] for rate in (10, 30, 100)}
+    reference = ready[10]
+    assert reference.rate == pytest.approx(10.0) and reference.n_steps == 121
+    for rate in (30, 100):
+        np.testing.assert_allclose(ready[rate].times, reference.times, atol=1e-9)
+        np.testing.assert_allclose(ready[rate].values, reference.values, atol=1e-9)
+    raw = _pose_recording(10, rng)
+    assert np.abs(reference.values[:, :3] - raw.values[:, :3]).max() > 1e-4  # smoothed
+    np.testing.assert_array_equal(reference.channel("gripper"), raw.channel("gripper"))
+
+
+def test_auto_preprocessing_smooths_a_slow_recording_at_its_own_rate():
+    """At or below 15 Hz the rate is kept and the 0.5 s Savitzky-Golay filter (quadratic)
+    applied: a quadratic motion is returned unchanged, a kink is rounded."""
+    times = np.arange(0.0, 6.0 + 1e-9, 1 / 12)
+    quadratic = np.column_stack([times**2, 1 - times, 3 * times**2 - times])
+    kink = np.abs(times - 3.0)
+    demos = [
+        Demonstration(times, quadratic, ("a", "b", "c"), name="quadratic"),
+        Demonstration(times, np.column_stack([kink, kink, kink]), ("a", "b", "c"), name="kink"),
+    ]
+    decision = decide_preprocessing(demos)
+    assert not decision["resample"] and decision["rate_hz"] == pytest.approx(12.0)
+    assert "kept at that rate and smoothed" in decision["reason"]
+    same, rounded = preprocess_auto(demos)
+    np.testing.assert_array_equal(same.times, times)
+    np.testing.assert_allclose(same.values, quadratic, atol=1e-9)
+    # 6 samples rounded down to 5; the quadratic 5-point weights (-3, 12, 17, 12, -3) / 35 on
+    # |t - 3| at the corner give (-3 (2h) + 12 h + 12 h - 3 (2h)) / 35 = 12 h / 35, h = 1/12 s
+    at = np.argmin(np.abs(times - 3.0))
+    np.testing.assert_allclose(rounded.values[at], 1 / 35, atol=1e-12)
 
 
 # -- pauses ----------------------------------------------------------------------------------

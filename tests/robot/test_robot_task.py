@@ -18,6 +18,7 @@ from robotfiles import UR5, robot_file
 import demoskill
 from demoskill.demo import Demonstration
 from demoskill.io import save_demonstration
+from demoskill.preprocess import preprocess_auto
 from synthetic_tasks import pick_place_task, random_scene
 
 
@@ -62,7 +63,8 @@ def test_learn_with_a_robot_turns_joints_into_poses(ur5_task) -> None:
     task = demoskill.learn(joint_demos, segmentation=seg, robot=robot)
     assert task.channels == demoskill.CARTESIAN_CHANNELS
     assert "tool0" in task.decisions["robot"]
-    for learned, original in zip(task.demos, demos, strict=True):
+    # the poses the joints were solved from, preprocessed as learn does (smoothed at 10 Hz)
+    for learned, original in zip(task.demos, preprocess_auto(demos), strict=True):
         np.testing.assert_allclose(learned.values[:, :3], original.values[:, :3], atol=1e-4)
         assert learned.joint_names == robot.joint_names
     assert task.settings["robot"]["ee"] == "tool0"
@@ -102,7 +104,7 @@ def test_cli_learns_joint_files_as_end_effector_poses(ur5_task, tmp_path) -> Non
     task = demoskill.SkillLibrary.load(tmp_path / "lib").last_task()
     assert task.channels == demoskill.CARTESIAN_CHANNELS
     assert "tool0" in task.decisions["robot"] and task.settings["robot"]["ee"] == "tool0"
-    for learned, original in zip(task.demos, demos, strict=True):
+    for learned, original in zip(task.demos, preprocess_auto(demos), strict=True):
         np.testing.assert_allclose(learned.values[:, :3], original.values[:, :3], atol=1e-4)
 
 

@@ -60,6 +60,19 @@ def test_given_library_has_one_skill_per_step_name():
                                                         (2, "home")]  # fmt: skip
     assert [s.n_segments for s in library.skills] == [2, 2, 2]
     assert expected_skills(library, LIBRARY_STEPS) == {0: [0], 1: [1], 2: [2]}
+    assert library.order == 1
+
+
+def test_given_library_takes_the_segmenters_ar_order():
+    """A second-order segmenter needs second-order library skills: VAR(2) statistics (the
+    regressors are the two previous rows)."""
+    demo = _demo()
+    library = given_library(demo, order=2)
+    assert library.order == 2
+    D = demo.n_dims
+    stats = library.known_feature_stats()
+    assert stats.Sxx.shape == (3, 2 * D, 2 * D) and stats.Syx.shape == (3, D, 2 * D)
+    assert stats.n.sum() == demo.n_steps - 2  # every step but the first two
 
 
 def test_score_segments_by_majority_overlap():

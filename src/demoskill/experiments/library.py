@@ -99,7 +99,9 @@ def step_labels(
 
 
 def given_library(
-    demo: Demonstration, steps: Sequence[tuple[str, Sequence[str]]] = LIBRARY_STEPS
+    demo: Demonstration,
+    steps: Sequence[tuple[str, Sequence[str]]] = LIBRARY_STEPS,
+    order: int = 1,
 ) -> SkillLibrary:
     """A library from one pre-segmented demonstration, through the public path: the task
     ``demoskill.learn([demo], segmentation=...)`` learns with the labels of the true phases
@@ -107,12 +109,15 @@ def given_library(
 
     ``demo`` is at the rate learn segments at (a recording preprocessed as learn preprocesses
     it), so that the labels are one per row. Skill ``k`` of the library is the ``k``-th
-    distinct step name, named after it.
+    distinct step name, named after it. ``order`` is the AR order of the library's skills (that
+    of the segmenter the library will be used with).
     """
     import demoskill
 
     names = _names(steps)
-    seg = Segmentation.from_labels([step_labels(demo, steps)], names=[demo.name])
+    seg = Segmentation.from_labels(
+        [step_labels(demo, steps)], names=[demo.name], settings={"order": int(order)}
+    )
     task = demoskill.learn([demo], segmentation=seg, name="given")
     library = SkillLibrary()
     stored = library.add(task)
@@ -262,7 +267,11 @@ class LibraryExperiment:
                 first = demonstrate(task, task.demonstration_configurations()[:1])[0]
                 # labels per row of the demonstration as learn segments it (10 Hz)
                 steps = GROUPINGS[self.grouping]
-                libraries["given"] = (given_library(preprocess_paper(first)[0], steps), steps)
+                order = make_segmenter(self.segmenter).order  # the skills' AR order
+                libraries["given"] = (
+                    given_library(preprocess_paper(first)[0], steps, order),
+                    steps,
+                )
         if "learned" in self.variants:
             with run.stage("library learned", "(Experiment 1's task)"):
                 library = self.experiment1_library(task, exp1_seed)

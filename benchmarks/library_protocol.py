@@ -52,7 +52,10 @@ def main() -> None:
     args = parser.parse_args()
     from demoskill.experiments.runner import make_segmenter
 
-    segmenter = make_segmenter(args.segmenter).set_params(**json.loads(args.model))
+    overrides = json.loads(args.model)
+    segmenter = (
+        make_segmenter(args.segmenter).set_params(**overrides) if overrides else args.segmenter
+    )
     if args.arrangement == "any":
         _patch_arrangement()
     from demoskill.experiments.library import run_library_experiment

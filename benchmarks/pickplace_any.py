@@ -31,26 +31,32 @@ from pathlib import Path
 
 def run(seed: int, args: argparse.Namespace) -> dict:
     from demoskill.experiments.pickplace import run_pick_place
-    from demoskill.experiments.runner import make_segmenter
 
-    segmenter = make_segmenter(args.segmenter).set_params(**json.loads(args.model))
     return run_pick_place(
         args.out / f"seed{seed}", n_random=args.random, seed=seed, chains=args.chains,
         iters=args.iters, jobs=args.jobs, progress=False, video=False, demos=args.demos,
-        segmenter=segmenter,
+        segmenter=_segmenter(args),
     )  # fmt: skip
+
+
+def _segmenter(args: argparse.Namespace):
+    """The ``--segmenter`` preset's name, or with ``--model`` a configured copy of it."""
+    from demoskill.experiments.runner import make_segmenter
+
+    overrides = json.loads(args.model)
+    return make_segmenter(args.segmenter).set_params(**overrides) if overrides else args.segmenter
 
 
 def learn_only(seed: int, args: argparse.Namespace) -> dict:
     """The experiment's demonstrate and learn stages alone, scored as the experiment does."""
     from demoskill.experiments.pickplace import PickPlaceExperiment
     from demoskill.experiments.protocol import learned_summary
-    from demoskill.experiments.runner import demonstrate, make_segmenter
+    from demoskill.experiments.runner import demonstrate
 
-    segmenter = make_segmenter(args.segmenter).set_params(**json.loads(args.model))
     experiment = PickPlaceExperiment(
         args.out / f"seed{seed}", seed=seed, chains=args.chains, iters=args.iters,
-        jobs=args.jobs, progress=False, video=False, demos=args.demos, segmenter=segmenter,
+        jobs=args.jobs, progress=False, video=False, demos=args.demos,
+        segmenter=_segmenter(args),
     )  # fmt: skip
     experiment.check()
     task = experiment.sim_task()
@@ -58,9 +64,9 @@ def learn_only(seed: int, args: argparse.Namespace) -> dict:
     demos, _ = demonstrate(task, experiment.demonstration_configurations(task, seeds), args.jobs)
     summary = learned_summary(experiment.learn(demos, seeds, bars=False))
     speeds = [d.metadata["config"]["speed"] for d in demos]
-    same = [i for i, v in enumerate(speeds) if v == speeds[0]]
+    same = [i for i, v in enumerate(speeds) if v == 1.0]
     summary["phases_shared_at_speed_1"] = sum(
-        len({p["skills"][i] for i in same}) == 1 and None not in p["skills"]
+        len(skills := {p["skills"][i] for i in same}) == 1 and None not in skills
         for p in summary["phase_skills"].values()
     )
     return summary

@@ -298,6 +298,19 @@ def test_auto_preprocessing_gives_the_same_rows_at_10_30_and_100_hz(rng):
     np.testing.assert_array_equal(reference.channel("gripper"), raw.channel("gripper"))
 
 
+def test_auto_preprocessing_decides_per_recording(rng):
+    """A set of 10 Hz and 100 Hz recordings of one motion: the 100 Hz one is resampled, the
+    10 Hz ones kept, and all reach the sampler as the same rows."""
+    demos = [_pose_recording(10, rng), _pose_recording(100, rng), _pose_recording(10, rng)]
+    decision = decide_preprocessing(demos)
+    assert decision["resample"] == [False, True, False]
+    assert decision["rate_hz"] == pytest.approx([10.0, 10.0, 10.0])
+    assert "1 of 3 recordings above 15 Hz (100-100 Hz) resampled" in decision["reason"]
+    a, b, c = preprocess_auto(demos)
+    np.testing.assert_allclose(b.values, a.values, atol=1e-9)
+    np.testing.assert_array_equal(c.values, a.values)
+
+
 def test_auto_preprocessing_smooths_a_slow_recording_at_its_own_rate():
     """At or below 15 Hz the rate is kept and the 0.5 s Savitzky-Golay filter (quadratic)
     applied: a quadratic motion is returned unchanged, a kink is rounded."""
@@ -309,7 +322,8 @@ def test_auto_preprocessing_smooths_a_slow_recording_at_its_own_rate():
         Demonstration(times, np.column_stack([kink, kink, kink]), ("a", "b", "c"), name="kink"),
     ]
     decision = decide_preprocessing(demos)
-    assert not decision["resample"] and decision["rate_hz"] == pytest.approx(12.0)
+    assert decision["resample"] == [False, False]
+    assert decision["rate_hz"] == pytest.approx([12.0, 12.0])
     assert "kept at that rate and smoothed" in decision["reason"]
     same, rounded = preprocess_auto(demos)
     np.testing.assert_array_equal(same.times, times)

@@ -561,41 +561,55 @@ RESAMPLE_ABOVE = 1.5 * PAPER_RATE
 
 
 def decide_preprocessing(demos: Sequence[Demonstration]) -> dict[str, Any]:
-    """How ``demoskill.learn(preprocess="auto")`` prepares ``demos``, decided from their rate.
+    """How ``demoskill.learn(preprocess="auto")`` prepares ``demos``, decided per recording
+    from its rate.
 
     An AR skill is a relation between consecutive rows, so its dynamics change with the rate a
     recording was made at and with how smooth it is. Every recording is therefore given the
-    same treatment in time units: recordings faster than :data:`RESAMPLE_ABOVE` are resampled
-    to the paper's 10 Hz, slower ones keep their rate, and all of them are smoothed with the
-    same :data:`DEFAULT_SMOOTHING_WINDOW` (seconds). A recording made at 10 Hz and the same
-    motion recorded at 100 Hz then reach the sampler as the same rows (the 10 Hz grid is part
-    of the 100 Hz one); before, only the faster one was smoothed, and the two segmented
-    differently (``docs/segmentation.md``, "Rate and units").
+    same treatment in time units: a recording faster than :data:`RESAMPLE_ABOVE` is resampled
+    to the paper's 10 Hz, a slower one keeps its rate (resampling it up would invent rows), and
+    all are smoothed with the same :data:`DEFAULT_SMOOTHING_WINDOW` (seconds). A motion recorded
+    at 10 Hz and the same motion recorded at 100 Hz then reach the sampler as the same rows (the
+    10 Hz grid is part of the 100 Hz one); before, only the faster one was smoothed, and the two
+    segmented differently (``docs/segmentation.md``, "Rate and units"). The window is a whole,
+    odd number of samples (:func:`smooth`): 5 at 10 Hz, also 5 at 12 Hz (0.42 s), and at 3 or
+    fewer below 10 Hz the quadratic filter leaves the recording as it is.
 
     Returns
     -------
     dict
-        ``{"resample": bool, "recorded_rate_hz": median rate, "rate_hz": rate segmented at,
+        ``{"resample": [bool per demo], "rates_hz": [recorded rate per demo],
+        "recorded_rate_hz": their median, "rate_hz": [rate segmented at per demo],
         "window_s": smoothing window, "reason": str}``.
     """
-    rates = [d.rate for d in demos if d.n_steps > 1]
-    rate = float(np.median(rates)) if rates else PAPER_RATE
-    resample = rate > RESAMPLE_ABOVE
+    rates = [float(d.rate) if d.n_steps > 1 else PAPER_RATE for d in demos]
+    resample = [r > RESAMPLE_ABOVE for r in rates]
     window = DEFAULT_SMOOTHING_WINDOW
-    if resample:
+    median = float(np.median(rates)) if rates else PAPER_RATE
+    fast = [r for r, f in zip(rates, resample, strict=True) if f]
+    slow = [r for r, f in zip(rates, resample, strict=True) if not f]
+    smoothed = f"smoothed ({window:g} s window)"
+    if not slow:
         reason = (
-            f"recorded at {rate:.4g} Hz (median), above {RESAMPLE_ABOVE:g} Hz: resampled to "
-            f"{PAPER_RATE:g} Hz and smoothed ({window:g} s window)"
+            f"recorded at {median:.4g} Hz (median), above {RESAMPLE_ABOVE:g} Hz: resampled to "
+            f"{PAPER_RATE:g} Hz and {smoothed}"
+        )
+    elif not fast:
+        reason = (
+            f"recorded at {median:.4g} Hz (median), at most {RESAMPLE_ABOVE:g} Hz: kept at that "
+            f"rate and {smoothed}, as at every rate"
         )
     else:
         reason = (
-            f"recorded at {rate:.4g} Hz (median), at most {RESAMPLE_ABOVE:g} Hz: kept at that "
-            f"rate and smoothed ({window:g} s window, as at every rate)"
+            f"{len(fast)} of {len(rates)} recordings above {RESAMPLE_ABOVE:g} Hz "
+            f"({min(fast):.4g}-{max(fast):.4g} Hz) resampled to {PAPER_RATE:g} Hz, {len(slow)} "
+            f"kept at their rate ({min(slow):.4g}-{max(slow):.4g} Hz); all {smoothed}"
         )
     return {
-        "resample": bool(resample),
-        "recorded_rate_hz": rate,
-        "rate_hz": PAPER_RATE if resample else rate,
+        "resample": resample,
+        "rates_hz": rates,
+        "recorded_rate_hz": median,
+        "rate_hz": [PAPER_RATE if f else r for r, f in zip(rates, resample, strict=True)],
         "window_s": window,
         "reason": reason,
     }
@@ -605,13 +619,18 @@ def preprocess_auto(
     demos: Sequence[Demonstration], decision: dict[str, Any] | None = None
 ) -> list[Demonstration]:
     """The preprocessing :func:`decide_preprocessing` decides (``decision``, default: decided
-    from ``demos``): :func:`preprocess_paper` at 10 Hz for fast recordings, the same
-    smoothing at the recorded rate for the others. Returns a new list."""
+    from ``demos``): each recording faster than :data:`RESAMPLE_ABOVE` through
+    :func:`preprocess_paper` at 10 Hz, each other one smoothed the same way at its own rate.
+    Returns a new list."""
     decision = decide_preprocessing(demos) if decision is None else decision
     window = float(decision["window_s"])
-    if decision["resample"]:
-        return preprocess_paper(demos, float(decision["rate_hz"]), window)
-    return [continuous_quaternions(smooth(continuous_quaternions(d), window)) for d in demos]
+    out = []
+    for demo, resample in zip(demos, decision["resample"], strict=True):
+        if resample:
+            out.append(preprocess_paper([demo], PAPER_RATE, window)[0])
+        else:
+            out.append(continuous_quaternions(smooth(continuous_quaternions(demo), window)))
+    return out
 
 
 # -- forward kinematics ----------------------------------------------------------------------

@@ -3,7 +3,7 @@
 :func:`learn` turns a few continuous demonstrations into a :class:`Task`:
 
 1. *preprocess*, decided from the data (:func:`~demoskill.preprocess.decide_preprocessing`):
-   recordings faster than the paper's 10 Hz are resampled to it, and every recording is
+   recordings faster than 15 Hz are resampled to the paper's 10 Hz, and every recording is
    smoothed with the same window in seconds, so the rate a motion was recorded at does not
    change what the sampler sees;
 2. *segment* all demonstrations jointly with the BP-AR-HMM

@@ -105,6 +105,29 @@ def test_bounded_pass_stops_only_when_it_cannot_reach_the_threshold(
     assert stopped > 0 and finished > 0
 
 
+@pytest.mark.parametrize("gaps", [[460.0] * 4, [573.5, 171.63], [300.0, 300.0, 100.0]])
+def test_scaled_pass_keeps_steps_far_below_the_row_maximum(gaps) -> None:
+    """Rows where the demo's skill lies 100-600 nats below another skill's density (its
+    scaled likelihood between 1e-250 and 1e-280): the running product of normalisers must
+    not drop into denormals. Reference: the log-space recursion; and a bounded pass with a
+    threshold just below the true value must finish, not stop."""
+    T = len(gaps)
+    log_lik = np.zeros((T, 2))
+    log_lik[:, 0] = -np.asarray(gaps)  # skill 0 owned, skill 1 (the row maximum) not
+    eta = np.ones((3, 3))
+    active = np.array([0])
+    lik, shift = forward.scaled_likelihoods(log_lik)
+    exact = forward.forward_log_likelihood(log_lik, eta, active)
+    assert exact == pytest.approx(-sum(gaps), abs=1e-9)
+    value = forward.forward_scaled(lik, shift, log_lik, eta, active, _no_messages())
+    assert value == pytest.approx(exact, abs=1e-9)
+    P = forward.transition_matrix(eta, active)
+    bound = log_lik[:, active].max(axis=1)
+    finished = forward.scaled_pass(lik, shift, log_lik, P, active, _no_messages(), bound,
+                                   exact - 1e-6)  # fmt: skip
+    assert finished == pytest.approx(exact, abs=1e-9)
+
+
 def test_flip_bounds_are_the_largest_owned_density(rng: np.random.Generator) -> None:
     log_lik = rng.standard_normal((50, 6))
     log_lik[:, 4] = log_lik[:, 1]  # ties

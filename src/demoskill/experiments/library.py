@@ -108,9 +108,9 @@ def given_library(
     (the paper's "pre-segmented demonstration"), added to an empty library.
 
     ``demo`` is at the rate learn segments at (a recording preprocessed as learn preprocesses
-    it), so that the labels are one per row. Skill ``k`` of the library is the ``k``-th
-    distinct step name, named after it. ``order`` is the AR order of the library's skills (that
-    of the segmenter the library will be used with).
+    it), so that the labels are one per row; it is not preprocessed again. Skill ``k`` of the
+    library is the ``k``-th distinct step name, named after it. ``order`` is the AR order of
+    the library's skills (that of the segmenter the library will be used with).
     """
     import demoskill
 
@@ -118,7 +118,7 @@ def given_library(
     seg = Segmentation.from_labels(
         [step_labels(demo, steps)], names=[demo.name], settings={"order": int(order)}
     )
-    task = demoskill.learn([demo], segmentation=seg, name="given")
+    task = demoskill.learn([demo], segmentation=seg, name="given", preprocess="none")
     library = SkillLibrary()
     stored = library.add(task)
     for skill, library_id in stored.skill_map.items():

@@ -273,18 +273,24 @@ def make_segmenter(segmenter: Any) -> Any:
 
     check_segmenter(segmenter)
     if isinstance(segmenter, BPARHMM):
-        return BPARHMM(**segmenter.get_params())
+        return type(segmenter)(**segmenter.get_params())
     if segmenter == "paper":
         return BPARHMM.paper()
     return BPARHMM.framed() if segmenter == "framed" else BPARHMM()
 
 
 def check_segmenter(segmenter: Any) -> None:
-    """``segmenter`` must be a name of :data:`SEGMENTERS` or a ``BPARHMM``
-    (:class:`SimulationError` otherwise)."""
+    """``segmenter`` must be a name of :data:`SEGMENTERS` or a ``BPARHMM`` whose settings
+    are valid (:class:`SimulationError` otherwise, before any work)."""
+    from demoskill.exceptions import DemoskillError
     from demoskill.segment.estimator import BPARHMM
 
-    if not isinstance(segmenter, BPARHMM):
+    if isinstance(segmenter, BPARHMM):
+        try:
+            segmenter.check_settings()
+        except DemoskillError as exc:
+            raise SimulationError(f"segmenter: {exc}") from None
+    else:
         if not isinstance(segmenter, str):
             raise SimulationError(
                 f"segmenter must be one of {', '.join(SEGMENTERS)} or a BPARHMM; got "
@@ -330,12 +336,18 @@ class ExperimentRun:
 
     @property
     def command(self) -> str:
-        """The command line that repeats the run."""
+        """The command line that repeats the run (a segmenter configured in Python has no
+        command-line form: it is left out and said so; its settings are in the report)."""
+        custom = self.settings.get("segmenter") == "custom"
         options = " ".join(
             f"--{k.replace('n_random', 'random').replace('_', '-')} {v}"
             for k, v in self.settings.items()
+            if not (custom and k == "segmenter")
         )
-        return f"demoskill experiment {self.name} --out DIR {options}"
+        command = f"demoskill experiment {self.name} --out DIR {options}"
+        return command + (
+            " (with a BPARHMM configured in Python as the segmenter)" if custom else ""
+        )
 
     def save_demos(self, demos: Sequence[Any], folder: str = "demos") -> None:
         """The raw recordings, ``<folder>/<name>.npz`` (with scenes and true phases)."""

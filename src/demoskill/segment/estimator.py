@@ -412,6 +412,25 @@ class BPARHMM:
         """:meth:`fit` and return ``segmentation_``."""
         return self.fit(demos).segmentation_
 
+    def check_settings(self) -> None:
+        """Refuse bad settings before any data is seen: the estimator's own and the
+        sampler's (:meth:`SamplerSettings.validate`, with a stand-in prior of the AR order).
+
+        Raises
+        ------
+        DemoskillError
+            Naming the first bad setting.
+        """
+        self._check_settings()
+        order = self.order
+        if isinstance(order, bool) or not isinstance(order, int | np.integer) or order < 1:
+            raise DemoskillError(f"order must be a positive integer; got {order!r}")
+        prior = self.prior
+        if prior is None:
+            lags = int(order)
+            prior = MNIWPrior(np.zeros((1, lags)), np.eye(lags), 3.0, np.eye(1))
+        self._settings(prior).validate()
+
     def _check_settings(self) -> None:
         if self.equalize_speed not in (True, False, "auto"):
             raise DemoskillError(

@@ -41,6 +41,9 @@ _jit = numba.njit(cache=True, nogil=True)
 _UNDERFLOW = 1e-280
 #: The running product of normalisers is folded into the log sum below this.
 _FOLD = 1e-250
+#: The smallest normal double: a running product (>= _FOLD) times a step's normaliser (>
+#: _UNDERFLOW) can fall below it, and is then folded as two logarithms instead.
+_NORMAL_MIN = 2.2250738585072014e-308
 #: A bounded pass stops only when its bound misses the threshold by this much per unit of
 #: ``|bound| + T`` (far above the rounding of the sums, so a stop never changes a decision).
 _BOUND_SLACK = 1e-8
@@ -255,10 +258,15 @@ def scaled_pass(
             post[b] = pred[b] * lik[t, active[b]]
             total += post[b]
         if total > _UNDERFLOW:
-            product *= total
-            if product < _FOLD:
-                log_sum += math.log(product)
+            folded = product * total
+            if folded < _FOLD:
+                if folded < _NORMAL_MIN:  # both tiny: the product would lose its digits
+                    log_sum += math.log(product) + math.log(total)
+                else:
+                    log_sum += math.log(folded)
                 product = 1.0
+            else:
+                product = folded
         else:  # the demo's skills all underflow against the row maximum: own shift
             m = log_lik[t, active[0]]
             for a in range(1, Ka):

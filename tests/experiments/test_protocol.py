@@ -55,6 +55,11 @@ def test_a_configured_segmenter_is_copied_and_recorded_as_custom(tmp_path):
     experiment = PickPlaceExperiment(tmp_path, chains=2, iters=3, jobs=1, segmenter=given)
     experiment.check()
     assert experiment.settings()["segmenter"] == "custom"
+    command = ExperimentRun(experiment.name, tmp_path, experiment.settings(), False).command
+    assert "--segmenter" not in command  # no command-line form: said instead
+    assert command.endswith("(with a BPARHMM configured in Python as the segmenter)")
+    with pytest.raises(SimulationError, match="segmenter: kappa must be >= 0"):
+        PickPlaceExperiment(tmp_path / "bad", segmenter=BPARHMM(kappa=-1.0)).check()
 
 
 @pytest.mark.filterwarnings("ignore::demoskill.dmp.DMPWarning")  # 3 sweeps: short segments

@@ -41,8 +41,11 @@ def test_bparhmm_recovers_synthetic_skills():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [11, 12, 13])
+@pytest.mark.parametrize("seed", [11, 12, 13, 14, 15])
 def test_bparhmm_recovers_other_draws(seed):
+    """Other draws at the paper's protocol (10 x 1000; measured 0.019, 0.024, 0.040, 0.025,
+    0.030, 4 skills each; at 4 x 300 draw 13 gave 0.055)."""
     arrays, labels, _ = sample_bparhmm(5, LENGTHS, 2, 4, ownership=OWNERSHIP, seed=seed)
-    segmentation = BPARHMM(n_chains=4, n_iter=300, random_state=seed).fit_predict(arrays)
+    segmentation = BPARHMM(n_chains=10, n_iter=1000, random_state=seed).fit_predict(arrays)
     assert hamming_distance(labels, segmentation.labels) <= 0.05
+    assert segmentation.n_skills <= 5

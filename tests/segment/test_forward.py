@@ -128,6 +128,46 @@ def test_scaled_pass_keeps_steps_far_below_the_row_maximum(gaps) -> None:
     assert finished == pytest.approx(exact, abs=1e-9)
 
 
+@pytest.mark.parametrize("case", ["impossible rows", "a far better unowned skill", "large scale"])
+def test_shared_flips_match_numpy_on_hard_likelihoods(rng: np.random.Generator, case: str) -> None:
+    """The bounded flips against the log-space reference where the bound and the scaled pass
+    are most fragile: densities of -inf (a skill that cannot explain a row), an unowned skill
+    3000 nats above the others (every owned density underflows against the row maximum: the
+    redo path), log densities of scale 300 (long passes rejected by the bound), and uniforms
+    near 1 (decisions by a hair)."""
+    accepted = 0
+    for _ in range(8):
+        N, K = 4, 7
+        lengths = rng.integers(1, 150, size=N)
+        offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+        scale = 300.0 if case == "large scale" else 3.0
+        log_lik = scale * rng.standard_normal((offsets[-1], K))
+        if case == "impossible rows":
+            log_lik[rng.random(log_lik.shape) < 0.05] = -np.inf
+            log_lik[:, 0] = np.maximum(log_lik[:, 0], -50.0)  # skill 0 (kept) explains every row
+        if case == "a far better unowned skill":
+            log_lik[:, K - 1] += 3000.0
+        eta = rng.gamma(1.0, size=(N, K, K))
+        features = rng.random((N, K)) < 0.5
+        features[:, 0] = True
+        features[:, K - 1] = False
+        features[0, K - 1] = case != "a far better unowned skill"
+        order = rng.permutation(N)
+        log_u = 1e-3 * np.log(rng.random((N, K)))
+        lik, shift = forward.scaled_likelihoods(log_lik)
+        fast_f, ref_f = features.copy(), features.copy()
+        messages = np.empty((offsets[-1], K + 1))
+        with np.errstate(all="ignore"):
+            fast = forward.shared_flips(
+                lik, shift, log_lik, offsets, eta, fast_f, order, log_u, N + 0.5, 1, messages
+            )
+            ref = forward.shared_flips_numpy(log_lik, offsets, eta, ref_f, order, log_u, N + 0.5, 1)
+        np.testing.assert_array_equal(fast_f, ref_f)
+        np.testing.assert_allclose(fast, ref, rtol=1e-9, atol=1e-6)
+        accepted += int((fast_f != features).sum())
+    assert accepted > 0
+
+
 def test_flip_bounds_are_the_largest_owned_density(rng: np.random.Generator) -> None:
     log_lik = rng.standard_normal((50, 6))
     log_lik[:, 4] = log_lik[:, 1]  # ties

@@ -60,6 +60,26 @@ def test_an_array_header_claiming_more_than_its_member_is_refused(tmp_path) -> N
         load_arrays(io.BytesIO(buffer.getvalue()), limit=10**10)
 
 
+#: Source of ``peak_kb()`` for a child process: its own peak resident memory. Linux keeps
+#: ``ru_maxrss`` across fork and exec, so a child of a large test process would report the
+#: parent's peak (seen: 642 MB for a 170 MB child of a pytest worker); ``VmHWM`` belongs to the
+#: child's own address space.
+PEAK_KB = textwrap.dedent(
+    """
+    def peak_kb():
+        import resource
+        try:
+            with open("/proc/self/status") as status:
+                for line in status:
+                    if line.startswith("VmHWM:"):
+                        return int(line.split()[1])
+        except OSError:
+            pass
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    """
+)
+
+
 @pytest.mark.slow
 def test_a_3_gb_deflate_bomb_takes_no_memory_in_info(tmp_path) -> None:
     """The issue's case: 3 GB of zeros in a ~3 MB archive; ``demoskill info`` in a fresh
@@ -79,13 +99,15 @@ def test_a_3_gb_deflate_bomb_takes_no_memory_in_info(tmp_path) -> None:
             member.write(bytes(n_rows * 16 % len(chunk)))
         archive.writestr("times.npy", b"")
     assert bomb.stat().st_size < 5_000_000
-    code = textwrap.dedent(
-        f"""
-        import resource, sys
+    code = (
+        textwrap.dedent(
+            f"""
         from demoskill.cli import main
         status = main(["info", {str(bomb)!r}])
-        print(status, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
         """
+        )
+        + PEAK_KB
+        + "print(status, peak_kb())\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     status, max_rss_kb = map(int, out.stdout.split())
@@ -163,13 +185,15 @@ def test_a_2_million_row_text_file_in_a_fresh_process(tmp_path) -> None:
         row = " ".join(["0.1234567890"] * n_cols) + "\n"
         for _ in range(n_rows // 1000):
             handle.write(row * 1000)
-    code = textwrap.dedent(
-        f"""
-        import resource
+    code = (
+        textwrap.dedent(
+            f"""
         from demoskill.io import load_demonstration
         demo = load_demonstration({str(path)!r})
-        print(demo.n_steps, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
         """
+        )
+        + PEAK_KB
+        + "print(demo.n_steps, peak_kb())\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900)
     n_steps, max_rss_kb = map(int, out.stdout.split())

@@ -45,7 +45,8 @@ _FOLD = 1e-250
 #: _UNDERFLOW) can fall below it, and is then folded as two logarithms instead.
 _NORMAL_MIN = 2.2250738585072014e-308
 #: A bounded pass stops only when its bound misses the threshold by this much per unit of
-#: ``|bound| + T`` (far above the rounding of the sums, so a stop never changes a decision).
+#: ``|bound| + |threshold| + T`` (far above the rounding of the sums and of the threshold's
+#: terms, so a stop never changes a decision).
 _BOUND_SLACK = 1e-8
 #: Steps between two checks of a bounded pass (one logarithm each).
 _CHECK_EVERY = 32
@@ -221,8 +222,8 @@ def scaled_pass(
     to 1). Then :math:`\log p(y_{1:T}) \le \log p(y_{1:t}) + \sum_{s > t} b_s`: the pass
     returns ``-inf`` before its first step when :math:`\sum_s b_s` is below ``threshold``,
     and at every :data:`_CHECK_EVERY`-th step when the partial sum plus the remaining bound
-    is, both with a slack of :data:`_BOUND_SLACK` ``(|sum b| + T)``. Otherwise it returns
-    exactly what :func:`forward_scaled` does (the same operations in the same order).
+    is, both with a slack of :data:`_BOUND_SLACK` ``(|sum b| + |threshold| + T)``. Otherwise it
+    returns exactly what :func:`forward_scaled` does (the same operations in the same order).
     """
     T = lik.shape[0]
     Ka = active.shape[0]
@@ -233,7 +234,7 @@ def scaled_pass(
     if checked:
         for t in range(T):
             remaining += bound[t]
-        limit = threshold - _BOUND_SLACK * (abs(remaining) + T)
+        limit = threshold - _BOUND_SLACK * (abs(remaining) + abs(threshold) + T)
         if remaining < limit:
             return -np.inf
     prev = np.empty(Ka)

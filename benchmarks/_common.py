@@ -67,3 +67,14 @@ def environment_lines(record: dict) -> list[str]:
         f"load average {load} (1, 5, 15 min)",
         f"versions: {versions}",
     ]
+
+
+def segmenter_from_args(preset: str, model: str):
+    """The experiments' ``segmenter``: the preset's name (``--segmenter``), or with ``--model``
+    (JSON settings) a configured copy of that preset (``BPARHMM.set_params``)."""
+    import json
+
+    from demoskill.experiments.runner import make_segmenter
+
+    overrides = json.loads(model)
+    return make_segmenter(preset).set_params(**overrides) if overrides else preset

@@ -21,6 +21,8 @@ import argparse
 import json
 from pathlib import Path
 
+from _common import segmenter_from_args
+
 
 def _patch_arrangement() -> None:
     from demoskill.sim.pickplace import PickPlace
@@ -50,12 +52,7 @@ def main() -> None:
     parser.add_argument("--segmenter", default="default")
     parser.add_argument("--model", default="{}", help="JSON BPARHMM settings")
     args = parser.parse_args()
-    from demoskill.experiments.runner import make_segmenter
-
-    overrides = json.loads(args.model)
-    segmenter = (
-        make_segmenter(args.segmenter).set_params(**overrides) if overrides else args.segmenter
-    )
+    segmenter = segmenter_from_args(args.segmenter, args.model)
     if args.arrangement == "any":
         _patch_arrangement()
     from demoskill.experiments.library import run_library_experiment

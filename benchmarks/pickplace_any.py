@@ -25,8 +25,9 @@ at speed 1 (the 5th is the 1st at 1.5x speed), to tell a direction limit from a 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
+
+from _common import segmenter_from_args
 
 
 def run(seed: int, args: argparse.Namespace) -> dict:
@@ -35,16 +36,8 @@ def run(seed: int, args: argparse.Namespace) -> dict:
     return run_pick_place(
         args.out / f"seed{seed}", n_random=args.random, seed=seed, chains=args.chains,
         iters=args.iters, jobs=args.jobs, progress=False, video=False, demos=args.demos,
-        segmenter=_segmenter(args),
+        segmenter=segmenter_from_args(args.segmenter, args.model),
     )  # fmt: skip
-
-
-def _segmenter(args: argparse.Namespace):
-    """The ``--segmenter`` preset's name, or with ``--model`` a configured copy of it."""
-    from demoskill.experiments.runner import make_segmenter
-
-    overrides = json.loads(args.model)
-    return make_segmenter(args.segmenter).set_params(**overrides) if overrides else args.segmenter
 
 
 def learn_only(seed: int, args: argparse.Namespace) -> dict:
@@ -56,7 +49,7 @@ def learn_only(seed: int, args: argparse.Namespace) -> dict:
     experiment = PickPlaceExperiment(
         args.out / f"seed{seed}", seed=seed, chains=args.chains, iters=args.iters,
         jobs=args.jobs, progress=False, video=False, demos=args.demos,
-        segmenter=_segmenter(args),
+        segmenter=segmenter_from_args(args.segmenter, args.model),
     )  # fmt: skip
     experiment.check()
     task = experiment.sim_task()

@@ -20,8 +20,8 @@ the Hamming distance to the human labels (on the 10 Hz rows).
   smooth stand-in for a faster recording); the ``mm`` variant has channel 0 times 1000.
 
 Preprocessing is :func:`demoskill.learn`'s (``preprocess="auto"``,
-:func:`demoskill.preprocess.preprocess_auto`): resampled to 10 Hz when the median rate is above
-15 Hz, and smoothed (0.5 s Savitzky-Golay) at every rate;
+:func:`demoskill.preprocess.preprocess_auto`): each recording above 15 Hz resampled to 10 Hz,
+and every one smoothed (0.5 s Savitzky-Golay);
 ``equalize_speed="auto"``; every other setting the default (``--preset paper`` for Fox's).
 """
 

@@ -274,7 +274,7 @@ def test_preprocess_paper_pipeline():
     assert set(np.unique(out.channel("gripper")).tolist()) <= {0.0, 0.5, 1.0}
 
 
-def _pose_recording(rate: float, rng: np.random.Generator) -> Demonstration:
+def _pose_recording(rate: float) -> Demonstration:
     """A noisy pose recording of 12 s at ``rate`` Hz (the same motion at every rate)."""
     times = np.arange(0.0, 12.0 + 1e-9, 1.0 / rate)
     noise = np.random.default_rng(5).normal(scale=1e-3, size=(12001, 3))  # on a 1 kHz grid
@@ -284,31 +284,32 @@ def _pose_recording(rate: float, rng: np.random.Generator) -> Demonstration:
     return Demonstration(times, values, CARTESIAN_CHANNELS, name=f"{rate:g} Hz")
 
 
-def test_auto_preprocessing_gives_the_same_rows_at_10_30_and_100_hz(rng):
+def test_auto_preprocessing_gives_the_same_rows_at_10_30_and_100_hz():
     """The rule of decide_preprocessing: one motion recorded at 10, 30 or 100 Hz reaches the
     sampler as the same rows (the 10 Hz grid is part of the others; every rate is smoothed)."""
-    ready = {rate: preprocess_auto([_pose_recording(rate, rng)])[0] for rate in (10, 30, 100)}
+    ready = {rate: preprocess_auto([_pose_recording(rate)])[0] for rate in (10, 30, 100)}
     reference = ready[10]
     assert reference.rate == pytest.approx(10.0) and reference.n_steps == 121
     for rate in (30, 100):
         np.testing.assert_allclose(ready[rate].times, reference.times, atol=1e-9)
         np.testing.assert_allclose(ready[rate].values, reference.values, atol=1e-9)
-    raw = _pose_recording(10, rng)
+    raw = _pose_recording(10)
     assert np.abs(reference.values[:, :3] - raw.values[:, :3]).max() > 1e-4  # smoothed
     np.testing.assert_array_equal(reference.channel("gripper"), raw.channel("gripper"))
 
 
-def test_auto_preprocessing_decides_per_recording(rng):
-    """A set of 10 Hz and 100 Hz recordings of one motion: the 100 Hz one is resampled, the
-    10 Hz ones kept, and all reach the sampler as the same rows."""
-    demos = [_pose_recording(10, rng), _pose_recording(100, rng), _pose_recording(10, rng)]
+def test_auto_preprocessing_decides_per_recording():
+    """A set of two 10 Hz recordings and one 100 Hz recording of one motion (median rate 10
+    Hz, which a set-wide rule would keep): the 100 Hz one is resampled, the 10 Hz ones kept,
+    and all reach the sampler as the same rows."""
+    demos = [_pose_recording(10), _pose_recording(100), _pose_recording(10)]
     decision = decide_preprocessing(demos)
     assert decision["resample"] == [False, True, False]
-    assert decision["rate_hz"] == pytest.approx([10.0, 10.0, 10.0])
+    assert decision["rates_hz"] == pytest.approx([10.0, 100.0, 10.0])
     assert "1 of 3 recordings above 15 Hz (100-100 Hz) resampled" in decision["reason"]
-    a, b, c = preprocess_auto(demos)
-    np.testing.assert_allclose(b.values, a.values, atol=1e-9)
-    np.testing.assert_array_equal(c.values, a.values)
+    slow, fast, _ = preprocess_auto(demos)
+    assert fast.n_steps == slow.n_steps == 121
+    np.testing.assert_allclose(fast.values, slow.values, atol=1e-9)
 
 
 def test_auto_preprocessing_smooths_a_slow_recording_at_its_own_rate():
@@ -323,7 +324,7 @@ def test_auto_preprocessing_smooths_a_slow_recording_at_its_own_rate():
     ]
     decision = decide_preprocessing(demos)
     assert decision["resample"] == [False, False]
-    assert decision["rate_hz"] == pytest.approx([12.0, 12.0])
+    assert decision["rates_hz"] == pytest.approx([12.0, 12.0])
     assert "kept at that rate and smoothed" in decision["reason"]
     same, rounded = preprocess_auto(demos)
     np.testing.assert_array_equal(same.times, times)

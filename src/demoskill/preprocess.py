@@ -534,20 +534,23 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 # -- the paper's pipeline --------------------------------------------------------------------
 def preprocess_paper(
     demos: Sequence[Demonstration] | Demonstration,
-    rate: float = 10.0,
+    rate: float | None = 10.0,
     window: float = DEFAULT_SMOOTHING_WINDOW,
 ) -> list[Demonstration]:
     """The preprocessing of Niekum et al. (2012): resample to ``rate`` Hz, smooth, continuity.
 
     Each demonstration is made quaternion-continuous, resampled (:func:`resample`, slerp for
-    quaternions), smoothed with a Savitzky–Golay filter of ``window`` seconds
-    (:func:`smooth`, gripper untouched) and made continuous again. Returns a new list.
+    quaternions; ``rate=None`` keeps the recorded rows), smoothed with a Savitzky–Golay filter
+    of ``window`` seconds (:func:`smooth`, gripper untouched) and made continuous again.
+    Returns a new list.
     """
     if isinstance(demos, Demonstration):
         demos = [demos]
     out = []
     for demo in demos:
-        demo = resample(continuous_quaternions(demo), rate)
+        demo = continuous_quaternions(demo)
+        if rate is not None:
+            demo = resample(demo, rate)
         out.append(continuous_quaternions(smooth(demo, window)))
     return out
 
@@ -555,8 +558,8 @@ def preprocess_paper(
 #: The rate the paper segments at (Niekum et al. 2012, section IV), Hz.
 PAPER_RATE = 10.0
 
-#: Recordings whose median rate is above this (Hz) are resampled to :data:`PAPER_RATE` before
-#: segmenting; slower ones keep their rate (resampling them up would invent rows).
+#: A recording whose rate is above this (Hz) is resampled to :data:`PAPER_RATE` before
+#: segmenting; a slower one keeps its rate (resampling it up would invent rows).
 RESAMPLE_ABOVE = 1.5 * PAPER_RATE
 
 
@@ -578,9 +581,8 @@ def decide_preprocessing(demos: Sequence[Demonstration]) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``{"resample": [bool per demo], "rates_hz": [recorded rate per demo],
-        "recorded_rate_hz": their median, "rate_hz": [rate segmented at per demo],
-        "window_s": smoothing window, "reason": str}``.
+        ``{"resample": [bool per demo], "rates_hz": [recorded rate per demo], "window_s":
+        smoothing window, "reason": str}``.
     """
     rates = [float(d.rate) if d.n_steps > 1 else PAPER_RATE for d in demos]
     resample = [r > RESAMPLE_ABOVE for r in rates]
@@ -605,14 +607,7 @@ def decide_preprocessing(demos: Sequence[Demonstration]) -> dict[str, Any]:
             f"({min(fast):.4g}-{max(fast):.4g} Hz) resampled to {PAPER_RATE:g} Hz, {len(slow)} "
             f"kept at their rate ({min(slow):.4g}-{max(slow):.4g} Hz); all {smoothed}"
         )
-    return {
-        "resample": resample,
-        "rates_hz": rates,
-        "recorded_rate_hz": median,
-        "rate_hz": [PAPER_RATE if f else r for r, f in zip(rates, resample, strict=True)],
-        "window_s": window,
-        "reason": reason,
-    }
+    return {"resample": resample, "rates_hz": rates, "window_s": window, "reason": reason}
 
 
 def preprocess_auto(
@@ -624,13 +619,10 @@ def preprocess_auto(
     Returns a new list."""
     decision = decide_preprocessing(demos) if decision is None else decision
     window = float(decision["window_s"])
-    out = []
-    for demo, resample in zip(demos, decision["resample"], strict=True):
-        if resample:
-            out.append(preprocess_paper([demo], PAPER_RATE, window)[0])
-        else:
-            out.append(continuous_quaternions(smooth(continuous_quaternions(demo), window)))
-    return out
+    return [
+        preprocess_paper(demo, PAPER_RATE if resample else None, window)[0]
+        for demo, resample in zip(demos, decision["resample"], strict=True)
+    ]
 
 
 # -- forward kinematics ----------------------------------------------------------------------

@@ -168,6 +168,16 @@ def test_shared_flips_match_numpy_on_hard_likelihoods(rng: np.random.Generator, 
     assert accepted > 0
 
 
+def test_largest_log_density_is_the_row_maximum_over_the_columns(rng) -> None:
+    log_lik = rng.standard_normal((40, 6))
+    log_lik[::7, 2] = -np.inf
+    for columns in ([0], [2, 5], [1, 2, 3, 4, 5]):
+        cols = np.array(columns, dtype=np.int64)
+        np.testing.assert_array_equal(
+            forward.largest_log_density(log_lik, cols), log_lik[:, cols].max(axis=1)
+        )
+
+
 def test_flip_bounds_are_the_largest_owned_density(rng: np.random.Generator) -> None:
     log_lik = rng.standard_normal((50, 6))
     log_lik[:, 4] = log_lik[:, 1]  # ties

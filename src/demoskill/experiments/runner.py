@@ -282,7 +282,6 @@ def make_segmenter(segmenter: Any) -> Any:
 def check_segmenter(segmenter: Any) -> None:
     """``segmenter`` must be a name of :data:`SEGMENTERS` or a ``BPARHMM`` whose settings
     are valid (:class:`SimulationError` otherwise, before any work)."""
-    from demoskill.exceptions import DemoskillError
     from demoskill.segment.estimator import BPARHMM
 
     if isinstance(segmenter, BPARHMM):

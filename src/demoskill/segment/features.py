@@ -294,9 +294,9 @@ def births_and_deaths(
             alpha = np.empty((r1 - r0, Ka + 1))
             ll_new = forward.scaled_pass(
                 lik_b, shift_b, logs, forward.transition_matrix(W, both), both, alpha,
-                _largest(logs, both), math.log(r.accept[i]) + ll - rest,
+                forward.largest_log_density(logs, both), math.log(r.accept[i]) + ll - rest,
             )  # fmt: skip
-            log_a = ll_new - ll + math.log(lam / (n_u + 1)) + lp0 - log_q + math.log(0.5 / p_birth)
+            log_a = ll_new - ll + rest
             if math.log(r.accept[i]) < log_a:
                 kind[i] = 1
                 new_A[i], new_Sigma[i], new_L[i] = A_new, S_new, L_new
@@ -330,9 +330,9 @@ def births_and_deaths(
             alpha = np.empty((r1 - r0, Ka - 1))
             ll_new = forward.scaled_pass(
                 scaled, sh, rows, forward.transition_matrix(eta[i], remaining), remaining, alpha,
-                _largest(rows, remaining), math.log(r.accept[i]) + ll - rest,
+                forward.largest_log_density(rows, remaining), math.log(r.accept[i]) + ll - rest,
             )  # fmt: skip
-            log_a = ll_new - ll - math.log(lam / n_u) + log_q - lp0 + math.log(p_after / 0.5)
+            log_a = ll_new - ll + rest
             if math.log(r.accept[i]) < log_a:
                 kind[i] = 2
                 killed[i] = k
@@ -342,18 +342,6 @@ def births_and_deaths(
                 messages[r0:r1, : Ka - 1] = alpha
                 demo_ll[i] = ll_new
     return kind, killed, new_A, new_Sigma, new_L, eta_out, eta_in, eta_self, new_frame
-
-
-@_jit
-def _largest(rows: np.ndarray, columns: np.ndarray) -> np.ndarray:
-    """``(T,)``: the largest of ``rows[t, columns]`` at every step."""
-    out = np.empty(rows.shape[0])
-    for t in range(rows.shape[0]):
-        m = rows[t, columns[0]]
-        for a in range(1, columns.shape[0]):
-            m = max(m, rows[t, columns[a]])
-        out[t] = m
-    return out
 
 
 @_jit

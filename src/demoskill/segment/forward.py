@@ -292,6 +292,19 @@ def scaled_pass(
 
 
 @_jit
+def largest_log_density(log_lik: np.ndarray, columns: np.ndarray) -> np.ndarray:
+    """``(T,)``: the largest of ``log_lik[t, columns]`` at every step, the per-step bound of
+    :func:`scaled_pass` for a pass over the skills ``columns``."""
+    out = np.empty(log_lik.shape[0])
+    for t in range(log_lik.shape[0]):
+        m = log_lik[t, columns[0]]
+        for a in range(1, columns.shape[0]):
+            m = max(m, log_lik[t, columns[a]])
+        out[t] = m
+    return out
+
+
+@_jit
 def top_two(log_lik: np.ndarray, owned: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per row of ``log_lik`` (T, K): the largest entry among the ``owned`` (K,) columns, its
     column (the first of ties) and the largest among the others (``-inf`` if none)."""

@@ -220,7 +220,7 @@ def skill_log_likelihoods(state: ChainState, data: ARData) -> np.ndarray:
 
 def stats_in_frames(state: ChainState, data: ARData) -> Stats:
     """Every skill's statistics seen from every frame: arrays with a leading ``F`` axis."""
-    z = np.concatenate(state.modes).astype(np.int64)
+    z = state.all_modes()
     per_frame = [
         kernels.accumulate_stats(data.view(f).design, z, state.n_skills, data.n_dims)
         for f in range(data.n_frames)

@@ -509,9 +509,7 @@ def update_parameters(
     N = state.n_demos
     K = state.n_skills
     randoms = draw_randoms(state, settings, rng, eta, theta, flags, extra[3])
-    z = np.concatenate(state.modes) if state.modes else np.zeros(0, np.int64)
-    if z.dtype != np.int64:
-        z = z.astype(np.int64)
+    z = state.all_modes()
     eta3 = np.stack(state.eta) if N else np.zeros((0, K, K))
     values = np.array([state.gamma, state.alpha, state.kappa, state.c])
     kernel(

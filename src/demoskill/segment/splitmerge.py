@@ -143,9 +143,7 @@ def apply_split_merge(
     """The trials of ``r`` by :func:`split_merge_trials`, written back to the state."""
     N, K = state.features.shape
     F, stats, frames = _with_room(state.features, *state.stats, state.frames, r.accept.size)
-    z = np.concatenate(state.modes)
-    if z.dtype != np.int64:
-        z = z.astype(np.int64)
+    z = state.all_modes()  # the kernel's working copy
     cap = -1 if settings.max_skills is None else int(settings.max_skills)
     accepted, K_new, parent = split_merge_trials(
         data.frame_Y, data.frame_X, frames, data.offsets, z, F, stats, K, state.alpha,

@@ -91,6 +91,12 @@ class ChainState:
     def n_demos(self) -> int:
         return int(self.features.shape[0])
 
+    def all_modes(self) -> np.ndarray:
+        """Every demo's modes concatenated, ``int64`` (the kernels' type); a new array."""
+        if not self.modes:
+            return np.zeros(0, dtype=np.int64)
+        return np.concatenate(self.modes).astype(np.int64, copy=False)
+
     def active(self, i: int) -> np.ndarray:
         """Indices of the skills demo ``i`` owns."""
         return np.flatnonzero(self.features[i])
@@ -186,9 +192,7 @@ def compute_stats(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Sufficient statistics of every skill from the concatenated modes, each skill's seen
     from its own reference frame ``state.frames[k]`` (:mod:`demoskill.segment.framed`)."""
-    z = np.concatenate(state.modes)
-    if z.dtype != np.int64:
-        z = z.astype(np.int64)
+    z = state.all_modes()
     K, D = state.n_skills, data.n_dims
     if data.n_frames == 1:
         return kernels.accumulate_stats(data.design, z, K, D)

@@ -12,6 +12,12 @@ hyperparameters (gamma, alpha, kappa, c); theta and eta are integrated out:
 - eta: row j of demo i's transitions is pi_j ~ Dir(alpha + kappa e_j) over the demo's active
   skills, so the modes have the Dirichlet-multinomial probability of their transition counts;
   z_1 is uniform over the demo's active skills.
+- Minimum duration d (``TinyModel.min_duration``, 1 = the plain model): the transition out of
+  step t is *free* when the run containing t has lasted at least d steps up to and including
+  t; at a free step z_{t+1} ~ pi_{z_t}, at any other z_{t+1} = z_t. So every run of z_i but its
+  last lasts d steps or more (z of probability 0 otherwise), and p(z_i | F) is 1 / K_i times
+  the Dirichlet-multinomial of the transition counts of the *free* steps only
+  (``free_transitions``).
 - F: the two-parameter Indian buffet process with mass gamma and concentration c, truncated to
   at most ``max_skills`` features (the sampler rejects moves beyond the cap, so it targets the
   truncated posterior). Rows with no feature have probability 0 automatically: their modes
@@ -85,6 +91,7 @@ class TinyModel:
     nu0: float = 3.0
     S0: float = 1.0
     max_skills: int = 3
+    min_duration: int = 1
 
 
 def log_marginal_likelihood(y: np.ndarray, x: np.ndarray, model: TinyModel) -> float:
@@ -128,16 +135,40 @@ def log_ibp_labelled(F: np.ndarray, model: TinyModel) -> float:
     )
 
 
+def free_transitions(zi: Sequence[int], min_duration: int) -> list[tuple[int, int]] | None:
+    """The transitions (z_t, z_{t+1}) out of the free steps of one mode sequence, in order, or
+    ``None`` when a run other than the last is shorter than ``min_duration`` (probability 0).
+
+    The run length is r_1 = 1 and r_{t+1} = r_t + 1 if z_{t+1} = z_t else 1; the step out of t
+    is free when r_t >= min_duration, and a change of skill at a step that is not free is
+    impossible. With ``min_duration = 1`` every step is free.
+    """
+    values = [int(v) for v in np.asarray(zi).tolist()]
+    pairs = []
+    run = 1
+    for a, b in itertools.pairwise(values):
+        if run >= min_duration:
+            pairs.append((a, b))
+        elif b != a:
+            return None
+        run = run + 1 if b == a else 1
+    return pairs
+
+
 def log_modes_given_features(z: Sequence[np.ndarray], F: np.ndarray, model: TinyModel) -> float:
-    """log p(z | F): z_1 uniform over the active skills, Dirichlet-multinomial transitions."""
+    """log p(z | F): z_1 uniform over the active skills, Dirichlet-multinomial transitions of
+    the free steps; -inf for a z with a skill its demo does not own or a short run."""
     total = 0.0
     for i, zi in enumerate(z):
         active = np.flatnonzero(F[i])
         if not np.all(np.isin(zi, active)):
             return -math.inf
+        pairs = free_transitions(zi, model.min_duration)
+        if pairs is None:
+            return -math.inf
         n_active = active.size
         total -= math.log(n_active)
-        counts = Counter(zip(zi[:-1].tolist(), zi[1:].tolist(), strict=True))
+        counts = Counter(pairs)
         for j in active:
             row = np.array([counts.get((int(j), int(k)), 0) for k in active], float)
             prior = model.alpha + model.kappa * (active == j)
@@ -211,12 +242,21 @@ def _labelled_features(n_demos: int, max_skills: int) -> Iterator[np.ndarray]:
 
 
 def _labelled_modes(
-    F: np.ndarray, ys: Sequence[np.ndarray], allowed: Callable[[Key], bool] | None
+    F: np.ndarray,
+    ys: Sequence[np.ndarray],
+    allowed: Callable[[Key], bool] | None,
+    min_duration: int = 1,
 ) -> Iterator[tuple[list[np.ndarray], Key]]:
-    """Every labelled mode sequence z that F allows, with its canonical class (restricted to
-    the classes ``allowed`` accepts, when given)."""
+    """Every labelled mode sequence z that F allows (every run but a demo's last at least
+    ``min_duration`` steps), with its canonical class (restricted to the classes ``allowed``
+    accepts, when given)."""
     per_demo = [
-        itertools.product(np.flatnonzero(F[i]).tolist(), repeat=ys[i].size) for i in range(len(ys))
+        [
+            zi
+            for zi in itertools.product(np.flatnonzero(F[i]).tolist(), repeat=ys[i].size)
+            if free_transitions(zi, min_duration) is not None
+        ]
+        for i in range(len(ys))
     ]
     for z_tuple in itertools.product(*per_demo):
         z = [np.array(zi, dtype=np.int64) for zi in z_tuple]
@@ -245,7 +285,7 @@ def exact_posterior(
     log_weights: dict[Key, list[float]] = {}
     for F in _labelled_features(len(ys), model.max_skills):
         log_f = log_ibp_labelled(F, model)
-        for z, key in _labelled_modes(F, ys, allowed):
+        for z, key in _labelled_modes(F, ys, allowed, model.min_duration):
             lw = log_f + log_modes_given_features(z, F, model)
             lw += log_data_given_modes(ys, xs, z, model)
             log_weights.setdefault(key, []).append(lw)
@@ -319,11 +359,15 @@ class HyperIntegrals:
     gamma is integrated in closed form (the Gamma prior is conjugate to the IBP's
     gamma^K+ exp(-gamma H_N(c))), c by Gauss-Legendre quadrature in log c, and (alpha, kappa) by
     a two-dimensional Gauss-Legendre rule in (log alpha, log kappa); ``n`` nodes per axis.
+    The modes count the transitions of the free steps of ``min_duration`` only.
     """
 
-    def __init__(self, priors: HyperPriors, n_demos: int, n: int = 96) -> None:
+    def __init__(
+        self, priors: HyperPriors, n_demos: int, n: int = 96, min_duration: int = 1
+    ) -> None:
         self.priors = priors
         self.n_demos = n_demos
+        self.min_duration = min_duration
         self.c, self.log_wc, _ = _log_grid(priors.c, n)
         self.alpha, log_wa, _ = _log_grid(priors.alpha, n)
         self.kappa, log_wk, _ = _log_grid(priors.kappa, n)
@@ -374,9 +418,10 @@ class HyperIntegrals:
 
     # z with (alpha, kappa) integrated out
     def _demo_log_modes(self, zi: np.ndarray, active: np.ndarray) -> np.ndarray:
-        """log p(z_i | F_i, alpha, kappa) on the (alpha, kappa) grid."""
+        """log p(z_i | F_i, alpha, kappa) on the (alpha, kappa) grid (a valid z_i: see
+        :meth:`log_modes`)."""
         n_active = active.size
-        counts = Counter(zip(zi[:-1].tolist(), zi[1:].tolist(), strict=True))
+        counts = Counter(free_transitions(zi, self.min_duration))
         al = self.alpha[:, None]
         ka = self.kappa[None, :]
         out = np.full((al.size, ka.size), -math.log(n_active))
@@ -394,7 +439,9 @@ class HyperIntegrals:
 
     def log_modes(self, z: Sequence[np.ndarray], F: np.ndarray) -> tuple[float, dict[str, float]]:
         """log p(z | F) with alpha and kappa integrated out, and E[alpha | z, F], E[kappa | z, F]
-        (and second moments)."""
+        (and second moments); (-inf, {}) for a z with a run too short."""
+        if any(free_transitions(zi, self.min_duration) is None for zi in z):
+            return -math.inf, {}
         key = []
         for i, zi in enumerate(z):
             active = np.flatnonzero(F[i])
@@ -446,12 +493,12 @@ def exact_posterior_hyper(
         Posterior means of gamma, c, alpha, kappa and of their squares ("gamma2", ...).
     """
     ys, xs = ar1_design(arrays)
-    hyper = HyperIntegrals(priors, len(ys), n_nodes)
+    hyper = HyperIntegrals(priors, len(ys), n_nodes, model.min_duration)
     log_weights: dict[Key, list[float]] = {}
     moments: dict[Key, list[dict[str, float]]] = {}
     for F in _labelled_features(len(ys), model.max_skills):
         log_f, m_f = hyper.log_features(F)
-        for z, key in _labelled_modes(F, ys, allowed):
+        for z, key in _labelled_modes(F, ys, allowed, model.min_duration):
             log_z, m_z = hyper.log_modes(z, F)
             log_weights.setdefault(key, []).append(
                 log_f + log_z + log_data_given_modes(ys, xs, z, model)
@@ -570,8 +617,9 @@ def chain_chi_square(
 
 
 def sampler_settings(model, prior: MNIWPrior, moves, **overrides) -> SamplerSettings:
-    """The sampler run against an exact posterior: ``model``'s fixed hyperparameters and skill
-    cap, ``prior``, only ``moves``, births from the prior, one shared skill to start."""
+    """The sampler run against an exact posterior: ``model``'s fixed hyperparameters, skill
+    cap and minimum duration, ``prior``, only ``moves``, births from the prior, one shared
+    skill to start."""
     options = dict(
         prior=prior,
         order=1,
@@ -585,6 +633,8 @@ def sampler_settings(model, prior: MNIWPrior, moves, **overrides) -> SamplerSett
         split_merge_trials=2,
         init="one_shared",
     )
+    if model.min_duration != 1:
+        options["min_duration"] = model.min_duration
     options.update(overrides)
     return SamplerSettings(**options)
 

@@ -45,6 +45,16 @@ failed with probability 0.02 against the 0.9 tilt.
 A move set that cannot reach the whole support is compared with the posterior restricted to
 what it can reach from its start (e.g. modes only: F fixed; split-merge alone: no owned but
 unused skill).
+
+*Minimum duration.* With ``min_duration = 2`` the demos are longer (6 rows, 5 AR steps; 728
+classes, enumerated in ~1.5 s; the plain model's posterior puts ~0.25 on mode sequences with a
+short run): the full sweep with fixed and with sampled hyperparameters (power asserted, as
+above), three move subsets (split-merge alone, births/deaths with the data proposal in short
+windows, the moves without split-merge; power printed, ``slow`` sizes assert it) and, ``slow``,
+``min_duration = 3`` with other hyperparameters. A sampled class with a short run fails the
+classes check outright. Besides the 0.9 tilt, the full sweeps print the power against two
+likely mistakes: the transitions of every step counted (not only the free ones), and a minimum
+duration one step longer.
 """
 
 from __future__ import annotations
@@ -64,6 +74,8 @@ from _exact import (
     chain_chi_square,
     exact_posterior,
     exact_posterior_hyper,
+    free_transitions,
+    log_modes_given_features,
     sampler_settings,
 )
 from scipy import stats
@@ -140,10 +152,10 @@ def _start(data, settings, rng, wanted: Callable[[Key], bool] | None):
     raise AssertionError("the full sweep never reached the wanted starting class")
 
 
-def sample_chain(model, moves, n_sweeps, seed, wanted=None, **overrides):
+def sample_chain(model, moves, n_sweeps, seed, wanted=None, arrays=ARRAYS, **overrides):
     """Classes of (F, z) and hyperparameters (gamma, c, alpha, kappa) after each sweep past
     the burn-in, and the starting class."""
-    data = make_ar_data([a[:, None] for a in ARRAYS], 1)
+    data = make_ar_data([a[:, None] for a in arrays], 1)
     settings = _settings(model, moves, **overrides)
     rng = np.random.default_rng(seed)
     state = _start(data, settings, rng, wanted)
@@ -157,9 +169,16 @@ def sample_chain(model, moves, n_sweeps, seed, wanted=None, **overrides):
     return keys, np.array(hyper), start_key
 
 
-def check_against(keys, probs, size: Callable[[Key], int], min_power: float | None = None):
+def check_against(
+    keys,
+    probs,
+    size: Callable[[Key], int],
+    min_power: float | None = None,
+    alternatives: dict[str, dict[Key, float]] | None = None,
+):
     """The four chi-square checks and the power of the best one against the 0.9 tilt in
-    ``size``; returns that power."""
+    ``size`` (and, printed only, against each of ``alternatives``: other posteriors over the
+    classes); returns the tilt's power."""
     n = len(keys)
     checks = {
         "classes": (lambda k: k, 5.0 / n),
@@ -187,6 +206,15 @@ def check_against(keys, probs, size: Callable[[Key], int], min_power: float | No
     assert not failures, "sampler frequencies differ from the exact posterior: " + ", ".join(
         failures
     )
+    for alt_name, alt_probs in (alternatives or {}).items():
+        best = 0.0
+        for statistic, min_prob in checks.values():
+            exact = cell_probabilities(probs, statistic)
+            if len(exact) < 2:
+                continue
+            test = chain_chi_square([statistic(k) for k in keys], exact, min_prob=min_prob)
+            best = max(best, test.power(cell_probabilities(alt_probs, statistic), LEVEL))
+        print(f"power of the test against {alt_name}: >= {best:.3f}")
     power = max(powers.values())
     print(f"power of the test against the {TILT} tilt: >= {power:.3f}")
     if min_power is not None:
@@ -365,3 +393,116 @@ def test_full_sweep_other_hyperparameters():
     model = TinyModel(gamma=0.8, c=2.0, alpha=0.6, kappa=1.0)
     keys, _, _ = sample_chain(model, FULL, 20000, seed=13)
     check_against(keys, exact_posterior(ARRAYS, model), n_skills, min_power=0.99)
+
+
+# -- a minimum duration of the skills -----------------------------------------------------------
+#: Two demos of 6 rows (5 AR steps): with d = 2 a demo's runs are 5 | 2+3 3+2 4+1 | 2+2+1;
+#: the plain model's posterior of 5-step demos puts ~0.25 on z with a short run.
+ARRAYS_LONG = [
+    np.array([0.0, 1.0, -0.8, 1.5, 0.9, -1.1]),
+    np.array([0.5, 0.4, -1.2, -0.3, 0.6, 0.2]),
+]
+DURATION = TinyModel(min_duration=2)
+
+
+def has_short_run(key: Key, d: int) -> bool:
+    """A demo's z has a run shorter than d that is not its last."""
+    return any(free_transitions(m, d) is None for m in key[2])
+
+
+def duration_alternatives(
+    probs: dict[Key, float], arrays, model: TinyModel
+) -> dict[str, dict[Key, float]]:
+    """Posteriors of likely mistakes (for the printed power), beside the exact ``probs`` of
+    ``model``: every step's transition counted, not only the free ones (the plain model's
+    posterior restricted to the classes without a short run: ``probs`` reweighted by the ratio
+    of the two p(z | F)), and a minimum duration one step longer (the first free step one
+    step late)."""
+    plain = dataclasses.replace(model, min_duration=1)
+    longer = dataclasses.replace(model, min_duration=model.min_duration + 1)
+    log_ratio = {}
+    for key in probs:
+        F = np.array(key[0] + key[1], dtype=bool).T
+        z = [np.array(m, dtype=np.int64) for m in key[2]]
+        log_ratio[key] = log_modes_given_features(z, F, plain) - log_modes_given_features(
+            z, F, model
+        )
+    top = max(log_ratio.values())
+    every_step = {k: p * np.exp(log_ratio[k] - top) for k, p in probs.items()}
+    total = sum(every_step.values())
+    return {
+        "every step counted": {k: p / total for k, p in every_step.items()},
+        f"min_duration {longer.min_duration}": exact_posterior(arrays, longer),
+    }
+
+
+@pytest.fixture(scope="module")
+def duration_posterior():
+    return exact_posterior(ARRAYS_LONG, DURATION)
+
+
+def test_full_sweep_with_minimum_duration(duration_posterior):
+    keys, _, _ = sample_chain(DURATION, FULL, 8000, seed=41, arrays=ARRAYS_LONG)
+    assert not any(has_short_run(k, DURATION.min_duration) for k in keys)
+    alternatives = duration_alternatives(duration_posterior, ARRAYS_LONG, DURATION)
+    check_against(keys, duration_posterior, n_skills, MIN_POWER, alternatives)
+
+
+def test_full_sweep_with_minimum_duration_and_sampled_hyperparameters():
+    """alpha and kappa see the free transitions only (their update and the exact moments)."""
+    priors = HyperPriors()
+    probs, moments = exact_posterior_hyper(ARRAYS_LONG, DURATION, priors)
+    overrides = {
+        "sample_hyper": HYPER,
+        "gamma_prior": priors.gamma,
+        "c_prior": priors.c,
+        "alpha_prior": priors.alpha,
+        "kappa_prior": priors.kappa,
+    }
+    keys, hyper, _ = sample_chain(
+        DURATION, (*FULL, "hyper"), 8000, seed=42, arrays=ARRAYS_LONG, **overrides
+    )
+    check_against(keys, probs, n_skills, min_power=MIN_POWER)
+    check_means(hyper, moments, ("gamma", "c", "alpha", "kappa"))
+
+
+@pytest.mark.parametrize(
+    ("moves", "overrides", "reach"),
+    [
+        (("split_merge", "eta", "theta"), {}, "owners use"),
+        (
+            ("unique_features", "modes", "eta", "theta"),
+            {"birth_proposal": "data", "birth_window": (1, 2)},
+            "shared fixed",
+        ),
+        (("shared_features", "unique_features", "modes", "eta", "theta"), {}, "all"),
+    ],
+    ids=["split-merge-alone", "births-deaths-data-window", "without-split-merge"],
+)
+@_sizes(2000, 30000)
+def test_moves_with_minimum_duration(
+    duration_posterior, moves, overrides, reach, n_sweeps, min_power
+):
+    """Move subsets with d = 2: split-merge alone (a split that makes a short run must be
+    rejected), births and deaths with the data-driven proposal in windows of 1-2 of the 5
+    steps, and Fox et al.'s moves without split-merge."""
+    keys, _, start = sample_chain(
+        DURATION, moves, n_sweeps, seed=43, arrays=ARRAYS_LONG, **overrides
+    )
+    if reach == "owners use":
+        assert owners_use_their_skills(start)
+        probs = restricted(duration_posterior, owners_use_their_skills)
+    elif reach == "shared fixed":
+        probs = restricted(duration_posterior, lambda k: n_shared(k) == n_shared(start))
+    else:
+        probs = duration_posterior
+    check_against(keys, probs, n_skills, min_power)
+
+
+@pytest.mark.slow
+def test_full_sweep_with_minimum_duration_three():
+    model = TinyModel(gamma=0.8, c=2.0, alpha=0.6, kappa=1.0, min_duration=3)
+    keys, _, _ = sample_chain(model, FULL, 20000, seed=44, arrays=ARRAYS_LONG)
+    probs = exact_posterior(ARRAYS_LONG, model)
+    alternatives = duration_alternatives(probs, ARRAYS_LONG, model)
+    check_against(keys, probs, n_skills, min_power=0.99, alternatives=alternatives)

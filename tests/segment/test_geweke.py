@@ -23,14 +23,20 @@ K+ <= max_skills and no empty row. The gamma (and c) updates use the unrestricte
 likelihood, so the joint the sweep leaves invariant is p(gamma, c) IBP(F | gamma, c) 1[F ok]:
 forward sampling therefore rejects (gamma, c, F) *jointly* and redraws all three.
 
-The default run is short (D = 1 and D = 2); the long runs are ``slow``.
+With a minimum duration d (``min_duration``) the forward simulator draws z by the run rule
+(z_1 uniform; the step out of t is free once t's run has lasted d steps, and then
+z_{t+1} ~ pi_{z_t}; before that the run goes on), the statistics add the mean length of a
+demo's first run and the fraction of self transitions among the free steps, and every chain
+state must have no short run but a demo's last.
+
+The default run is short (D = 1 and D = 2, and d = 2 with D = 1); the long runs are ``slow``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from _exact import ibp_draw
+from _exact import free_transitions, ibp_draw
 from scipy import stats
 
 from demoskill.segment.ardata import make_ar_data
@@ -40,6 +46,7 @@ from demoskill.segment.state import ChainState, compute_stats
 from demoskill.segment.synthetic import sample_data_given_state
 
 LENGTHS = (6, 6)  # rows per demo: 5 AR steps each after the conditioning row
+LENGTHS_DURATION = (8, 8)  # 7 AR steps: with d = 2 up to 4 runs, the last possibly of 1 step
 NU0_EXTRA, S0_SCALE, K_PRECISION = 8.0, 4.0, 4.0  # nu0 = D + 8; E[Sigma] = S0 / (nu0 - D - 1)
 PRIORS = {
     "gamma_prior": (4.0, 2.0),
@@ -57,7 +64,8 @@ def _prior(D: int) -> MNIWPrior:
     return MNIWPrior(np.zeros((D, D)), K_PRECISION * np.eye(D), D + NU0_EXTRA, S0_SCALE * np.eye(D))
 
 
-def _settings(D: int, birth_proposal: str = "data") -> SamplerSettings:
+def _settings(D: int, birth_proposal: str = "data", min_duration: int = 1) -> SamplerSettings:
+    extra = {"min_duration": min_duration} if min_duration != 1 else {}
     return SamplerSettings(
         prior=_prior(D),
         order=1,
@@ -67,6 +75,7 @@ def _settings(D: int, birth_proposal: str = "data") -> SamplerSettings:
         split_merge_trials=2,
         birth_proposal=birth_proposal,
         **PRIORS,
+        **extra,
     )
 
 
@@ -87,8 +96,11 @@ def _theta_from_prior(K: int, D: int, rng: np.random.Generator):
     return A, Sigma
 
 
-def forward_state(rng: np.random.Generator, lengths=LENGTHS, D: int = 1) -> ChainState:
-    """One draw of every variable from the prior (the marginal-conditional simulator)."""
+def forward_state(
+    rng: np.random.Generator, lengths=LENGTHS, D: int = 1, min_duration: int = 1
+) -> ChainState:
+    """One draw of every variable from the prior (the marginal-conditional simulator); z by
+    the run rule of ``min_duration`` (the module docstring)."""
     n_demos = len(lengths)
     while True:
         gamma = rng.gamma(PRIORS["gamma_prior"][0], 1 / PRIORS["gamma_prior"][1])
@@ -107,8 +119,11 @@ def forward_state(rng: np.random.Generator, lengths=LENGTHS, D: int = 1) -> Chai
         P = weights[np.ix_(active, active)]
         P = P / P.sum(axis=1, keepdims=True)
         z = [rng.integers(active.size)]
+        run = 1  # steps of the current run up to and including the last of z
         for _ in range(rows - 2):
-            z.append(rng.choice(active.size, p=P[z[-1]]))
+            free = run >= min_duration
+            z.append(rng.choice(active.size, p=P[z[-1]]) if free else z[-1])
+            run = run + 1 if z[-1] == z[-2] else 1
         eta.append(np.maximum(weights, np.finfo(float).tiny))
         modes.append(active[np.array(z)])
     return ChainState(
@@ -142,15 +157,30 @@ NAMES = (
     "mean log Sigma",
     "self-transitions",
 )
+#: Added with a minimum duration.
+DURATION_NAMES = ("first run length", "free self-transitions")
 
 
-def statistics(state: ChainState) -> np.ndarray:
-    """The statistics of NAMES; matrices enter entry by entry (A_ij with Sigma_ii)."""
+def statistics(state: ChainState, min_duration: int = 1) -> np.ndarray:
+    """The statistics of NAMES (and DURATION_NAMES when ``min_duration`` > 1); matrices enter
+    entry by entry (A_ij with Sigma_ii)."""
     hyper = np.array([state.gamma, state.alpha, state.kappa, state.c])
     A = state.A
     sigma_rows = np.diagonal(state.Sigma, axis1=1, axis2=2)[:, :, None]  # Sigma_ii for row i
     z = np.concatenate([np.r_[np.diff(m) == 0] for m in state.modes])
     K = state.n_skills
+    extra = []
+    if min_duration > 1:
+        first_runs, free_self, n_free = [], 0, 0
+        for m in state.modes:
+            changes = np.flatnonzero(np.diff(m) != 0)
+            first_runs.append(changes[0] + 1 if changes.size else m.size)
+            pairs = free_transitions(m, min_duration)
+            if pairs is None:
+                raise AssertionError(f"a run shorter than {min_duration} steps: {m.tolist()}")
+            free_self += sum(a == b for a, b in pairs)
+            n_free += len(pairs)
+        extra = [float(np.mean(first_runs)), free_self / n_free]
     return np.concatenate(
         [
             hyper,
@@ -164,6 +194,7 @@ def statistics(state: ChainState) -> np.ndarray:
                 float(np.mean(np.log(sigma_rows))),
                 float(np.mean(z)),
             ],
+            extra,
         ]
     )
 
@@ -200,27 +231,33 @@ def k_histogram_test(forward_k: np.ndarray, chain_k: np.ndarray) -> tuple[float,
     return statistic, dof, float(stats.chi2.sf(statistic, dof))
 
 
-def geweke(n_forward: int, n_sweeps: int, seed: int, lengths=LENGTHS, D: int = 1) -> None:
+def geweke(
+    n_forward: int, n_sweeps: int, seed: int, lengths=LENGTHS, D: int = 1, min_duration: int = 1
+) -> None:
+    """The z-tests and the K+ histogram test; with ``min_duration`` > 1, ``statistics`` also
+    fails outright on a chain state with a short run."""
     rng = np.random.default_rng(seed)
-    settings = _settings(D)
-    forward = np.array([statistics(forward_state(rng, lengths, D)) for _ in range(n_forward)])
-    state = forward_state(rng, lengths, D)
-    chain = np.empty((n_sweeps, len(NAMES)))
+    settings = _settings(D, min_duration=min_duration)
+    d = min_duration
+    names = NAMES + (DURATION_NAMES if d > 1 else ())
+    forward = np.array([statistics(forward_state(rng, lengths, D, d), d) for _ in range(n_forward)])
+    state = forward_state(rng, lengths, D, d)
+    chain = np.empty((n_sweeps, len(names)))
     for it in range(n_sweeps):
         data = _attach_data(state, rng, lengths, D)
         state = sweep(state, data, settings, rng)
-        chain[it] = statistics(state)
+        chain[it] = statistics(state, d)
     se_forward = forward.std(axis=0, ddof=1) / np.sqrt(n_forward)
     se_chain = _batch_means(chain).std(axis=0, ddof=1) / np.sqrt(N_BATCHES)
     z = (chain.mean(axis=0) - forward.mean(axis=0)) / np.sqrt(se_forward**2 + se_chain**2)
-    for name, f, s, zi in zip(NAMES, forward.mean(axis=0), chain.mean(axis=0), z, strict=True):
+    for name, f, s, zi in zip(names, forward.mean(axis=0), chain.mean(axis=0), z, strict=True):
         print(f"{name:>18}: forward {f:9.4f}  sampler {s:9.4f}  z = {zi:6.2f}")
     k = NAMES.index("K+")
     statistic, dof, p_value = k_histogram_test(forward[:, k], chain[:, k])
     print(f"K+ histogram: chi2 = {statistic:.2f}, dof = {dof}, p = {p_value:.4f}")
-    n_checks = len(NAMES) + 1
+    n_checks = len(names) + 1
     z_crit = stats.norm.isf(LEVEL / (2 * n_checks))
-    bad = [f"{n} (z = {v:.2f})" for n, v in zip(NAMES, z, strict=True) if abs(v) >= z_crit]
+    bad = [f"{n} (z = {v:.2f})" for n, v in zip(names, z, strict=True) if abs(v) >= z_crit]
     if p_value < LEVEL / n_checks:
         bad.append(f"K+ histogram (p = {p_value:.2g})")
     assert not bad, "Geweke test failed for " + ", ".join(bad)
@@ -255,6 +292,31 @@ def test_geweke_full_sweep():
 
 def test_geweke_full_sweep_two_dimensions():
     geweke(n_forward=3000, n_sweeps=1500, seed=2025, D=2)
+
+
+def test_forward_modes_follow_the_minimum_duration():
+    """The forward z: no short run but the last, and a run ends at its first free step with
+    probability 1 - E[pi_jj] = (K - 1) alpha / (K alpha + kappa) given K (here per draw)."""
+    rng = np.random.default_rng(10)
+    ends, expected = [], []
+    for _ in range(3000):
+        state = forward_state(rng, (9, 9), min_duration=3)
+        for i, m in enumerate(state.modes):
+            assert free_transitions(m, 3) is not None, m
+            K = int(state.features[i].sum())
+            ends.append(m[3] != m[2])  # the first free step: out of the first run's 3rd step
+            expected.append((K - 1) * state.alpha / (K * state.alpha + state.kappa))
+    se = np.sqrt(np.sum(np.multiply(expected, np.subtract(1, expected)))) / len(ends)
+    assert np.mean(ends) == pytest.approx(np.mean(expected), abs=4 * se)
+
+
+def test_geweke_full_sweep_minimum_duration():
+    geweke(n_forward=6000, n_sweeps=2500, seed=2026, lengths=LENGTHS_DURATION, min_duration=2)
+
+
+@pytest.mark.slow
+def test_geweke_minimum_duration_long():
+    geweke(n_forward=40000, n_sweeps=40000, seed=10, lengths=(10, 9), min_duration=3)
 
 
 @pytest.mark.slow

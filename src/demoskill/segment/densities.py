@@ -93,11 +93,14 @@ def log_dirichlet_rows(directions: np.ndarray, alpha: float, kappa: float) -> fl
 
 
 def log_modes_collapsed(
-    z: np.ndarray, active: np.ndarray, K: int, alpha: float, kappa: float
+    z: np.ndarray, active: np.ndarray, K: int, alpha: float, kappa: float, d: int = 1
 ) -> float:
-    """:math:`\\log p(z^{(i)} | F_i, \\alpha, \\kappa)` with the transitions integrated out."""
+    """:math:`\\log p(z^{(i)} | F_i, \\alpha, \\kappa)` with the transitions integrated out,
+    runs of at least ``d`` steps (:mod:`demoskill.segment.duration`)."""
     Ka = active.size
-    counts = transition_counts(z, active, K)
+    counts = transition_counts(z, active, K, d)
+    if counts is None:
+        return -math.inf
     beta = np.full((Ka, Ka), alpha) + kappa * np.eye(Ka)
     row = counts.sum(axis=1)
     total = Ka * alpha + kappa

@@ -115,6 +115,11 @@ class BPARHMM:
         first differences to unit variance (the paper), except that for demonstrations with
         named pose channels the quaternion channels weigh as the movement their rotation
         causes (``True`` or ``"lever"``; ``"paper"`` scales them like the rest).
+    min_duration : int, default 1
+        Shortest run of a skill, in AR steps: every segment of a demonstration but its last
+        lasts at least this many steps (:mod:`demoskill.segment.duration`; ``1``: the plain
+        BP-AR-HMM). :func:`demoskill.learn` sets it from a duration in seconds and the rate
+        it segments at.
     max_skills : int, optional
         Cap on the number of skills (births and splits beyond it are rejected).
     init : {"unique_blocks", "one_shared"}, default "unique_blocks"
@@ -189,6 +194,7 @@ class BPARHMM:
         birth_proposal: str = "data",
         normalize: bool | str = True,
         max_skills: int | None = None,
+        min_duration: int = 1,
         init: str = "unique_blocks",
         equalize_speed: bool | str = False,
         select: str = "posterior",
@@ -219,6 +225,7 @@ class BPARHMM:
         self.birth_proposal = birth_proposal
         self.normalize = normalize
         self.max_skills = max_skills
+        self.min_duration = min_duration
         self.init = init
         self.equalize_speed = equalize_speed
         self.select = select
@@ -395,7 +402,8 @@ class BPARHMM:
         self.chains_ = self._run_chains(seeds)
         self._names = names
         self._seeds = seeds
-        finals = np.array([log_likelihood(r.state, self.data_) for r in self.chains_])
+        d = self.settings_.min_duration
+        finals = np.array([log_likelihood(r.state, self.data_, d) for r in self.chains_])
         posteriors = np.array(
             [log_posterior(r.state, self.data_, self.settings_) for r in self.chains_]
         )
@@ -534,6 +542,7 @@ class BPARHMM:
             split_merge_trials=self.split_merge_trials,
             birth_proposal=self.birth_proposal,
             max_skills=self.max_skills,
+            min_duration=self.min_duration,
             init=self.init,
         )
 

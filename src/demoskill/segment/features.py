@@ -64,7 +64,8 @@ class FlipResult(NamedTuple):
     """What the shared-feature flips leave for the births and FFBS.
 
     ``demo_ll`` (N,): each demo's final :math:`\\log p(y^{(i)} | F_i, \\theta, \\eta^{(i)})`;
-    ``messages`` (n_steps, K + 1): its filtered marginals under its final features; ``lik``,
+    ``messages`` (n_steps, (K + 1) d): its filtered marginals under its final features (the
+    states of :func:`forward.predict`, ``d`` the minimum duration); ``lik``,
     ``shift``: :func:`forward.scaled_likelihoods` of the log densities; ``eta`` (N, K, K):
     the demos' transition weights stacked (the flips leave them as they were).
     """
@@ -89,11 +90,12 @@ def sample_shared_features(
     lik, shift = forward.scaled_likelihoods(log_lik)
     order = rng.permutation(N)
     log_u = np.log1p(-rng.random((N, K)))  # logs of uniforms on (0, 1]
-    messages = np.empty((log_lik.shape[0], K + 1))
+    dur = int(settings.min_duration)
+    messages = np.empty((log_lik.shape[0], forward.message_width(K + 1, dur)))
     eta = np.stack(state.eta)
     demo_ll = forward.shared_flips(
         lik, shift, log_lik, data.offsets, eta, state.features, order, log_u,
-        N + state.c - 1.0, state.n_known, messages,
+        N + state.c - 1.0, state.n_known, messages, dur,
     )  # fmt: skip
     return FlipResult(demo_ll, messages, lik, shift, eta)
 
@@ -193,7 +195,7 @@ def _window_posterior(design, start, length, D, K_prior, MK, MKM, S0, nu0):
 @_jit
 def births_and_deaths(
     lik, shift, log_lik, designs, frames, offsets, features, eta, A, L_sigma, demo_ll, n_known,
-    lam, max_skills, data_proposal, prior, r, messages,
+    lam, max_skills, data_proposal, prior, r, messages, dur=1,
 ):  # fmt: skip
     """One reversible-jump birth or death per demo, in demo order (module docstring).
 
@@ -209,8 +211,9 @@ def births_and_deaths(
     lam : the birth rate :math:`\\gamma c / (c + N - 1)`. max_skills : cap on ``K+`` (< 0:
         none). data_proposal : the windowed mixture (else the prior).
     prior : ``(M, chol_K, chol_S0, nu0, K, MK, MKM, S0)``. r : :class:`BirthRandoms`.
-    messages : (n_steps, >= K + 1) receives the filtered marginals of every demo whose
+    messages : (n_steps, >= (K + 1) dur) receives the filtered marginals of every demo whose
         likelihood is computed here (the base pass, or an accepted move's).
+    dur : the minimum duration of a run (steps; :func:`forward.predict`).
 
     Returns
     -------
@@ -251,7 +254,7 @@ def births_and_deaths(
         p_birth = 0.5 if (n_u >= 1 and Ka >= 2) else 1.0
         ll = demo_ll[i]
         if not np.isfinite(ll):
-            ll = forward.forward_scaled(scaled, sh, rows, eta[i], owned, messages[r0:r1])
+            ll = forward.forward_scaled(scaled, sh, rows, eta[i], owned, messages[r0:r1], dur)
             demo_ll[i] = ll
         # the proposal: the prior, or the 50/50 mixture with the posterior of a window seen
         # from the newborn's (uniform) frame, or the dying skill's
@@ -291,10 +294,10 @@ def births_and_deaths(
             # accepted (forward.scaled_pass), as a death's below
             rest = math.log(lam / (n_u + 1)) + lp0 - log_q + math.log(0.5 / p_birth)
             both = np.arange(Ka + 1)
-            alpha = np.empty((r1 - r0, Ka + 1))
+            alpha = np.empty((r1 - r0, forward.message_width(Ka + 1, dur)))
             ll_new = forward.scaled_pass(
                 lik_b, shift_b, logs, forward.transition_matrix(W, both), both, alpha,
-                forward.largest_log_density(logs, both), math.log(r.accept[i]) + ll - rest,
+                forward.largest_log_density(logs, both), math.log(r.accept[i]) + ll - rest, dur,
             )  # fmt: skip
             log_a = ll_new - ll + rest
             if math.log(r.accept[i]) < log_a:
@@ -304,7 +307,7 @@ def births_and_deaths(
                 eta_in[i, :Ka] = W[:Ka, Ka]
                 eta_self[i] = W[Ka, Ka]
                 new_frame[i] = f
-                messages[r0:r1, : Ka + 1] = alpha
+                messages[r0:r1, : alpha.shape[1]] = alpha
                 demo_ll[i] = ll_new
                 live += 1
         else:
@@ -327,10 +330,11 @@ def births_and_deaths(
             # cannot be accepted (forward.scaled_pass): a rejection either way, so the results
             # are those of a full pass
             rest = -math.log(lam / n_u) + log_q - lp0 + math.log(p_after / 0.5)
-            alpha = np.empty((r1 - r0, Ka - 1))
+            alpha = np.empty((r1 - r0, forward.message_width(Ka - 1, dur)))
             ll_new = forward.scaled_pass(
                 scaled, sh, rows, forward.transition_matrix(eta[i], remaining), remaining, alpha,
                 forward.largest_log_density(rows, remaining), math.log(r.accept[i]) + ll - rest,
+                dur,
             )  # fmt: skip
             log_a = ll_new - ll + rest
             if math.log(r.accept[i]) < log_a:
@@ -339,7 +343,7 @@ def births_and_deaths(
                 features[i, k] = False
                 owners[k] -= 1
                 live -= 1
-                messages[r0:r1, : Ka - 1] = alpha
+                messages[r0:r1, : alpha.shape[1]] = alpha
                 demo_ll[i] = ll_new
     return kind, killed, new_A, new_Sigma, new_L, eta_out, eta_in, eta_self, new_frame
 
@@ -365,7 +369,7 @@ def _with_newborn(rows, scaled, shift, owned, new):
 
 def births_and_deaths_numpy(
     lik, shift, log_lik, designs, frames, offsets, features, eta, A, L_sigma, demo_ll, n_known,
-    lam, max_skills, data_proposal, prior, r, messages,
+    lam, max_skills, data_proposal, prior, r, messages, dur=1,
 ):  # fmt: skip
     """NumPy reference of :func:`births_and_deaths` (``mniw`` and log-sum-exp passes)."""
     from demoskill.segment.mniw import MNIWPrior, SufficientStats, log_density, posterior
@@ -402,7 +406,7 @@ def births_and_deaths_numpy(
         n_u = unique.size
         p_birth = 0.5 if (n_u >= 1 and Ka >= 2) else 1.0
         if not np.isfinite(demo_ll[i]):
-            demo_ll[i] = forward.forward_log_likelihood_numpy(rows, eta[i], owned)
+            demo_ll[i] = forward.forward_log_likelihood_numpy(rows, eta[i], owned, dur)
         ll = demo_ll[i]
 
         def window_posterior(frame: int, i: int = i) -> MNIWPrior:
@@ -436,7 +440,7 @@ def births_and_deaths_numpy(
             W[:Ka, Ka] = np.maximum(r.fresh_off[take + Ka : take + 2 * Ka], _TINY)
             W[Ka, Ka] = max(r.fresh_diag[i], _TINY)
             both = np.hstack([rows[:, owned], column])
-            ll_new = forward.forward_log_likelihood_numpy(both, W, np.arange(Ka + 1))
+            ll_new = forward.forward_log_likelihood_numpy(both, W, np.arange(Ka + 1), dur)
             lp0 = log_density(base, A_new, S_new)
             log_a = ll_new - ll + np.log(lam / (n_u + 1)) + lp0 - log_q(A_new, S_new, f)
             log_a += np.log(0.5 / p_birth)
@@ -451,7 +455,7 @@ def births_and_deaths_numpy(
             fresh += 2 * Ka
             k = unique[min(int(r.death[i] * n_u), n_u - 1)]
             remaining = owned[owned != k]
-            ll_new = forward.forward_log_likelihood_numpy(rows, eta[i], remaining)
+            ll_new = forward.forward_log_likelihood_numpy(rows, eta[i], remaining, dur)
             Sigma_k = L_sigma[k] @ L_sigma[k].T
             lp0 = log_density(base, A[k], Sigma_k)
             p_after = 0.5 if (n_u - 1 >= 1 and Ka - 1 >= 2) else 1.0
@@ -486,7 +490,9 @@ def sample_unique_features(
     if flips is None:
         lik, shift = forward.scaled_likelihoods(log_lik)
         demo_ll = np.full(N, np.nan)
-        messages = np.empty((log_lik.shape[0], K + 1))
+        messages = np.empty(
+            (log_lik.shape[0], forward.message_width(K + 1, int(settings.min_duration)))
+        )
         eta = np.stack(state.eta)
     else:
         demo_ll, messages, lik, shift, eta = flips
@@ -499,6 +505,7 @@ def sample_unique_features(
             lik, shift, log_lik, data.frame_design, state.frames, data.offsets, state.features,
             eta, state.A, state.L_sigma, demo_ll, state.n_known, lam, cap,
             settings.birth_proposal == "data", prior, randoms, messages,
+            int(settings.min_duration),
         )
     )  # fmt: skip
     kinds = outcome.kind.tolist()

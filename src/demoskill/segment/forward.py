@@ -37,6 +37,7 @@ import numba
 import numpy as np
 
 _jit = numba.njit(cache=True, nogil=True)
+_inline = numba.njit(cache=True, nogil=True, inline="always")
 #: A step whose scaled total falls below this is redone from the log densities.
 _UNDERFLOW = 1e-280
 #: The running product of normalisers is folded into the log sum below this.
@@ -54,18 +55,28 @@ _CHECK_EVERY = 32
 
 # -- log-sum-exp recursions ---------------------------------------------------------------------
 @_jit
-def forward_filter(log_lik: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The recursion from log densities ``(T, K)`` and a row-stochastic ``trans`` (K, K).
+def forward_filter(
+    log_lik: np.ndarray, trans: np.ndarray, d: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
+    """The recursion from log densities ``(T, K)`` and a row-stochastic ``trans`` (K, K),
+    with runs of at least ``d`` steps (the states of :func:`predict`).
+
+    Normalised every step (a state below 1e-308 of a step's mass is lost, which with ``d > 1``
+    can drop a path that later dominates: the sampler's passes use :func:`scaled_pass`).
 
     Returns
     -------
-    alpha : (T, K) filtered marginals :math:`p(z_t | y_{1:t})`.
+    alpha : (T, K d) filtered marginals :math:`p(z_t, r_t | y_{1:t})` (state ``k d + r - 1``;
+        with ``d = 1`` simply :math:`p(z_t | y_{1:t})`); with ``d > 1`` followed by ``K d``
+        zero levels (the layout :func:`backward_sample` reads).
     log_norm : (T,) the log normalisers :math:`\\log c_t`.
     """
     T, K = log_lik.shape
-    alpha = np.empty((T, K))
+    S = K * d
+    alpha = np.zeros((T, S if d == 1 else 2 * S))  # d > 1: levels as scaled_pass's, 0
     log_norm = np.empty(T)
     lik = np.empty(K)
+    pred = np.empty(S)
     for t in range(T):
         m = log_lik[t, 0]
         for k in range(1, K):
@@ -73,32 +84,39 @@ def forward_filter(log_lik: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, 
                 m = log_lik[t, k]
         for k in range(K):
             lik[k] = math.exp(log_lik[t, k] - m)
+        if t == 0:
+            initial_prediction(K, d, pred)
+        else:
+            predict(alpha[t - 1], trans, K, d, pred)
         total = 0.0
-        for k in range(K):
-            if t == 0:
-                pred = 1.0 / K
-            else:
-                pred = 0.0
-                for j in range(K):
-                    pred += alpha[t - 1, j] * trans[j, k]
-            alpha[t, k] = pred * lik[k]
-            total += alpha[t, k]
-        for k in range(K):
-            alpha[t, k] /= total
+        for s in range(S):
+            alpha[t, s] = pred[s] * lik[s // d]
+            total += alpha[t, s]
+        if d > 1 and not total > _UNDERFLOW:  # the likely states all underflow
+            log_norm[t] = _log_step(pred, log_lik[t], np.arange(K), d, alpha[t])
+            continue
+        for s in range(S):
+            alpha[t, s] /= total
         log_norm[t] = math.log(total) + m
     return alpha, log_norm
 
 
-def forward_filter_numpy(log_lik: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """NumPy reference of :func:`forward_filter` (log-sum-exp recursion, then normalised)."""
+def forward_filter_numpy(
+    log_lik: np.ndarray, trans: np.ndarray, d: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
+    """NumPy reference of :func:`forward_filter`: the log-sum-exp recursion of the plain HMM
+    over :func:`expanded_chain`'s ``K d`` states, then normalised."""
     from scipy.special import logsumexp
 
     T, K = log_lik.shape
-    log_trans = np.log(trans)
-    log_alpha = np.empty((T, K))  # unnormalised log p(y_{1:t}, z_t)
-    log_alpha[0] = -np.log(K) + log_lik[0]
+    Q, initial = expanded_chain(trans, d)
+    with np.errstate(divide="ignore"):
+        log_Q = np.log(Q)
+        log_alpha = np.empty((T, K * d))  # unnormalised log p(y_{1:t}, z_t, r_t)
+        log_alpha[0] = np.log(initial) + np.repeat(log_lik[0], d)
     for t in range(1, T):
-        log_alpha[t] = logsumexp(log_alpha[t - 1][:, None] + log_trans, axis=0) + log_lik[t]
+        log_alpha[t] = logsumexp(log_alpha[t - 1][:, None] + log_Q, axis=0)
+        log_alpha[t] += np.repeat(log_lik[t], d)
     log_evidence = logsumexp(log_alpha, axis=1)
     alpha = np.exp(log_alpha - log_evidence[:, None])
     log_norm = np.diff(np.concatenate([[0.0], log_evidence]))
@@ -121,19 +139,29 @@ def transition_matrix(eta: np.ndarray, active: np.ndarray) -> np.ndarray:
 
 
 @_jit
-def forward_log_likelihood(log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray) -> float:
+def forward_log_likelihood(
+    log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray, d: int = 1
+) -> float:
     """:math:`\\log p(y^{(i)} | F, \\theta, \\eta)` over the active skills, z marginalised.
 
     Parameters
     ----------
     log_lik : (T, K) the demo's rows of the likelihood matrix (all skills).
     eta : (K, K) the demo's transition weights. active : (K_i,) skill indices.
+    d : the minimum duration of a run (steps).
     """
     T = log_lik.shape[0]
     Ka = active.shape[0]
+    S = Ka * d
     P = transition_matrix(eta, active)
-    prev = np.empty(Ka)
-    cur = np.empty(Ka)
+    if d > 1:
+        lik, shift = scaled_likelihoods(log_lik)
+        return _scaled_pass_runs(
+            lik, shift, log_lik, P, active, np.empty((0, 0)), np.empty(0), -np.inf, d
+        )
+    prev = np.empty(S)
+    cur = np.empty(S)
+    pred = np.empty(S)
     total_log = 0.0
     for t in range(T):
         m = log_lik[t, active[0]]
@@ -141,28 +169,116 @@ def forward_log_likelihood(log_lik: np.ndarray, eta: np.ndarray, active: np.ndar
             v = log_lik[t, active[a]]
             if v > m:
                 m = v
+        if t == 0:
+            initial_prediction(Ka, d, pred)
+        else:
+            predict(prev, P, Ka, d, pred)
         total = 0.0
-        for b in range(Ka):
-            if t == 0:
-                pred = 1.0 / Ka
-            else:
-                pred = 0.0
-                for a in range(Ka):
-                    pred += prev[a] * P[a, b]
-            cur[b] = pred * math.exp(log_lik[t, active[b]] - m)
-            total += cur[b]
-        for b in range(Ka):
-            prev[b] = cur[b] / total
+        for s in range(S):
+            cur[s] = pred[s] * math.exp(log_lik[t, active[s // d]] - m)
+            total += cur[s]
+        for s in range(S):
+            prev[s] = cur[s] / total
         total_log += math.log(total) + m
     return total_log
 
 
-def forward_log_likelihood_numpy(log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray) -> float:
+def forward_log_likelihood_numpy(
+    log_lik: np.ndarray, eta: np.ndarray, active: np.ndarray, d: int = 1
+) -> float:
     """NumPy reference of :func:`forward_log_likelihood`."""
     sub = eta[np.ix_(active, active)]
     trans = sub / sub.sum(axis=1, keepdims=True)
-    _, log_norm = forward_filter_numpy(log_lik[:, active], trans)
+    _, log_norm = forward_filter_numpy(log_lik[:, active], trans, d)
     return float(log_norm.sum())
+
+
+# -- states with a run length (the minimum duration) ---------------------------------------------
+@_jit
+def message_width(K: int, d: int) -> int:
+    """Columns of a row of filtered marginals over ``K`` skills with minimum duration ``d``:
+    ``K`` (``d = 1``), or the ``K d`` mantissas and ``K d`` levels of :func:`scaled_pass`."""
+    return K if d == 1 else 2 * K * d
+
+
+@_jit
+def initial_prediction(Ka: int, d: int, pred: np.ndarray) -> None:
+    """Into ``pred[:Ka d]``: the first step's prediction, each skill with probability
+    ``1 / Ka`` at run length 1 (state ``b d``)."""
+    for s in range(Ka * d):
+        pred[s] = 1.0 / Ka if s % d == 0 else 0.0
+
+
+@_jit
+def predict(prev: np.ndarray, P: np.ndarray, Ka: int, d: int, pred: np.ndarray) -> None:
+    r"""Into ``pred``: one step's prediction :math:`\sum_s \hat\alpha_{t-1}(s) Q_{s s'}` over
+    the ``Ka d`` states (skill ``b``, run length ``r``), state ``b d + r - 1``.
+
+    ``Q`` is the minimum-duration chain (module docstring): a run shorter than ``d`` goes on
+    (:math:`(b, r) \to (b, r + 1)`), one of ``d`` or more steps (state ``r = d``) stays with
+    :math:`P_{bb}` and leaves for skill ``a`` with :math:`P_{ba}`, entering it at ``r = 1``.
+    With ``d = 1`` this is :math:`\sum_a \hat\alpha_{t-1}(a) P_{ab}` (the same operations
+    in the same order as before the minimum duration).
+    """
+    if d == 1:
+        for b in range(Ka):
+            pred[b] = 0.0
+        for a in range(Ka):
+            pa = prev[a]
+            for b in range(Ka):
+                pred[b] += pa * P[a, b]
+        return
+    last = d - 1
+    for b in range(Ka):
+        enter = 0.0
+        for a in range(Ka):
+            if a != b:
+                enter += prev[a * d + last] * P[a, b]
+        pred[b * d] = enter
+        for r in range(1, last):
+            pred[b * d + r] = prev[b * d + r - 1]
+        pred[b * d + last] = prev[b * d + last - 1] + prev[b * d + last] * P[b, b]
+
+
+@_jit
+def _log_step(
+    pred: np.ndarray, log_row: np.ndarray, active: np.ndarray, d: int, out: np.ndarray
+) -> float:
+    """One filter step in logarithms, state by state: into ``out`` the normalised
+    ``pred[s] p(y_t | s)`` over the ``Ka d`` states; returns the log normaliser. For the
+    steps where every state with predicted mass has a density far below the largest."""
+    S = active.shape[0] * d
+    m = -np.inf
+    for s in range(S):
+        if pred[s] > 0.0:
+            m = max(m, math.log(pred[s]) + log_row[active[s // d]])
+    total = 0.0
+    for s in range(S):
+        v = 0.0
+        if pred[s] > 0.0:
+            v = math.exp(math.log(pred[s]) + log_row[active[s // d]] - m)
+        out[s] = v
+        total += v
+    for s in range(S):
+        out[s] /= total
+    return m + math.log(total)
+
+
+def expanded_chain(trans: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
+    """The minimum-duration chain as a plain HMM over ``K d`` states: ``(Q, initial)``, the
+    ``(K d, K d)`` transition matrix and the initial distribution (the NumPy references use
+    it; the kernels never build it)."""
+    K = trans.shape[0]
+    Q = np.zeros((K * d, K * d))
+    for b in range(K):
+        for r in range(d - 1):
+            Q[b * d + r, b * d + r + 1] = 1.0
+        free = b * d + d - 1
+        for a in range(K):
+            Q[free, a * d + (d - 1 if a == b else 0)] = trans[b, a]
+    initial = np.zeros(K * d)
+    initial[::d] = 1.0 / K
+    return Q, initial
 
 
 # -- scaled recursions --------------------------------------------------------------------------
@@ -191,15 +307,16 @@ def forward_scaled(
     eta: np.ndarray,
     active: np.ndarray,
     messages: np.ndarray,
+    d: int = 1,
 ) -> float:
     """:func:`forward_log_likelihood` from :func:`scaled_likelihoods` of the demo's rows.
 
     One reciprocal and no logarithm per step: the normalisers' running product is folded
     into the log sum only when it nears underflow. If ``messages`` has rows, the filtered
-    marginals go to ``messages[:, :K_i]`` (for FFBS).
+    marginals go to ``messages[:, :K_i d]`` (for FFBS; states as in :func:`predict`).
     """
     P = transition_matrix(eta, active)
-    return scaled_pass(lik, shift, log_lik, P, active, messages, np.empty(0), -np.inf)
+    return scaled_pass(lik, shift, log_lik, P, active, messages, np.empty(0), -np.inf, d)
 
 
 @_jit
@@ -212,6 +329,7 @@ def scaled_pass(
     messages: np.ndarray,
     bound: np.ndarray,
     threshold: float,
+    d: int = 1,
 ) -> float:
     r"""The recursion of :func:`forward_scaled` with the transition matrix ``P`` given,
     optionally cut short when its result cannot reach ``threshold``.
@@ -237,27 +355,24 @@ def scaled_pass(
         limit = threshold - _BOUND_SLACK * (abs(remaining) + abs(threshold) + T)
         if remaining < limit:
             return -np.inf
-    prev = np.empty(Ka)
-    pred = np.empty(Ka)
-    post = np.empty(Ka)
+    if d > 1:
+        return _scaled_pass_runs(lik, shift, log_lik, P, active, messages, bound, limit, d)
+    S = Ka * d
+    prev = np.empty(S)
+    pred = np.empty(S)
+    post = np.empty(S)
     log_sum = 0.0
     product = 1.0
     for t in range(T):
         log_sum += shift[t]
         if t == 0:
-            for b in range(Ka):
-                pred[b] = 1.0 / Ka
+            initial_prediction(Ka, d, pred)
         else:
-            for b in range(Ka):
-                pred[b] = 0.0
-            for a in range(Ka):
-                pa = prev[a]
-                for b in range(Ka):
-                    pred[b] += pa * P[a, b]
+            predict(prev, P, Ka, d, pred)
         total = 0.0
-        for b in range(Ka):
-            post[b] = pred[b] * lik[t, active[b]]
-            total += post[b]
+        for s in range(S):
+            post[s] = pred[s] * lik[t, active[s // d]]
+            total += post[s]
         if total > _UNDERFLOW:
             folded = product * total
             if folded < _FOLD:
@@ -273,22 +388,227 @@ def scaled_pass(
             for a in range(1, Ka):
                 m = max(m, log_lik[t, active[a]])
             total = 0.0
-            for b in range(Ka):
-                post[b] = pred[b] * math.exp(log_lik[t, active[b]] - m)
-                total += post[b]
+            for s in range(S):
+                post[s] = pred[s] * math.exp(log_lik[t, active[s // d]] - m)
+                total += post[s]
             log_sum += m - shift[t] + math.log(total)
         inv = 1.0 / total
-        for b in range(Ka):
-            prev[b] = post[b] * inv
+        for s in range(S):
+            prev[s] = post[s] * inv
         if store:
-            for b in range(Ka):
-                messages[t, b] = prev[b]
+            for s in range(S):
+                messages[t, s] = prev[s]
         if checked:
             remaining -= bound[t]
             if t % _CHECK_EVERY == _CHECK_EVERY - 1:
                 if log_sum + math.log(product) + remaining < limit:
                     return -np.inf
     return log_sum + math.log(product)
+
+
+#: A minimum-duration pass keeps every state's mass as ``m 2^(LEVEL l)``: a mantissa and an
+#: integer level; a mantissa that leaves [2^-LEVEL, 2^LEVEL] moves one level. Densities below
+#: 2^-400 of the row's best enter as a mantissa and a level too, so a product of a mantissa
+#: and a density stays a normal number.
+_LEVEL = 500
+_TINY_DENSITY = 2.0**-400
+_NO_LEVEL = -(2**62)
+_LN2 = math.log(2.0)
+#: 2^(-LEVEL j) for j = 0, 1, 2: a mass brought down j levels (3 or more: negligible).
+_DOWN = np.array([1.0, 2.0**-_LEVEL, 2.0 ** (-2 * _LEVEL)])
+
+
+@_inline
+def _density_factor(lik_tb: float, log_tb: float, shift_t: float) -> tuple[float, int]:
+    """``exp(log_tb - shift_t)`` as a mantissa and a level (``(lik_tb, 0)`` unless it is
+    tiny; a density far below the row's best from its logarithm)."""
+    if lik_tb > _TINY_DENSITY:
+        return lik_tb, 0
+    x = log_tb - shift_t
+    if x == -np.inf:
+        return 0.0, 0
+    k = int(math.floor(x / (_LEVEL * _LN2)))
+    return math.exp(x - k * _LEVEL * _LN2), k
+
+
+@_inline
+def _down(x: float, levels: int) -> float:
+    """``x 2^(-LEVEL levels)``, ``levels >= 0`` (0 from 3 levels on)."""
+    return x * _DOWN[levels] if levels < 3 else 0.0
+
+
+@_inline
+def _add_levels(x1: float, l1: int, x2: float, l2: int) -> tuple[float, int]:
+    """``x1 2^(LEVEL l1) + x2 2^(LEVEL l2)`` at the larger term's level."""
+    if x2 == 0.0:
+        return x1, l1
+    if x1 == 0.0 or l2 > l1:
+        return x2 + _down(x1, l2 - l1), l2
+    return x1 + _down(x2, l1 - l2), l1
+
+
+@_jit
+def _top_level(m: np.ndarray, lv: np.ndarray, lo: int, hi: int, step: int) -> int:
+    """The highest level among the states ``lo:hi:step`` with mass (``_NO_LEVEL``: none)."""
+    top = _NO_LEVEL
+    for s in range(lo, hi, step):
+        if m[s] > 0.0 and lv[s] > top:
+            top = lv[s]
+    return top
+
+
+@_jit
+def _log_total(m: np.ndarray, lv: np.ndarray) -> float:
+    """``log sum_s m_s 2^(LEVEL l_s)``."""
+    top = _top_level(m, lv, 0, m.shape[0], 1)
+    if top == _NO_LEVEL:
+        return -np.inf
+    total = 0.0
+    for s in range(m.shape[0]):
+        if m[s] > 0.0:
+            total += _down(m[s], top - lv[s])
+    return math.log(total) + top * _LEVEL * _LN2
+
+
+@_inline
+def _renormalised(v: float, level: int) -> tuple[float, int]:
+    """``(v, level)`` with ``v`` moved into [2^-LEVEL, 2^LEVEL] by whole levels (0 stays)."""
+    while v > 0.0 and v <= 2.0**-_LEVEL:
+        v *= 2.0**_LEVEL
+        level -= 1
+    while 2.0**_LEVEL <= v < np.inf:
+        v *= 2.0**-_LEVEL
+        level += 1
+    return v, level
+
+
+@_jit
+def _scaled_pass_runs(
+    lik: np.ndarray,
+    shift: np.ndarray,
+    log_lik: np.ndarray,
+    P: np.ndarray,
+    active: np.ndarray,
+    messages: np.ndarray,
+    bound: np.ndarray,
+    limit: float,
+    d: int,
+) -> float:
+    """:func:`scaled_pass` over the ``Ka d`` states of :func:`predict`, ``d > 1``.
+
+    Masses are mantissas with levels, ``m 2^(500 l)`` (times the shifts' product), so no state
+    is lost to underflow however far the skills' densities part: with a minimum duration a
+    state far below another can still win later (an older run may leave when a younger one
+    may not). A skill's ``d - 1`` young states (runs shorter than ``d``) all take the same
+    density every step, so they are kept divided by the skill's running product of densities
+    ``C_b`` in a ring (slot ``t mod (d - 1)`` is the run that entered ``d - 1`` steps ago and
+    leaves for the ``d``-step state now, then takes the run entering now): a step costs
+    ``Ka^2 + O(Ka)``, not ``Ka d``. The mass entering skill ``b`` is summed from the other
+    skills' ``d``-step states at their highest level (a term negligible in that sum is
+    negligible in the state).
+
+    ``messages`` rows, if stored, have the layout of :func:`message_width`: the mantissa of
+    state ``b d + r`` in column ``b d + r`` and its level in column ``Ka d + b d + r``, for
+    the states the backward draw reads: every skill's ``d``-step state (``r = d - 1``) and
+    its ``d - 1``-step one (``r = d - 2``) at every step, and all states at the last step
+    (the other columns are left as they were). ``bound``, ``limit`` as in
+    :func:`scaled_pass` (``limit`` with its slack).
+    """
+    T = lik.shape[0]
+    Ka = active.shape[0]
+    S = Ka * d
+    last = d - 1
+    ring = d - 1
+    store = messages.shape[0] > 0
+    checked = bound.shape[0] > 0
+    remaining = 0.0
+    if checked:
+        for t in range(T):
+            remaining += bound[t]
+    fm = np.zeros(Ka)  # the d-step states
+    fl = np.zeros(Ka, dtype=np.int64)
+    ym = np.zeros((Ka, ring))  # the young states over C_b
+    yl = np.zeros((Ka, ring), dtype=np.int64)
+    cm = np.ones(Ka)  # C_b
+    cl = np.zeros(Ka, dtype=np.int64)
+    free = np.zeros(Ka)
+    log_sum = 0.0
+    for t in range(T):
+        log_sum += shift[t]
+        q = t % ring  # leaves now, then holds the run entering now
+        top = _NO_LEVEL
+        for a in range(Ka):
+            if fm[a] > 0.0 and fl[a] > top:
+                top = fl[a]
+        if t == 0:
+            top = 0
+        for a in range(Ka):
+            free[a] = _down(fm[a], top - fl[a]) if fm[a] > 0.0 else 0.0
+        for b in range(Ka):
+            mant, k = _density_factor(lik[t, active[b]], log_lik[t, active[b]], shift[t])
+            # the run of d - 1 steps becomes a d-step one, joining the d-step state's stay
+            old, old_l = _renormalised(ym[b, q] * cm[b], yl[b, q] + cl[b])
+            x, level = _add_levels(old, old_l, fm[b] * P[b, b], fl[b])
+            x, level = _renormalised(x, level)
+            fm[b], fl[b] = _renormalised(x * mant, level + k)
+            enter = 0.0
+            if t == 0:
+                enter = 1.0 / Ka
+            else:
+                for a in range(Ka):
+                    if a != b:
+                        enter += free[a] * P[a, b]
+            if mant == 0.0:  # impossible here: no young state survives
+                for j in range(ring):
+                    ym[b, j] = 0.0
+                cm[b], cl[b] = 1.0, 0
+                continue
+            cm[b], cl[b] = _renormalised(cm[b] * mant, cl[b] + k)
+            x, level = _renormalised(enter * mant, top + k)
+            ym[b, q], yl[b, q] = _renormalised(x / cm[b], level - cl[b])
+        if store:
+            for b in range(Ka):
+                base = b * d
+                messages[t, base + last] = fm[b]
+                messages[t, S + base + last] = fl[b]
+                if t == T - 1:
+                    for r in range(ring):  # the young state of r + 1 steps entered at t - r
+                        j = (t - r) % ring
+                        messages[t, base + r] = ym[b, j] * cm[b]
+                        messages[t, S + base + r] = yl[b, j] + cl[b]
+                else:
+                    j = (t + 1) % ring  # the young state of d - 1 steps
+                    messages[t, base + last - 1] = ym[b, j] * cm[b]
+                    messages[t, S + base + last - 1] = yl[b, j] + cl[b]
+        if checked:
+            remaining -= bound[t]
+            if t % _CHECK_EVERY == _CHECK_EVERY - 1:
+                if log_sum + _run_log_total(fm, fl, ym, yl, cm, cl) + remaining < limit:
+                    return -np.inf
+    return log_sum + _run_log_total(fm, fl, ym, yl, cm, cl)
+
+
+@_jit
+def _run_log_total(fm, fl, ym, yl, cm, cl) -> float:
+    """``log`` of the total mass of :func:`_scaled_pass_runs`'s states."""
+    Ka, ring = ym.shape
+    top = _NO_LEVEL
+    for b in range(Ka):
+        if fm[b] > 0.0 and fl[b] > top:
+            top = fl[b]
+        for j in range(ring):
+            if ym[b, j] > 0.0 and yl[b, j] + cl[b] > top:
+                top = yl[b, j] + cl[b]
+    if top == _NO_LEVEL:
+        return -np.inf
+    total = 0.0
+    for b in range(Ka):
+        if fm[b] > 0.0:
+            total += _down(fm[b], top - fl[b])
+        for j in range(ring):
+            if ym[b, j] > 0.0:
+                total += _down(ym[b, j] * cm[b], top - yl[b, j] - cl[b])
+    return math.log(total) + top * _LEVEL * _LN2
 
 
 @_jit
@@ -359,6 +679,7 @@ def shared_flips(
     denom: float,
     first: int,
     messages: np.ndarray,
+    d: int = 1,
 ) -> np.ndarray:
     r"""Every shared-feature MH flip of every demo; edits ``features`` (N, K) in place.
 
@@ -376,8 +697,10 @@ def shared_flips(
     offsets : (N + 1,) demo ``i`` is rows ``offsets[i]:offsets[i + 1]``.
     eta : (N, K, K) transition weights. log_u : (N, K) logs of uniforms on (0, 1].
     denom : ``N + c - 1``. first : skills below it are never flipped (known skills).
-    messages : (n_rows, >= max K_i) receives each demo's filtered marginals under its final
-        features (columns in skill order): the first pass's, or one more pass after a flip.
+    messages : (n_rows, >= d max K_i) receives each demo's filtered marginals under its final
+        features (states of :func:`predict` in skill order): the first pass's, or one more
+        pass after a flip.
+    d : the minimum duration of a run (steps).
 
     Returns
     -------
@@ -396,7 +719,7 @@ def shared_flips(
         r0, r1 = offsets[i], offsets[i + 1]
         rows, scaled, sh, msg = log_lik[r0:r1], lik[r0:r1], shift[r0:r1], messages[r0:r1]
         owned = features[i].copy()
-        ll = forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg)
+        ll = forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg, d)
         n = int(owned.sum())
         changed = False
         best, top, second = top_two(rows, owned)
@@ -413,7 +736,7 @@ def shared_flips(
             active = np.flatnonzero(owned)
             ll_new = scaled_pass(
                 scaled, sh, rows, transition_matrix(eta[i], active), active, no_messages, b,
-                ll + log_u[i, k] - prior_term,
+                ll + log_u[i, k] - prior_term, d,
             )  # fmt: skip
             if log_u[i, k] < prior_term + ll_new - ll:
                 ll = ll_new
@@ -423,7 +746,7 @@ def shared_flips(
             else:
                 owned[k] = was
         if changed:
-            forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg)
+            forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg, d)
         for k in range(K):
             owners[k] += owned[k] - features[i, k]
             features[i, k] = owned[k]
@@ -431,7 +754,9 @@ def shared_flips(
     return demo_ll
 
 
-def shared_flips_numpy(log_lik, offsets, eta, features, order, log_u, denom, first) -> np.ndarray:
+def shared_flips_numpy(
+    log_lik, offsets, eta, features, order, log_u, denom, first, d=1
+) -> np.ndarray:
     """NumPy reference of :func:`shared_flips`: one candidate at a time, log-sum-exp passes
     (no messages)."""
     N, K = features.shape
@@ -440,14 +765,14 @@ def shared_flips_numpy(log_lik, offsets, eta, features, order, log_u, denom, fir
         rows = log_lik[offsets[i] : offsets[i + 1]]
         owned = features[i].copy()
         m_other = features.sum(axis=0) - owned
-        ll = forward_log_likelihood_numpy(rows, eta[i], np.flatnonzero(owned))
+        ll = forward_log_likelihood_numpy(rows, eta[i], np.flatnonzero(owned), d)
         for k in range(first, K):
             m = m_other[k]
             if m <= 0 or (owned[k] and owned.sum() == 1):
                 continue
             was = bool(owned[k])
             owned[k] = not was
-            ll_new = forward_log_likelihood_numpy(rows, eta[i], np.flatnonzero(owned))
+            ll_new = forward_log_likelihood_numpy(rows, eta[i], np.flatnonzero(owned), d)
             log_prior = np.log((denom - m) / m)
             if log_u[i, k] < (log_prior if was else -log_prior) + ll_new - ll:
                 ll = ll_new
@@ -460,42 +785,86 @@ def shared_flips_numpy(log_lik, offsets, eta, features, order, log_u, denom, fir
 
 # -- backward sampling -------------------------------------------------------------------------
 @_jit
-def backward_sample(alpha: np.ndarray, trans: np.ndarray, u: np.ndarray) -> np.ndarray:
+def backward_sample(alpha: np.ndarray, trans: np.ndarray, u: np.ndarray, d: int = 1) -> np.ndarray:
     """Draw :math:`z_{1:T} \\sim p(z | y)` backwards from the filtered marginals.
 
-    :math:`z_T \\sim \\hat\\alpha_T`, then :math:`p(z_t = j | z_{t+1}, y_{1:t}) \\propto
-    \\hat\\alpha_t(j) P_{j z_{t+1}}`. ``alpha`` is (T, K) (extra columns are ignored: only the
-    first ``K = trans.shape[0]`` are read); ``u`` are ``T`` uniforms in [0, 1); a draw is the
-    first index whose cumulative weight exceeds ``u_t`` times the total.
+    :math:`s_T \\sim \\hat\\alpha_T`, then :math:`p(s_t = j | s_{t+1}, y_{1:t}) \\propto
+    \\hat\\alpha_t(j) Q_{j s_{t+1}}` over the states ``s`` of :func:`predict` (with ``d = 1``
+    the skills and ``Q = P``); returns their skills. With ``d = 1`` ``alpha`` is (T, K) (extra
+    columns are ignored: ``K = trans.shape[0]``); with ``d > 1`` its rows are what
+    :func:`scaled_pass` stores: ``K d`` mantissas, then their levels.
+    ``u`` are ``T`` uniforms in [0, 1); a draw is the first state whose cumulative weight
+    exceeds ``u_t`` times the total, among the states that can precede ``s_{t+1}`` (a run
+    shorter than ``d`` has one: its own previous step).
     """
     T = alpha.shape[0]
     K = trans.shape[0]
+    S = K * d
+    last = d - 1
     z = np.empty(T, dtype=np.int64)
-    w = np.empty(K)
+    w = np.zeros(S)
+    state = 0
     for t in range(T - 1, -1, -1):
+        if d == 1:
+            lo, hi = 0, K
+            for j in range(K):
+                w[j] = alpha[t, j] if t == T - 1 else alpha[t, j] * trans[j, state]
+        else:
+            b, r = state // d, state % d
+            row = alpha[t]
+            if t == T - 1:  # any state
+                lo, hi, step = 0, S, 1
+            elif r == 0:  # entered b: came from another skill's d-step state
+                lo, hi, step = last, S, d
+            elif r < last:  # inside the first d steps of the run: one step shorter
+                lo, hi, step = state - 1, state, 1
+            else:  # at run length d or more: one step shorter, or stayed
+                lo, hi, step = state - 1, state + 1, 1
+            top = _NO_LEVEL
+            for j in range(lo, hi, step):
+                if row[j] > 0.0 and row[S + j] > top and not (t < T - 1 and r == 0 and j // d == b):
+                    top = int(row[S + j])
+            for j in range(lo, hi):
+                w[j] = 0.0
+            for j in range(lo, hi, step):
+                if row[j] > 0.0 and top != _NO_LEVEL:
+                    w[j] = _down(row[j], top - int(row[S + j]))
+            if t < T - 1:
+                if r == 0:
+                    for a in range(K):
+                        w[a * d + last] = 0.0 if a == b else w[a * d + last] * trans[a, b]
+                elif r == last:
+                    w[state] *= trans[b, b]
+                elif r < last:
+                    w[lo] = 1.0
         total = 0.0
-        for j in range(K):
-            w[j] = alpha[t, j] if t == T - 1 else alpha[t, j] * trans[j, z[t + 1]]
+        for j in range(lo, hi):
             total += w[j]
         target = u[t] * total
         acc = 0.0
-        pick = K - 1
-        for j in range(K):
+        pick = hi - 1
+        for j in range(lo, hi):
             acc += w[j]
             if acc > target:
                 pick = j
                 break
-        z[t] = pick
+        state = pick
+        z[t] = state // d
     return z
 
 
 @_jit
 def backward_samples(
-    messages: np.ndarray, eta: np.ndarray, features: np.ndarray, offsets: np.ndarray, u: np.ndarray
+    messages: np.ndarray,
+    eta: np.ndarray,
+    features: np.ndarray,
+    offsets: np.ndarray,
+    u: np.ndarray,
+    d: int = 1,
 ) -> np.ndarray:
     """:func:`backward_sample` of every demo, in skill indices: ``(n_steps,)``.
 
-    ``messages`` (n_steps, >= K_i) are each demo's filtered marginals under its features
+    ``messages`` (n_steps, >= d K_i) are each demo's filtered marginals under its features
     ``features[i]`` and weights ``eta[i]`` (N, K, K); ``u`` one uniform per step.
     """
     N = features.shape[0]
@@ -503,20 +872,37 @@ def backward_samples(
     for i in range(N):
         r0, r1 = offsets[i], offsets[i + 1]
         active = np.flatnonzero(features[i])
-        local = backward_sample(messages[r0:r1], transition_matrix(eta[i], active), u[r0:r1])
+        local = backward_sample(messages[r0:r1], transition_matrix(eta[i], active), u[r0:r1], d)
         for t in range(r1 - r0):
             z[r0 + t] = active[local[t]]
     return z
 
 
-def backward_sample_numpy(alpha: np.ndarray, trans: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """NumPy reference of :func:`backward_sample`."""
+def backward_sample_numpy(
+    alpha: np.ndarray, trans: np.ndarray, u: np.ndarray, d: int = 1
+) -> np.ndarray:
+    """NumPy reference of :func:`backward_sample`: the plain backward draw over
+    :func:`expanded_chain`'s states (with ``d > 1`` in logarithms, from the rows' mantissas
+    and levels as :func:`scaled_pass` stores them)."""
     T = alpha.shape[0]
     K = trans.shape[0]
-    alpha = alpha[:, :K]
-    z = np.empty(T, dtype=np.int64)
+    if d == 1:
+        alpha = alpha[:, :K]
+        z = np.empty(T, dtype=np.int64)
+        for t in range(T - 1, -1, -1):
+            w = alpha[t] if t == T - 1 else alpha[t] * trans[:, z[t + 1]]
+            c = np.cumsum(w)
+            z[t] = min(int(np.searchsorted(c, u[t] * c[-1], side="right")), K - 1)
+        return z
+    Q, _ = expanded_chain(trans, d)
+    S = K * d
+    levels = alpha[:, S : 2 * S]
+    with np.errstate(divide="ignore"):
+        log_mass = np.log(alpha[:, :S]) + levels * (_LEVEL * np.log(2.0))
+        log_Q = np.log(Q)
+    states = np.empty(T, dtype=np.int64)
     for t in range(T - 1, -1, -1):
-        w = alpha[t] if t == T - 1 else alpha[t] * trans[:, z[t + 1]]
-        c = np.cumsum(w)
-        z[t] = min(int(np.searchsorted(c, u[t] * c[-1], side="right")), K - 1)
-    return z
+        lw = log_mass[t] if t == T - 1 else log_mass[t] + log_Q[:, states[t + 1]]
+        c = np.cumsum(np.exp(lw - lw.max()))
+        states[t] = min(int(np.searchsorted(c, u[t] * c[-1], side="right")), S - 1)
+    return states // d

@@ -716,9 +716,11 @@ def mniw_log_density(
 # -- collapsed mode-sequence probability -----------------------------------------------------
 @_jit
 def log_modes_collapsed(
-    z: np.ndarray, active: np.ndarray, K: int, alpha: float, kappa: float
+    z: np.ndarray, active: np.ndarray, K: int, alpha: float, kappa: float, d: int = 1
 ) -> float:
-    """:math:`\\log p(z | F_i, \\alpha, \\kappa)`, transitions integrated out (see densities).
+    """:math:`\\log p(z | F_i, \\alpha, \\kappa)`, transitions integrated out (see densities),
+    with runs of at least ``d`` steps (:mod:`~demoskill.segment.duration`: only free
+    transitions count; ``-inf`` when a run but the last is shorter).
 
     Raises ``SegmentationError`` when ``z`` uses a skill outside ``active``.
     """
@@ -730,8 +732,13 @@ def log_modes_collapsed(
         if z[t] < 0 or z[t] >= K or pos[z[t]] < 0:
             raise SegmentationError("modes use a skill outside the demo's active skills")
     counts = np.zeros((Ka, Ka))
+    run = 0
     for t in range(z.shape[0] - 1):
-        counts[pos[z[t]], pos[z[t + 1]]] += 1.0
+        run = run + 1 if t > 0 and z[t] == z[t - 1] else 1
+        if run >= d:
+            counts[pos[z[t]], pos[z[t + 1]]] += 1.0
+        elif z[t + 1] != z[t]:
+            return -np.inf  # a run shorter than d that is not the last
     total = Ka * alpha + kappa
     out = -math.log(Ka)
     lg_a = math.lgamma(alpha)

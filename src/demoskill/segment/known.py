@@ -244,12 +244,13 @@ def sample_known_features(
     denom = known.n_library_demos + N + state.c - 1.0
     lik, shift = forward.scaled_likelihoods(log_lik)
     no_messages = np.empty((0, 0))
+    dur = int(settings.min_duration)
     for i in rng.permutation(N):
         sl = data.demo_slice(i)
         rows, lik_i, shift_i = log_lik[sl], lik[sl], shift[sl]
         eta = state.eta[i]
         ll = forward.forward_scaled(
-            lik_i, shift_i, rows, eta, state.active(i).astype(np.int64), no_messages
+            lik_i, shift_i, rows, eta, state.active(i).astype(np.int64), no_messages, dur
         )
         for k in rng.permutation(state.n_known):
             owned = bool(F[i, k])
@@ -259,7 +260,7 @@ def sample_known_features(
             log_odds = float(np.log(m) - np.log(denom - m))
             F[i, k] = not owned
             ll_new = forward.forward_scaled(
-                lik_i, shift_i, rows, eta, np.flatnonzero(F[i]), no_messages
+                lik_i, shift_i, rows, eta, np.flatnonzero(F[i]), no_messages, dur
             )
             log_a = (-log_odds if owned else log_odds) + ll_new - ll
             if log_a >= 0 or rng.random() < np.exp(log_a):
@@ -323,7 +324,7 @@ def init_known_state(
     keep = state.features.any(axis=0)
     keep[:Kn] = True
     state.keep_skills(keep)
-    sample_modes(state, data, rng, log_lik[:, keep])
+    sample_modes(state, data, rng, log_lik[:, keep], min_duration=settings.min_duration)
     state.stats = compute_stats(state, data)  # each skill in its own frame
     update_parameters(state, settings, rng, theta=False, hyper=False)
     refresh_eta(state, rng)

@@ -44,6 +44,7 @@ import numpy as np
 
 from demoskill.exceptions import SegmentationError
 from demoskill.segment import kernels
+from demoskill.segment.duration import free_steps
 from demoskill.segment.hyper import ORDER, update_hyperparameters, update_hyperparameters_numpy
 from demoskill.segment.mniw import PriorArrays
 from demoskill.segment.state import ChainState
@@ -130,6 +131,7 @@ def eta_directions(
     off_diagonal: np.ndarray,
     diagonal: np.ndarray,
     exponentials: np.ndarray,
+    free: np.ndarray,
 ) -> np.ndarray:
     """Draw every demo's owned transition directions into ``eta`` (N, K, K), in place.
 
@@ -165,7 +167,8 @@ def eta_directions(
             a, b = pos[z[t]], pos[z[t + 1]]
             if a < 0 or b < 0:
                 raise SegmentationError("modes use a skill outside the demo's active skills")
-            w[a, b] += exponentials[used_exp]
+            if free[t]:  # a transition of the minimum-duration chain (duration.free_steps)
+                w[a, b] += exponentials[used_exp]
             used_exp += 1
         if offsets[i + 1] > offsets[i] and pos[z[offsets[i + 1] - 1]] < 0:
             raise SegmentationError("modes use a skill outside the demo's active skills")
@@ -189,7 +192,7 @@ def eta_directions(
 
 
 def eta_directions_numpy(
-    features, z, offsets, eta, alpha, kappa, off_diagonal, diagonal, exponentials
+    features, z, offsets, eta, alpha, kappa, off_diagonal, diagonal, exponentials, free=None
 ) -> np.ndarray:
     """NumPy reference of :func:`eta_directions`."""
     N = features.shape[0]
@@ -210,7 +213,12 @@ def eta_directions_numpy(
         if np.any(pos[zi] < 0):
             raise SegmentationError("modes use a skill outside the demo's active skills")
         n = max(zi.size - 1, 0)
-        np.add.at(w, (pos[zi[:-1]], pos[zi[1:]]), exponentials[used[2] : used[2] + n])
+        counted = np.ones(n, bool) if free is None else free[offsets[i] : offsets[i] + n]
+        np.add.at(
+            w,
+            (pos[zi[:-1]][counted], pos[zi[1:]][counted]),
+            exponentials[used[2] : used[2] + n][counted],
+        )
         used[2] += n
         w = np.maximum(w, _TINY)
         p = np.maximum(w / w.sum(axis=1, keepdims=True), _TINY)
@@ -333,7 +341,7 @@ class ParameterRandoms(NamedTuple):
 @_jit
 def parameter_kernel(
     features, z, offsets, eta, stats, extra, prior, do_eta, do_theta, values, flags, priors,
-    step, n_steps, n_known, randoms, A, Sigma, L_sigma,
+    step, n_steps, n_known, randoms, A, Sigma, L_sigma, free,
 ) -> None:  # fmt: skip
     """eta directions, theta draws and the hyperparameter updates of one sweep, in place.
 
@@ -345,8 +353,9 @@ def parameter_kernel(
     summaries = np.zeros((N, 3))
     if do_eta:
         summaries = eta_directions(
-            features, z, offsets, eta, values[1], values[2], randoms[0], randoms[1], randoms[2]
-        )
+            features, z, offsets, eta, values[1], values[2], randoms[0], randoms[1], randoms[2],
+            free,
+        )  # fmt: skip
     elif flags[1] or flags[2]:
         summaries = _direction_summaries(features, eta)
     if do_theta:
@@ -383,13 +392,13 @@ def _direction_summaries(features: np.ndarray, eta: np.ndarray) -> np.ndarray:
 
 def parameter_kernel_numpy(
     features, z, offsets, eta, stats, extra, prior, do_eta, do_theta, values, flags, priors,
-    step, n_steps, n_known, randoms, A, Sigma, L_sigma,
+    step, n_steps, n_known, randoms, A, Sigma, L_sigma, free,
 ) -> None:  # fmt: skip
     """NumPy reference of :func:`parameter_kernel`."""
     N = features.shape[0]
     if do_eta:
         summaries = eta_directions_numpy(
-            features, z, offsets, eta, values[1], values[2], *randoms[:3]
+            features, z, offsets, eta, values[1], values[2], *randoms[:3], free
         )
     else:
         summaries = np.zeros((N, 3))
@@ -516,6 +525,7 @@ def update_parameters(
         state.features, z, offsets, eta3, state.stats, extra, prior, eta, theta, values, flags,
         priors, float(settings.hyper_step), int(settings.hyper_mh_steps), state.n_known,
         randoms, state.A, state.Sigma, state.L_sigma,
+        free_steps(z, offsets, int(settings.min_duration)),
     )  # fmt: skip
     state.eta = list(eta3)
     state.gamma, state.alpha, state.kappa, state.c = (float(v) for v in values)

@@ -62,8 +62,9 @@ def log_posterior(state: ChainState, data: ARData, settings: SamplerSettings) ->
                 lp += np.log(m / denom) if F[i, k] else np.log1p(-m / denom)
     for i in range(N):
         lp += log_modes_collapsed(
-            state.modes[i], state.active(i), state.n_skills, state.alpha, state.kappa
-        )
+            state.modes[i], state.active(i), state.n_skills, state.alpha, state.kappa,
+            int(settings.min_duration),
+        )  # fmt: skip
     Sxx, Syx, Syy, n = compute_stats(state, data)  # each skill in its own frame
     collapsed = collapsed_log_marginals(state, data, settings.prior) if data.n_frames > 1 else None
     for k in range(state.n_skills):

@@ -99,6 +99,9 @@ class SamplerSettings:
     known : KnownSkills or None
         Library skills used as the first ``n_known`` fixed features
         (:mod:`demoskill.segment.known`); ``None`` for none.
+    min_duration : int
+        Shortest run of a skill, in AR steps (every run of a demo's mode sequence but its
+        last; ``1``: the plain BP-AR-HMM): :mod:`demoskill.segment.duration`.
     trace_every : int
         :func:`run_chain` records :math:`\\log p(y \\mid F, \\theta, \\eta)` after every
         ``trace_every``-th sweep and after the last (a forward pass per demo each time; only
@@ -126,6 +129,7 @@ class SamplerSettings:
     hyper_step: float = 0.3
     hyper_mh_steps: int = 3
     known: Any = None
+    min_duration: int = 1
     trace_every: int = 10
 
     def validate(self) -> None:
@@ -181,6 +185,12 @@ class SamplerSettings:
         ):
             raise DemoskillError(
                 f"trace_every must be a positive integer; got {self.trace_every!r}"
+            )
+        if isinstance(self.min_duration, bool) or not (
+            isinstance(self.min_duration, int | np.integer) and self.min_duration >= 1
+        ):
+            raise DemoskillError(
+                f"min_duration must be a positive integer (AR steps); got {self.min_duration!r}"
             )
         if int(self.split_merge_trials) < 0:
             raise DemoskillError(
@@ -241,8 +251,9 @@ def skill_log_likelihoods(state: ChainState, data: ARData) -> np.ndarray:
     return log_lik
 
 
-def log_likelihood(state: ChainState, data: ARData) -> float:
-    """:math:`\\log p(y \\mid F, \\theta, \\eta)`, modes marginalised (forward algorithm).
+def log_likelihood(state: ChainState, data: ARData, min_duration: int = 1) -> float:
+    """:math:`\\log p(y \\mid F, \\theta, \\eta)`, modes marginalised (forward algorithm,
+    runs of at least ``min_duration`` steps).
 
     The quantity that selects the best chain (Fox et al. 2009; Niekum et al. 2012).
     """
@@ -250,7 +261,10 @@ def log_likelihood(state: ChainState, data: ARData) -> float:
     return float(
         sum(
             forward.forward_log_likelihood(
-                log_lik[data.demo_slice(i)], state.eta[i], state.active(i).astype(np.int64)
+                log_lik[data.demo_slice(i)],
+                state.eta[i],
+                state.active(i).astype(np.int64),
+                min_duration,
             )
             for i in range(state.n_demos)
         )
@@ -268,7 +282,9 @@ def init_state(data: ARData, settings: SamplerSettings, rng: np.random.Generator
         features = np.ones((N, 1), dtype=bool)
         modes = [np.zeros(int(T), dtype=np.int64) for T in lengths]
     else:
-        blocks = [max(1, min(settings.init_blocks, int(T))) for T in lengths]
+        # blocks of at least min_duration steps (each a valid run)
+        d = int(settings.min_duration)
+        blocks = [max(1, min(settings.init_blocks, int(T) // d)) for T in lengths]
         if settings.max_skills is not None:
             blocks = _cap_blocks(blocks, int(settings.max_skills))
         features = np.zeros((N, sum(blocks)), dtype=bool)
@@ -325,7 +341,7 @@ def sweep(
         if "unique_features" in moves:
             messages = sample_unique_features(state, data, settings, rng, log_lik, flips)
         if "modes" in moves:
-            sample_modes(state, data, rng, log_lik, messages)
+            sample_modes(state, data, rng, log_lik, messages, settings.min_duration)
         state.stats = compute_stats(state, data)  # each skill in its own frame
     if "split_merge" in moves:
         split_merge(state, data, settings, rng)
@@ -375,7 +391,7 @@ def run_chain(
     for it in range(int(iters)):
         sweep(state, data, settings, rng)
         if it + 1 in recorded:
-            ll_trace.append(log_likelihood(state, data))
+            ll_trace.append(log_likelihood(state, data, settings.min_duration))
         k_trace[it] = state.n_skills
         if callback is not None:
             callback(it, state)

@@ -80,11 +80,11 @@ def _stats_log_marginal(Sxx, Syx, Syy, n, consts) -> float:
     return float(kernels.log_marginal(Sxx, Syx, Syy, float(n), *consts))
 
 
-def _log_modes(state: ChainState, demos, features, modes) -> float:
+def _log_modes(state: ChainState, demos, features, modes, dur: int = 1) -> float:
     K = features.shape[1]
     return sum(
         kernels.log_modes_collapsed(
-            modes[d], np.flatnonzero(features[d]), K, state.alpha, state.kappa
+            modes[d], np.flatnonzero(features[d]), K, state.alpha, state.kappa, dur
         )
         for d in demos
     )
@@ -148,7 +148,7 @@ def apply_split_merge(
     accepted, K_new, parent = split_merge_trials(
         data.frame_Y, data.frame_X, frames, data.offsets, z, F, stats, K, state.alpha,
         state.kappa, state.gamma, state.c, state.n_known, cap, prior_constants(settings.prior),
-        allocation_constants(settings.prior), r,
+        allocation_constants(settings.prior), r, int(settings.min_duration),
     )  # fmt: skip
     if accepted == 0:
         return 0
@@ -218,17 +218,17 @@ def _alive_counts(F: np.ndarray, K: int, first: int, extra: np.ndarray) -> np.nd
 
 
 @_jit
-def _demo_log_modes(z, r0, r1, F, d, K, alpha, kappa) -> float:
+def _demo_log_modes(z, r0, r1, F, d, K, alpha, kappa, dur) -> float:
     active = np.flatnonzero(F[d, :K])
-    return kernels.log_modes_collapsed(z[r0:r1], active, K, alpha, kappa)
+    return kernels.log_modes_collapsed(z[r0:r1], active, K, alpha, kappa, dur)
 
 
 @_jit
-def _current_log_modes(cache, z, offsets, F, d, K, alpha, kappa) -> float:
+def _current_log_modes(cache, z, offsets, F, d, K, alpha, kappa, dur) -> float:
     """:func:`_demo_log_modes` of demo ``d`` in the current state, kept in ``cache[d]`` (NaN:
     not computed since the demo last changed). It does not depend on ``K``."""
     if np.isnan(cache[d]):
-        cache[d] = _demo_log_modes(z, offsets[d], offsets[d + 1], F, d, K, alpha, kappa)
+        cache[d] = _demo_log_modes(z, offsets[d], offsets[d + 1], F, d, K, alpha, kappa, dur)
     return cache[d]
 
 
@@ -283,7 +283,7 @@ def _order(F, k1, k2, keys):
 @_jit
 def split_merge_trials(
     Ys, Xs, frames, offsets, z, F, stats, K, alpha, kappa, gamma, c, n_known, max_skills,
-    marginal, allocation, r,
+    marginal, allocation, r, dur=1,
 ):  # fmt: skip
     """Every split-merge trial of a sweep (module docstring), in place on the labels ``z``,
     the features ``F`` (N, room), ``stats`` (room, ...) and ``frames`` (room,) whose first
@@ -364,8 +364,8 @@ def split_merge_trials(
             )
             for d in order:
                 r0_, r1_ = offsets[d], offsets[d + 1]
-                log_pi += _demo_log_modes(new_z, r0_, r1_, new_F, d, K + 1, alpha, kappa)
-                log_pi -= _current_log_modes(modes_now, z, offsets, F, d, K, alpha, kappa)
+                log_pi += _demo_log_modes(new_z, r0_, r1_, new_F, d, K + 1, alpha, kappa, dur)
+                log_pi -= _current_log_modes(modes_now, z, offsets, F, d, K, alpha, kappa, dur)
             if not log_u < log_pi - log_q:
                 continue
             for d in order:
@@ -432,8 +432,8 @@ def split_merge_trials(
             )
             for d in order:
                 r0_, r1_ = offsets[d], offsets[d + 1]
-                log_pi += _demo_log_modes(merged_z, r0_, r1_, merged_F, d, K, alpha, kappa)
-                log_pi -= _current_log_modes(modes_now, z, offsets, F, d, K, alpha, kappa)
+                log_pi += _demo_log_modes(merged_z, r0_, r1_, merged_F, d, K, alpha, kappa, dur)
+                log_pi -= _current_log_modes(modes_now, z, offsets, F, d, K, alpha, kappa, dur)
             # log q <= 0: decide against the uniform first, skip the allocation if it cannot win
             if log_pi + log_q < log_u:
                 continue
@@ -462,7 +462,11 @@ def split_merge_numpy(
 ) -> int:
     """Reference of :func:`split_merge`: the trials on the chain state one at a time (Python
     around the allocation kernel); returns how many were accepted."""
-    consts = (prior_constants(settings.prior), allocation_constants(settings.prior))
+    consts = (
+        prior_constants(settings.prior),
+        allocation_constants(settings.prior),
+        int(settings.min_duration),
+    )
     accepted = 0
     for t in range(r.accept.size):
         accepted += _trial(state, data, settings, r, t, consts)
@@ -540,8 +544,8 @@ def _split(state, data, r, t, consts, k, r1, r2, z_all) -> bool:
     log_pi = (
         log_ibp(new_F[:, nk:], state.gamma, state.c)
         - log_ibp(F[:, nk:], state.gamma, state.c)
-        + _log_modes(state, order, new_F, new_modes)
-        - _log_modes(state, order, F, state.modes)
+        + _log_modes(state, order, new_F, new_modes, consts[2])
+        - _log_modes(state, order, F, state.modes, consts[2])
         + log_marg[0]
         + log_marg[1]
         - _log_marginal(state.stats, k, consts[0])
@@ -599,8 +603,8 @@ def _merge(state, data, r, t, consts, ka, kb, r1, r2, z_all) -> bool:
     log_pi = (
         log_ibp(merged_F[:, nk:], state.gamma, state.c)
         - log_ibp(F[:, nk:], state.gamma, state.c)
-        + _log_modes(state, order, merged_F, merged_modes)
-        - _log_modes(state, order, F, state.modes)
+        + _log_modes(state, order, merged_F, merged_modes, consts[2])
+        - _log_modes(state, order, F, state.modes, consts[2])
         + _stats_log_marginal(*m_stats, consts[0])
         - _log_marginal(state.stats, ka, consts[0])
         - _log_marginal(state.stats, kb, consts[0])

@@ -206,8 +206,10 @@ def compute_stats(
     return out
 
 
-def transition_counts(z: np.ndarray, active: np.ndarray, K: int) -> np.ndarray:
-    """``(K_i, K_i)`` counts of transitions ``j -> k`` in ``z`` among the ``active`` skills.
+def transition_counts(z: np.ndarray, active: np.ndarray, K: int, d: int = 1) -> np.ndarray | None:
+    """``(K_i, K_i)`` counts of transitions ``j -> k`` in ``z`` among the ``active`` skills;
+    with a minimum duration ``d`` the free transitions only, and ``None`` when a run but the
+    last is shorter than ``d`` (:mod:`demoskill.segment.duration`).
 
     Raises
     ------
@@ -225,8 +227,13 @@ def transition_counts(z: np.ndarray, active: np.ndarray, K: int) -> np.ndarray:
             f"modes use skill {int(z[np.argmax(outside)])} at step {int(np.argmax(outside))}, "
             f"which is not among the active skills {active.tolist()} (of {K})"
         )
-    a = pos[z[:-1]]
-    b = pos[z[1:]]
+    from demoskill.segment.duration import free_steps_numpy, runs_long_enough
+
+    if d > 1 and not runs_long_enough(z.astype(np.int64), d):
+        return None
+    free = free_steps_numpy(z, np.array([0, z.size]), d)[:-1]
+    a = pos[z[:-1]][free]
+    b = pos[z[1:]][free]
     counts = np.zeros((active.size, active.size))
     np.add.at(counts, (a, b), 1.0)
     return counts

@@ -4,6 +4,7 @@
                       [--chains 10] [--iters 1000] [--jobs N] [--seed 0]
                       [--scheduler tcp://HOST:8786]
                       [--preprocess auto|paper|none] [--equalize-speed [auto|on|off]]
+                      [--min-duration SECONDS]
                       [--out seg.json] [--plot seg.png] [--quiet]
 
 Runs ``--chains`` independent MCMC chains of ``--iters`` sweeps each (the protocol of Niekum et
@@ -13,7 +14,9 @@ the chains run on a dask cluster (``docs/cluster.md``). Recordings faster
 than 15 Hz are first resampled to 10 Hz, and every recording is smoothed with the same 0.5 s
 window (``--preprocess auto``); the labels have
 one entry per input row all the same (each input row takes the label of the nearest resampled
-step). With ``--robot``, joint recordings are segmented as end-effector poses (the robot's
+step). Every segment but a demonstration's last lasts at least ``--min-duration`` seconds
+(default the 0.5 s smoothing window; ``docs/segmentation.md``, "Minimum duration"). With
+``--robot``, joint recordings are segmented as end-effector poses (the robot's
 forward kinematics).
 """
 
@@ -41,6 +44,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_input_arguments(parser)
     add_sampler_arguments(parser)
+    parser.add_argument(
+        "--min-duration",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="shortest segment but a demo's last, in seconds (default: the 0.5 s smoothing "
+        "window; 0: none)",
+    )
     parser.add_argument("--out", default=None, help="write the segmentation JSON here")
     parser.add_argument("--plot", default=None, help="write the segmentation figure here")
     parser.set_defaults(func=run)
@@ -65,7 +76,15 @@ def run(args: argparse.Namespace) -> int:
         modelled = preprocess_paper(demos)
     elif args.preprocess == "auto":
         modelled = preprocess_auto(demos)
+    min_duration = None  # the default rule (segment.duration.min_duration_steps)
+    if args.min_duration is not None:
+        from demoskill.segment.duration import min_duration_steps
+
+        if not args.min_duration >= 0:
+            raise DemoskillError(f"--min-duration must be >= 0 seconds; got {args.min_duration}")
+        min_duration = min_duration_steps(modelled, args.min_duration)
     model = BPARHMM(
+        min_duration=min_duration,
         n_chains=args.chains,
         n_iter=args.iters,
         random_state=args.seed,

@@ -25,10 +25,21 @@ a sequence with a short run (a split that would make one is rejected).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numba
 import numpy as np
 
+from demoskill.preprocess import DEFAULT_SMOOTHING_WINDOW
+
 _jit = numba.njit(cache=True, nogil=True)
+
+#: The default minimum duration of a skill (seconds): the smoothing window of the paper's
+#: preprocessing (:func:`demoskill.preprocess.preprocess_paper`). Motion on a shorter time
+#: scale is averaged away before segmenting, so a segment that short is not motion the data
+#: still resolve: it is the boundary between two (docs/segmentation.md, "Minimum duration").
+MIN_DURATION_S = DEFAULT_SMOOTHING_WINDOW
 
 
 @_jit
@@ -70,6 +81,18 @@ def runs_long_enough(z: np.ndarray, d: int) -> bool:
             run = 0
         run += 1
     return True
+
+
+def min_duration_steps(demos: Sequence[Any], seconds: float = MIN_DURATION_S) -> int:
+    """The default minimum duration of ``demos`` in AR steps: ``seconds`` at their rate (the
+    median over demonstrations of their median row rate), at least 1; 1 when any of them is
+    a plain array (no times)."""
+    from demoskill.demo import Demonstration
+
+    if seconds == 0 or not demos or not all(isinstance(d, Demonstration) for d in demos):
+        return 1
+    rates = [1.0 / float(np.median(np.diff(d.times))) for d in demos if len(d.times) > 1]
+    return steps_of_duration(seconds, float(np.median(rates))) if rates else 1
 
 
 def steps_of_duration(seconds: float, rate_hz: float) -> int:

@@ -26,6 +26,7 @@ from demoskill.limits import REGRESSORS_VARIABLE, max_regressors_per_step, worke
 from demoskill.preprocess import DifferenceNormalizer, continuous_quaternions
 from demoskill.segment.ardata import ARData, make_ar_data
 from demoskill.segment.chains import chain_seeds, run_chains
+from demoskill.segment.duration import min_duration_steps
 from demoskill.segment.framed import (
     common_objects,
     frame_names_of_skills,
@@ -115,11 +116,14 @@ class BPARHMM:
         first differences to unit variance (the paper), except that for demonstrations with
         named pose channels the quaternion channels weigh as the movement their rotation
         causes (``True`` or ``"lever"``; ``"paper"`` scales them like the rest).
-    min_duration : int, default 1
+    min_duration : int, optional
         Shortest run of a skill, in AR steps: every segment of a demonstration but its last
         lasts at least this many steps (:mod:`demoskill.segment.duration`; ``1``: the plain
-        BP-AR-HMM). :func:`demoskill.learn` sets it from a duration in seconds and the rate
-        it segments at.
+        BP-AR-HMM). Default: for :class:`Demonstration` objects the preprocessing's smoothing
+        window (:data:`~demoskill.segment.duration.MIN_DURATION_S`, 0.5 s) at their rate
+        (5 steps at 10 Hz; :func:`~demoskill.segment.duration.min_duration_steps`), for plain
+        arrays, which carry no times, 1. Why: ``docs/segmentation.md``, "Minimum
+        duration".
     max_skills : int, optional
         Cap on the number of skills (births and splits beyond it are rejected).
     init : {"unique_blocks", "one_shared"}, default "unique_blocks"
@@ -149,6 +153,8 @@ class BPARHMM:
     ----------
     segmentation_ : Segmentation
         The best chain's segmentation, with every chain's summary.
+    min_duration_ : int
+        The minimum duration the chains ran with (AR steps).
     best_chain_ : int
         Index of the chain kept (by ``select``).
     final_log_likelihoods_, final_log_posteriors_ : ndarray, shape (chains,)
@@ -194,7 +200,7 @@ class BPARHMM:
         birth_proposal: str = "data",
         normalize: bool | str = True,
         max_skills: int | None = None,
-        min_duration: int = 1,
+        min_duration: int | None = None,
         init: str = "unique_blocks",
         equalize_speed: bool | str = False,
         select: str = "posterior",
@@ -257,6 +263,7 @@ class BPARHMM:
             frames="none",
             init="unique_blocks",
             select="likelihood",
+            min_duration=1,
         )
         settings.update(overrides)
         return cls(**settings)
@@ -394,7 +401,10 @@ class BPARHMM:
                 f"{self.data_.n_regressors} (AR order {self.order}"
                 f"{', an intercept' if self.data_.intercept else ''})"
             )
-        self.settings_ = self._settings(self.prior_)
+        self.min_duration_ = (
+            min_duration_steps(demos) if self.min_duration is None else int(self.min_duration)
+        )
+        self.settings_ = self._settings(self.prior_, self.min_duration_)
         if known is not None:
             self.settings_ = dataclasses.replace(self.settings_, known=known)
         self.settings_.validate()
@@ -437,7 +447,7 @@ class BPARHMM:
         if prior is None:
             lags = int(order)
             prior = MNIWPrior(np.zeros((1, lags)), np.eye(lags), 3.0, np.eye(1))
-        self._settings(prior).validate()
+        self._settings(prior, 1 if self.min_duration is None else self.min_duration).validate()
 
     def _check_settings(self) -> None:
         if self.equalize_speed not in (True, False, "auto"):
@@ -525,7 +535,7 @@ class BPARHMM:
             )
         return names
 
-    def _settings(self, prior: MNIWPrior) -> SamplerSettings:
+    def _settings(self, prior: MNIWPrior, min_duration: Any) -> SamplerSettings:
         return SamplerSettings(
             prior=prior,
             order=self.order,
@@ -542,7 +552,7 @@ class BPARHMM:
             split_merge_trials=self.split_merge_trials,
             birth_proposal=self.birth_proposal,
             max_skills=self.max_skills,
-            min_duration=self.min_duration,
+            min_duration=min_duration,
             init=self.init,
         )
 

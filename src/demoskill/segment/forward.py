@@ -473,6 +473,8 @@ def _log_total(m: np.ndarray, lv: np.ndarray) -> float:
 @_inline
 def _renormalised(v: float, level: int) -> tuple[float, int]:
     """``(v, level)`` with ``v`` moved into [2^-LEVEL, 2^LEVEL] by whole levels (0 stays)."""
+    if 2.0**-_LEVEL < v < 2.0**_LEVEL or v == 0.0:
+        return v, level
     while v > 0.0 and v <= 2.0**-_LEVEL:
         v *= 2.0**_LEVEL
         level -= 1

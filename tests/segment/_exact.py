@@ -633,7 +633,7 @@ def sampler_settings(model, prior: MNIWPrior, moves, **overrides) -> SamplerSett
         split_merge_trials=2,
         init="one_shared",
     )
-    if model.min_duration != 1:
+    if getattr(model, "min_duration", 1) != 1:
         options["min_duration"] = model.min_duration
     options.update(overrides)
     return SamplerSettings(**options)

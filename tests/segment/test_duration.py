@@ -107,7 +107,7 @@ def test_scaled_pass_keeps_every_path_however_far_the_densities_part(rng, scale)
         # marginals, each row normalised over those states
         S = K * d
         with np.errstate(divide="ignore"):
-            stored = np.log(messages[:, :S]) + messages[:, S:] * (500 * np.log(2.0))
+            stored = np.log(messages[:, :S]) + messages[:, S:] * (forward._LEVEL * np.log(2.0))
             exact = _log_filter(log_lik, trans, d)
         read = np.zeros((T, S), bool)
         read[:, d - 1 :: d] = True  # every d-step state
@@ -125,7 +125,7 @@ def test_scaled_pass_keeps_every_path_however_far_the_densities_part(rng, scale)
 
 
 def test_scaled_pass_with_impossible_steps(rng) -> None:
-    log_lik, eta, trans = _random_case(rng, 30, 3, 2.0)
+    log_lik, eta, _ = _random_case(rng, 30, 3, 2.0)
     log_lik[rng.random((30, 3)) < 0.3] = -np.inf
     log_lik[:, 0] = np.maximum(log_lik[:, 0], -1.0)  # the path in skill 0 is always possible
     for d in (2, 3, 5):
@@ -136,20 +136,23 @@ def test_scaled_pass_with_impossible_steps(rng) -> None:
 
 
 def test_bounded_pass_with_a_minimum_duration_decides_as_the_full_pass(rng) -> None:
+    stopped = 0
     for _ in range(30):
-        log_lik, eta, trans = _random_case(rng, 150, 4, 5.0)
+        log_lik, _, trans = _random_case(rng, 150, 4, 5.0)
         lik, shift = forward.scaled_likelihoods(log_lik)
-        active = np.arange(4)
+        active, none = np.arange(4), np.empty((0, 0))
         full = forward.scaled_pass(
-            lik, shift, log_lik, trans, active, np.empty((0, 0)), np.empty(0), -np.inf, 4
+            lik, shift, log_lik, trans, active, none, np.empty(0), -np.inf, 4
         )
         bound = forward.largest_log_density(log_lik, active)
-        for threshold in (full - 1.0, full + 1e-6, full + 50.0):
-            got = forward.scaled_pass(
-                lik, shift, log_lik, trans, active, np.empty((0, 0)), bound, threshold, 4
-            )
-            assert got == (full if full >= threshold - 1e-6 else got)
-            assert (got >= threshold) == (full >= threshold)
+        for threshold in (full - 1.0, full - 1e-6, full + 1e-6, full + 50.0):
+            got = forward.scaled_pass(lik, shift, log_lik, trans, active, none, bound, threshold, 4)
+            if full >= threshold:
+                assert got == full  # never stopped when it can reach the threshold
+            else:
+                assert got == -np.inf or got == full
+                stopped += got == -np.inf
+    assert stopped > 0  # the bound does stop passes that cannot reach it
 
 
 @pytest.mark.parametrize("d", [2, 3])
@@ -202,7 +205,7 @@ def test_free_steps_and_run_check(rng) -> None:
             np.testing.assert_array_equal(
                 duration.free_steps(zz, off, d), duration.free_steps_numpy(zz, off, d)
             )
-            for r0, r1 in zip(off[:-1], off[1:], strict=True):
+            for r0, r1 in itertools.pairwise(off):
                 part = zz[r0:r1]
                 assert duration.runs_long_enough(part, d) == _valid(part.tolist(), d)
 

@@ -25,12 +25,14 @@ a sequence with a short run (a split that would make one is rejected).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from typing import Any
 
 import numba
 import numpy as np
 
+from demoskill.exceptions import DemoskillError
 from demoskill.preprocess import DEFAULT_SMOOTHING_WINDOW
 
 _jit = numba.njit(cache=True, nogil=True)
@@ -59,7 +61,7 @@ def free_steps(z: np.ndarray, offsets: np.ndarray, d: int) -> np.ndarray:
 def free_steps_numpy(z: np.ndarray, offsets: np.ndarray, d: int) -> np.ndarray:
     """NumPy reference of :func:`free_steps` (run lengths from the run starts)."""
     free = np.zeros(z.size, dtype=bool)
-    for r0, r1 in zip(offsets[:-1], offsets[1:], strict=True):
+    for r0, r1 in itertools.pairwise(offsets):
         zi = np.asarray(z[r0:r1])
         if zi.size == 0:
             continue
@@ -99,7 +101,7 @@ def steps_of_duration(seconds: float, rate_hz: float) -> int:
     """A minimum duration in AR steps: ``seconds`` at ``rate_hz`` rows per second, rounded,
     at least 1."""
     if not (np.isfinite(seconds) and seconds >= 0):
-        raise ValueError(f"a minimum duration must be >= 0 seconds; got {seconds!r}")
+        raise DemoskillError(f"a minimum duration must be >= 0 seconds; got {seconds!r}")
     if not (np.isfinite(rate_hz) and rate_hz > 0):
-        raise ValueError(f"a sampling rate must be > 0 Hz; got {rate_hz!r}")
-    return max(1, int(round(seconds * rate_hz)))
+        raise DemoskillError(f"a sampling rate must be > 0 Hz; got {rate_hz!r}")
+    return max(1, round(seconds * rate_hz))

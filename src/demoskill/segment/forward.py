@@ -407,15 +407,16 @@ def scaled_pass(
 
 
 #: A minimum-duration pass keeps every state's mass as ``m 2^(LEVEL l)``: a mantissa and an
-#: integer level; a mantissa that leaves [2^-LEVEL, 2^LEVEL] moves one level. Densities below
-#: 2^-400 of the row's best enter as a mantissa and a level too, so a product of a mantissa
-#: and a density stays a normal number.
-_LEVEL = 500
-_TINY_DENSITY = 2.0**-400
+#: integer level; a mantissa that leaves [2^-LEVEL, 2^LEVEL] moves by whole levels. Densities
+#: below 2^-900 of the row's best enter as a mantissa and a level too, so a product of a
+#: mantissa and a density stays a normal number.
+_LEVEL = 100
+_TINY_DENSITY = 2.0**-900
 _NO_LEVEL = -(2**62)
 _LN2 = math.log(2.0)
-#: 2^(-LEVEL j) for j = 0, 1, 2: a mass brought down j levels (3 or more: negligible).
-_DOWN = np.array([1.0, 2.0**-_LEVEL, 2.0 ** (-2 * _LEVEL)])
+#: 2^(-LEVEL j) for j = 0..9: a mass brought down j levels (10 or more: below 2^-1000 of the
+#: term it is added to, dropped).
+_DOWN = np.array([2.0 ** (-_LEVEL * j) for j in range(10)])
 
 
 @_inline
@@ -427,14 +428,14 @@ def _density_factor(lik_tb: float, log_tb: float, shift_t: float) -> tuple[float
     x = log_tb - shift_t
     if x == -np.inf:
         return 0.0, 0
-    k = int(math.floor(x / (_LEVEL * _LN2)))
+    k = int(math.floor(x / (_LEVEL * _LN2)))  # noqa: RUF046 (numba: an int either way)
     return math.exp(x - k * _LEVEL * _LN2), k
 
 
 @_inline
 def _down(x: float, levels: int) -> float:
-    """``x 2^(-LEVEL levels)``, ``levels >= 0`` (0 from 3 levels on)."""
-    return x * _DOWN[levels] if levels < 3 else 0.0
+    """``x 2^(-LEVEL levels)``, ``levels >= 0`` (0 from 10 levels on)."""
+    return x * _DOWN[levels] if levels < 10 else 0.0
 
 
 @_inline
@@ -498,7 +499,7 @@ def _scaled_pass_runs(
 ) -> float:
     """:func:`scaled_pass` over the ``Ka d`` states of :func:`predict`, ``d > 1``.
 
-    Masses are mantissas with levels, ``m 2^(500 l)`` (times the shifts' product), so no state
+    Masses are mantissas with levels, ``m 2^(100 l)`` (times the shifts' product), so no state
     is lost to underflow however far the skills' densities part: with a minimum duration a
     state far below another can still win later (an older run may leave when a younger one
     may not). A skill's ``d - 1`` young states (runs shorter than ``d``) all take the same
@@ -566,7 +567,8 @@ def _scaled_pass_runs(
                 cm[b], cl[b] = 1.0, 0
                 continue
             cm[b], cl[b] = _renormalised(cm[b] * mant, cl[b] + k)
-            x, level = _renormalised(enter * mant, top + k)
+            x, level = _renormalised(enter, top)
+            x, level = _renormalised(x * mant, level + k)
             ym[b, q], yl[b, q] = _renormalised(x / cm[b], level - cl[b])
         if store:
             for b in range(Ka):

@@ -32,9 +32,10 @@ def sample_modes(
 
     Runs last at least ``min_duration`` steps (:mod:`demoskill.segment.duration`).
     ``messages`` (n_steps, >= :func:`forward.message_width`), if given, are every demo's
-    filtered marginals under its current features and ``eta`` (left by the feature moves): then only the backward draws
-    remain, every demo's in one call (:func:`forward.backward_samples`; the new mode
-    sequences are views of one array); else the forward passes run here from ``log_lik``.
+    filtered marginals under its current features and ``eta`` (left by the feature moves):
+    then only the backward draws remain, every demo's in one call
+    (:func:`forward.backward_samples`; the new mode sequences are views of one array); else
+    the forward passes run here from ``log_lik``.
     ``uniforms`` (one per step) replace the draws from ``rng``.
     """
     u = rng.random(log_lik.shape[0]) if uniforms is None else uniforms

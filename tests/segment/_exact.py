@@ -163,7 +163,7 @@ def log_modes_given_features(z: Sequence[np.ndarray], F: np.ndarray, model: Tiny
         active = np.flatnonzero(F[i])
         if not np.all(np.isin(zi, active)):
             return -math.inf
-        pairs = free_transitions(zi, model.min_duration)
+        pairs = free_transitions(zi, getattr(model, "min_duration", 1))
         if pairs is None:
             return -math.inf
         n_active = active.size
@@ -285,7 +285,7 @@ def exact_posterior(
     log_weights: dict[Key, list[float]] = {}
     for F in _labelled_features(len(ys), model.max_skills):
         log_f = log_ibp_labelled(F, model)
-        for z, key in _labelled_modes(F, ys, allowed, model.min_duration):
+        for z, key in _labelled_modes(F, ys, allowed, getattr(model, "min_duration", 1)):
             lw = log_f + log_modes_given_features(z, F, model)
             lw += log_data_given_modes(ys, xs, z, model)
             log_weights.setdefault(key, []).append(lw)
@@ -493,12 +493,12 @@ def exact_posterior_hyper(
         Posterior means of gamma, c, alpha, kappa and of their squares ("gamma2", ...).
     """
     ys, xs = ar1_design(arrays)
-    hyper = HyperIntegrals(priors, len(ys), n_nodes, model.min_duration)
+    hyper = HyperIntegrals(priors, len(ys), n_nodes, getattr(model, "min_duration", 1))
     log_weights: dict[Key, list[float]] = {}
     moments: dict[Key, list[dict[str, float]]] = {}
     for F in _labelled_features(len(ys), model.max_skills):
         log_f, m_f = hyper.log_features(F)
-        for z, key in _labelled_modes(F, ys, allowed, model.min_duration):
+        for z, key in _labelled_modes(F, ys, allowed, getattr(model, "min_duration", 1)):
             log_z, m_z = hyper.log_modes(z, F)
             log_weights.setdefault(key, []).append(
                 log_f + log_z + log_data_given_modes(ys, xs, z, model)
@@ -634,7 +634,7 @@ def sampler_settings(model, prior: MNIWPrior, moves, **overrides) -> SamplerSett
         init="one_shared",
     )
     if getattr(model, "min_duration", 1) != 1:
-        options["min_duration"] = model.min_duration
+        options["min_duration"] = getattr(model, "min_duration", 1)
     options.update(overrides)
     return SamplerSettings(**options)
 

@@ -238,6 +238,8 @@ def test_default_minimum_duration_is_the_smoothing_window_in_any_rate() -> None:
     assert duration.min_duration_steps([np.zeros((20, 2))]) == 1  # arrays carry no times
     assert duration.min_duration_steps([_demo(10.0)], 0.0) == 1
     assert duration.min_duration_steps([_demo(10.0), _demo(10.0), _demo(30.0)]) == 5  # median
+    assert duration.steps_of_duration(0.25, 10.0) == 3  # halves round up, not to even
+    assert duration.steps_of_duration(0.5, 15.0) == 8
 
 
 def test_estimator_uses_and_records_the_minimum_duration(rng) -> None:
@@ -250,6 +252,8 @@ def test_estimator_uses_and_records_the_minimum_duration(rng) -> None:
     arrays = [rng.standard_normal((40, 2)).cumsum(axis=0) for _ in range(2)]
     assert BPARHMM(n_chains=1, n_iter=2, random_state=0, n_jobs=1).fit(arrays).min_duration_ == 1
     assert BPARHMM.paper().min_duration == 1
-    for bad in (0, -2, 2.5, True):
+    for bad in (0, -2, 2.5, True, "3"):
         with pytest.raises(DemoskillError, match="min_duration"):
             BPARHMM(min_duration=bad).check_settings()
+        with pytest.raises(DemoskillError, match="min_duration"):  # fit refuses it as well
+            BPARHMM(n_chains=1, n_iter=1, n_jobs=1, min_duration=bad).fit(demos)

@@ -78,10 +78,14 @@ def run(args: argparse.Namespace) -> int:
         modelled = preprocess_auto(demos)
     min_duration = None  # the default rule (segment.duration.min_duration_steps)
     if args.min_duration is not None:
+        import numpy as np
+
         from demoskill.segment.duration import min_duration_steps
 
-        if not args.min_duration >= 0:
-            raise DemoskillError(f"--min-duration must be >= 0 seconds; got {args.min_duration}")
+        if not (np.isfinite(args.min_duration) and args.min_duration >= 0):
+            raise DemoskillError(
+                f"--min-duration must be a number of seconds >= 0; got {args.min_duration}"
+            )
         min_duration = min_duration_steps(modelled, args.min_duration)
     model = BPARHMM(
         min_duration=min_duration,

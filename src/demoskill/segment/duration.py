@@ -26,6 +26,7 @@ a sequence with a short run (a split that would make one is rejected).
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -104,4 +105,4 @@ def steps_of_duration(seconds: float, rate_hz: float) -> int:
         raise DemoskillError(f"a minimum duration must be >= 0 seconds; got {seconds!r}")
     if not (np.isfinite(rate_hz) and rate_hz > 0):
         raise DemoskillError(f"a sampling rate must be > 0 Hz; got {rate_hz!r}")
-    return max(1, round(seconds * rate_hz))
+    return max(1, math.floor(seconds * rate_hz + 0.5))  # half up, not to even

@@ -401,8 +401,9 @@ class BPARHMM:
                 f"{self.data_.n_regressors} (AR order {self.order}"
                 f"{', an intercept' if self.data_.intercept else ''})"
             )
+        # an explicit value goes to the sampler's settings as given (validate refuses a bad one)
         self.min_duration_ = (
-            min_duration_steps(demos) if self.min_duration is None else int(self.min_duration)
+            min_duration_steps(demos) if self.min_duration is None else self.min_duration
         )
         self.settings_ = self._settings(self.prior_, self.min_duration_)
         if known is not None:

@@ -500,16 +500,16 @@ def _scaled_pass_runs(
     """:func:`scaled_pass` over the ``Ka d`` states of :func:`predict`, ``d > 1``.
 
     Masses are mantissas with levels, ``m 2^(100 l)`` (times the shifts' product), so no state
-    is lost to underflow however far the skills' densities part: with a minimum duration a
-    state far below another can still win later (an older run may leave when a younger one
-    may not). (A transition probability below about 1e-278 times a mantissa can still
-    underflow; the plain pass, normalised every step, loses such paths too.) A skill's
-    ``d - 1`` young states (runs shorter than ``d``) all take the same density every step,
-    so they are kept divided by the skill's running product of densities ``C_b`` in a ring (slot ``t mod (d - 1)`` is the run that entered ``d - 1`` steps ago and
-    leaves for the ``d``-step state now, then takes the run entering now): a step costs
-    ``Ka^2 + O(Ka)``, not ``Ka d``. The mass entering skill ``b`` is summed from the other
-    skills' ``d``-step states at the highest level of all skills' ``d``-step states (a term
-    ten or more levels below it is dropped).
+    is lost to underflow however far the skills' densities part: with a minimum duration a state
+    far below another can still win later (an older run may leave when a younger one may not).
+    (A transition probability below about 1e-278 times a mantissa can still underflow; the plain
+    pass, normalised every step, loses such paths too.) A skill's ``d - 1`` young states (runs
+    shorter than ``d``) all take the same density every step, so they are kept divided by the
+    skill's running product of densities ``C_b`` in a ring (slot ``t mod (d - 1)`` is the run
+    that entered ``d - 1`` steps ago and leaves for the ``d``-step state now, then takes the run
+    entering now): a step costs ``Ka^2 + O(Ka)``, not ``Ka d``. The mass entering skill ``b`` is
+    summed from the other skills' ``d``-step states at the highest level of all skills'
+    ``d``-step states (a term ten or more levels below it is dropped).
 
     ``messages`` rows, if stored, have the layout of :func:`message_width`: the mantissa of
     state ``b d + r`` in column ``b d + r`` and its level in column ``Ka d + b d + r``, for

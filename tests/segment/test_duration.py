@@ -83,8 +83,6 @@ def test_forward_passes_equal_the_sum_over_all_valid_paths(rng, d) -> None:
         assert forward.forward_log_likelihood_numpy(log_lik, eta, active, d) == pytest.approx(
             exact, abs=1e-10
         )
-        _, log_norm = forward.forward_filter(log_lik, trans, d)
-        assert log_norm.sum() == pytest.approx(exact, abs=1e-10)
 
 
 @pytest.mark.parametrize("scale", [1.0, 30.0, 300.0, 3000.0])

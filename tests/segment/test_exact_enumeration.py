@@ -276,17 +276,22 @@ def test_full_sweep_matches_exact_posterior(posterior):
     check_against(keys, posterior, n_skills, min_power=MIN_POWER)
 
 
-def test_full_sweep_with_sampled_hyperparameters():
-    model = TinyModel()
-    priors = HyperPriors()
-    probs, moments = exact_posterior_hyper(ARRAYS, model, priors)
-    overrides = {
+def _sampled_hyper(priors: HyperPriors) -> dict:
+    """Sampler settings that sample every hyperparameter under ``priors``."""
+    return {
         "sample_hyper": HYPER,
         "gamma_prior": priors.gamma,
         "c_prior": priors.c,
         "alpha_prior": priors.alpha,
         "kappa_prior": priors.kappa,
     }
+
+
+def test_full_sweep_with_sampled_hyperparameters():
+    model = TinyModel()
+    priors = HyperPriors()
+    probs, moments = exact_posterior_hyper(ARRAYS, model, priors)
+    overrides = _sampled_hyper(priors)
     keys, hyper, _ = sample_chain(model, (*FULL, "hyper"), 8000, seed=21, **overrides)
     check_against(keys, probs, n_skills, min_power=MIN_POWER)
     check_means(hyper, moments, ("gamma", "c", "alpha", "kappa"))
@@ -452,13 +457,7 @@ def test_full_sweep_with_minimum_duration_and_sampled_hyperparameters():
     """alpha and kappa see the free transitions only (their update and the exact moments)."""
     priors = HyperPriors()
     probs, moments = exact_posterior_hyper(ARRAYS_LONG, DURATION, priors)
-    overrides = {
-        "sample_hyper": HYPER,
-        "gamma_prior": priors.gamma,
-        "c_prior": priors.c,
-        "alpha_prior": priors.alpha,
-        "kappa_prior": priors.kappa,
-    }
+    overrides = _sampled_hyper(priors)
     keys, hyper, _ = sample_chain(
         DURATION, (*FULL, "hyper"), 8000, seed=42, arrays=ARRAYS_LONG, **overrides
     )

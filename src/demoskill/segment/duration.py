@@ -16,7 +16,7 @@ least ``d`` steps up to and including ``t``; before that the run goes on with pr
 one. With ``d = 1`` every step is free: the plain model. It is a semi-Markov chain whose
 durations are ``d - 1`` plus a geometric number of steps, and a plain HMM over the states
 (skill, run length clipped at ``d``): the forward passes run over those ``K d`` states
-(:func:`demoskill.segment.forward.predict`, ``K^2 + K d`` operations a step), the
+(:func:`demoskill.segment.forward.expanded_chain`; the passes cost ``K^2 + O(K)`` a step), the
 transition rows :math:`\\pi_j \\sim \\text{Dir}(\\alpha + \\kappa e_j)` are conditionally
 conjugate with the counts of free transitions only, and the collapsed probability of ``z``
 (split-merge, the chain's posterior) is the Dirichlet-multinomial of those counts, zero for

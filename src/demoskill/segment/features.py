@@ -65,7 +65,7 @@ class FlipResult(NamedTuple):
 
     ``demo_ll`` (N,): each demo's final :math:`\\log p(y^{(i)} | F_i, \\theta, \\eta^{(i)})`;
     ``messages`` (n_steps, (K + 1) d): its filtered marginals under its final features (the
-    states of :func:`forward.predict`, ``d`` the minimum duration); ``lik``,
+    states of :func:`forward.expanded_chain`, ``d`` the minimum duration); ``lik``,
     ``shift``: :func:`forward.scaled_likelihoods` of the log densities; ``eta`` (N, K, K):
     the demos' transition weights stacked (the flips leave them as they were).
     """
@@ -213,7 +213,7 @@ def births_and_deaths(
     prior : ``(M, chol_K, chol_S0, nu0, K, MK, MKM, S0)``. r : :class:`BirthRandoms`.
     messages : (n_steps, >= (K + 1) dur) receives the filtered marginals of every demo whose
         likelihood is computed here (the base pass, or an accepted move's).
-    dur : the minimum duration of a run (steps; :func:`forward.predict`).
+    dur : the minimum duration of a run (steps; :func:`forward.expanded_chain`).
 
     Returns
     -------

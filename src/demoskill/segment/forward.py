@@ -55,28 +55,18 @@ _CHECK_EVERY = 32
 
 # -- log-sum-exp recursions ---------------------------------------------------------------------
 @_jit
-def forward_filter(
-    log_lik: np.ndarray, trans: np.ndarray, d: int = 1
-) -> tuple[np.ndarray, np.ndarray]:
-    """The recursion from log densities ``(T, K)`` and a row-stochastic ``trans`` (K, K),
-    with runs of at least ``d`` steps (the states of :func:`predict`).
-
-    Normalised every step (a state below 1e-308 of a step's mass is lost, which with ``d > 1``
-    can drop a path that later dominates: the sampler's passes use :func:`scaled_pass`).
+def forward_filter(log_lik: np.ndarray, trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The recursion from log densities ``(T, K)`` and a row-stochastic ``trans`` (K, K).
 
     Returns
     -------
-    alpha : (T, K d) filtered marginals :math:`p(z_t, r_t | y_{1:t})` (state ``k d + r - 1``;
-        with ``d = 1`` simply :math:`p(z_t | y_{1:t})`); with ``d > 1`` followed by ``K d``
-        zero levels (the layout :func:`backward_sample` reads).
+    alpha : (T, K) filtered marginals :math:`p(z_t | y_{1:t})`.
     log_norm : (T,) the log normalisers :math:`\\log c_t`.
     """
     T, K = log_lik.shape
-    S = K * d
-    alpha = np.zeros((T, S if d == 1 else 2 * S))  # d > 1: levels as scaled_pass's, 0
+    alpha = np.empty((T, K))
     log_norm = np.empty(T)
     lik = np.empty(K)
-    pred = np.empty(S)
     for t in range(T):
         m = log_lik[t, 0]
         for k in range(1, K):
@@ -84,19 +74,18 @@ def forward_filter(
                 m = log_lik[t, k]
         for k in range(K):
             lik[k] = math.exp(log_lik[t, k] - m)
-        if t == 0:
-            initial_prediction(K, d, pred)
-        else:
-            predict(alpha[t - 1], trans, K, d, pred)
         total = 0.0
-        for s in range(S):
-            alpha[t, s] = pred[s] * lik[s // d]
-            total += alpha[t, s]
-        if d > 1 and not total > _UNDERFLOW:  # the likely states all underflow
-            log_norm[t] = _log_step(pred, log_lik[t], np.arange(K), d, alpha[t])
-            continue
-        for s in range(S):
-            alpha[t, s] /= total
+        for k in range(K):
+            if t == 0:
+                pred = 1.0 / K
+            else:
+                pred = 0.0
+                for j in range(K):
+                    pred += alpha[t - 1, j] * trans[j, k]
+            alpha[t, k] = pred * lik[k]
+            total += alpha[t, k]
+        for k in range(K):
+            alpha[t, k] /= total
         log_norm[t] = math.log(total) + m
     return alpha, log_norm
 
@@ -148,20 +137,16 @@ def forward_log_likelihood(
     ----------
     log_lik : (T, K) the demo's rows of the likelihood matrix (all skills).
     eta : (K, K) the demo's transition weights. active : (K_i,) skill indices.
-    d : the minimum duration of a run (steps).
+    d : the minimum duration of a run (steps); above 1 the pass is :func:`forward_scaled`'s.
     """
-    T = log_lik.shape[0]
-    Ka = active.shape[0]
-    S = Ka * d
-    P = transition_matrix(eta, active)
     if d > 1:
         lik, shift = scaled_likelihoods(log_lik)
-        return _scaled_pass_runs(
-            lik, shift, log_lik, P, active, np.empty((0, 0)), np.empty(0), -np.inf, d
-        )
-    prev = np.empty(S)
-    cur = np.empty(S)
-    pred = np.empty(S)
+        return forward_scaled(lik, shift, log_lik, eta, active, np.empty((0, 0)), d)
+    T = log_lik.shape[0]
+    Ka = active.shape[0]
+    P = transition_matrix(eta, active)
+    prev = np.empty(Ka)
+    cur = np.empty(Ka)
     total_log = 0.0
     for t in range(T):
         m = log_lik[t, active[0]]
@@ -169,16 +154,18 @@ def forward_log_likelihood(
             v = log_lik[t, active[a]]
             if v > m:
                 m = v
-        if t == 0:
-            initial_prediction(Ka, d, pred)
-        else:
-            predict(prev, P, Ka, d, pred)
         total = 0.0
-        for s in range(S):
-            cur[s] = pred[s] * math.exp(log_lik[t, active[s // d]] - m)
-            total += cur[s]
-        for s in range(S):
-            prev[s] = cur[s] / total
+        for b in range(Ka):
+            if t == 0:
+                pred = 1.0 / Ka
+            else:
+                pred = 0.0
+                for a in range(Ka):
+                    pred += prev[a] * P[a, b]
+            cur[b] = pred * math.exp(log_lik[t, active[b]] - m)
+            total += cur[b]
+        for b in range(Ka):
+            prev[b] = cur[b] / total
         total_log += math.log(total) + m
     return total_log
 
@@ -201,73 +188,16 @@ def message_width(K: int, d: int) -> int:
     return K if d == 1 else 2 * K * d
 
 
-@_jit
-def initial_prediction(Ka: int, d: int, pred: np.ndarray) -> None:
-    """Into ``pred[:Ka d]``: the first step's prediction, each skill with probability
-    ``1 / Ka`` at run length 1 (state ``b d``)."""
-    for s in range(Ka * d):
-        pred[s] = 1.0 / Ka if s % d == 0 else 0.0
-
-
-@_jit
-def predict(prev: np.ndarray, P: np.ndarray, Ka: int, d: int, pred: np.ndarray) -> None:
-    r"""Into ``pred``: one step's prediction :math:`\sum_s \hat\alpha_{t-1}(s) Q_{s s'}` over
-    the ``Ka d`` states (skill ``b``, run length ``r``), state ``b d + r - 1``.
-
-    ``Q`` is the minimum-duration chain (module docstring): a run shorter than ``d`` goes on
-    (:math:`(b, r) \to (b, r + 1)`), one of ``d`` or more steps (state ``r = d``) stays with
-    :math:`P_{bb}` and leaves for skill ``a`` with :math:`P_{ba}`, entering it at ``r = 1``.
-    With ``d = 1`` this is :math:`\sum_a \hat\alpha_{t-1}(a) P_{ab}` (the same operations
-    in the same order as before the minimum duration).
-    """
-    if d == 1:
-        for b in range(Ka):
-            pred[b] = 0.0
-        for a in range(Ka):
-            pa = prev[a]
-            for b in range(Ka):
-                pred[b] += pa * P[a, b]
-        return
-    last = d - 1
-    for b in range(Ka):
-        enter = 0.0
-        for a in range(Ka):
-            if a != b:
-                enter += prev[a * d + last] * P[a, b]
-        pred[b * d] = enter
-        for r in range(1, last):
-            pred[b * d + r] = prev[b * d + r - 1]
-        pred[b * d + last] = prev[b * d + last - 1] + prev[b * d + last] * P[b, b]
-
-
-@_jit
-def _log_step(
-    pred: np.ndarray, log_row: np.ndarray, active: np.ndarray, d: int, out: np.ndarray
-) -> float:
-    """One filter step in logarithms, state by state: into ``out`` the normalised
-    ``pred[s] p(y_t | s)`` over the ``Ka d`` states; returns the log normaliser. For the
-    steps where every state with predicted mass has a density far below the largest."""
-    S = active.shape[0] * d
-    m = -np.inf
-    for s in range(S):
-        if pred[s] > 0.0:
-            m = max(m, math.log(pred[s]) + log_row[active[s // d]])
-    total = 0.0
-    for s in range(S):
-        v = 0.0
-        if pred[s] > 0.0:
-            v = math.exp(math.log(pred[s]) + log_row[active[s // d]] - m)
-        out[s] = v
-        total += v
-    for s in range(S):
-        out[s] /= total
-    return m + math.log(total)
-
-
 def expanded_chain(trans: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
     """The minimum-duration chain as a plain HMM over ``K d`` states: ``(Q, initial)``, the
     ``(K d, K d)`` transition matrix and the initial distribution (the NumPy references use
-    it; the kernels never build it)."""
+    it; the kernels never build it).
+
+    State ``b d + r - 1`` is skill ``b`` at run length ``r`` (clipped at ``d``): a run shorter
+    than ``d`` goes on, ``(b, r) -> (b, r + 1)``; one of ``d`` or more steps stays with
+    :math:`P_{bb}` or leaves for skill ``a`` with :math:`P_{ba}`, entering it at ``r = 1``.
+    Every run starts at ``r = 1``, each skill with probability ``1 / K``.
+    """
     K = trans.shape[0]
     Q = np.zeros((K * d, K * d))
     for b in range(K):
@@ -313,7 +243,8 @@ def forward_scaled(
 
     One reciprocal and no logarithm per step: the normalisers' running product is folded
     into the log sum only when it nears underflow. If ``messages`` has rows, the filtered
-    marginals go to ``messages[:, :K_i d]`` (for FFBS; states as in :func:`predict`).
+    marginals go to ``messages[:, :message_width(K_i, d)]`` (for FFBS; with ``d > 1`` as
+    :func:`_scaled_pass_runs` stores them).
     """
     P = transition_matrix(eta, active)
     return scaled_pass(lik, shift, log_lik, P, active, messages, np.empty(0), -np.inf, d)
@@ -356,23 +287,30 @@ def scaled_pass(
         if remaining < limit:
             return -np.inf
     if d > 1:
-        return _scaled_pass_runs(lik, shift, log_lik, P, active, messages, bound, limit, d)
-    S = Ka * d
-    prev = np.empty(S)
-    pred = np.empty(S)
-    post = np.empty(S)
+        return _scaled_pass_runs(
+            lik, shift, log_lik, P, active, messages, bound, limit, remaining, d
+        )
+    prev = np.empty(Ka)
+    pred = np.empty(Ka)
+    post = np.empty(Ka)
     log_sum = 0.0
     product = 1.0
     for t in range(T):
         log_sum += shift[t]
         if t == 0:
-            initial_prediction(Ka, d, pred)
+            for b in range(Ka):
+                pred[b] = 1.0 / Ka
         else:
-            predict(prev, P, Ka, d, pred)
+            for b in range(Ka):
+                pred[b] = 0.0
+            for a in range(Ka):
+                pa = prev[a]
+                for b in range(Ka):
+                    pred[b] += pa * P[a, b]
         total = 0.0
-        for s in range(S):
-            post[s] = pred[s] * lik[t, active[s // d]]
-            total += post[s]
+        for b in range(Ka):
+            post[b] = pred[b] * lik[t, active[b]]
+            total += post[b]
         if total > _UNDERFLOW:
             folded = product * total
             if folded < _FOLD:
@@ -388,16 +326,16 @@ def scaled_pass(
             for a in range(1, Ka):
                 m = max(m, log_lik[t, active[a]])
             total = 0.0
-            for s in range(S):
-                post[s] = pred[s] * math.exp(log_lik[t, active[s // d]] - m)
-                total += post[s]
+            for b in range(Ka):
+                post[b] = pred[b] * math.exp(log_lik[t, active[b]] - m)
+                total += post[b]
             log_sum += m - shift[t] + math.log(total)
         inv = 1.0 / total
-        for s in range(S):
-            prev[s] = post[s] * inv
+        for b in range(Ka):
+            prev[b] = post[b] * inv
         if store:
-            for s in range(S):
-                messages[t, s] = prev[s]
+            for b in range(Ka):
+                messages[t, b] = prev[b]
         if checked:
             remaining -= bound[t]
             if t % _CHECK_EVERY == _CHECK_EVERY - 1:
@@ -448,29 +386,6 @@ def _add_levels(x1: float, l1: int, x2: float, l2: int) -> tuple[float, int]:
     return x1 + _down(x2, l1 - l2), l1
 
 
-@_jit
-def _top_level(m: np.ndarray, lv: np.ndarray, lo: int, hi: int, step: int) -> int:
-    """The highest level among the states ``lo:hi:step`` with mass (``_NO_LEVEL``: none)."""
-    top = _NO_LEVEL
-    for s in range(lo, hi, step):
-        if m[s] > 0.0 and lv[s] > top:
-            top = lv[s]
-    return top
-
-
-@_jit
-def _log_total(m: np.ndarray, lv: np.ndarray) -> float:
-    """``log sum_s m_s 2^(LEVEL l_s)``."""
-    top = _top_level(m, lv, 0, m.shape[0], 1)
-    if top == _NO_LEVEL:
-        return -np.inf
-    total = 0.0
-    for s in range(m.shape[0]):
-        if m[s] > 0.0:
-            total += _down(m[s], top - lv[s])
-    return math.log(total) + top * _LEVEL * _LN2
-
-
 @_inline
 def _renormalised(v: float, level: int) -> tuple[float, int]:
     """``(v, level)`` with ``v`` moved into [2^-LEVEL, 2^LEVEL] by whole levels (0 stays)."""
@@ -495,9 +410,10 @@ def _scaled_pass_runs(
     messages: np.ndarray,
     bound: np.ndarray,
     limit: float,
+    remaining: float,
     d: int,
 ) -> float:
-    """:func:`scaled_pass` over the ``Ka d`` states of :func:`predict`, ``d > 1``.
+    """:func:`scaled_pass` over the ``Ka d`` states of :func:`expanded_chain`, ``d > 1``.
 
     Masses are mantissas with levels, ``m 2^(100 l)`` (times the shifts' product), so no state
     is lost to underflow however far the skills' densities part: with a minimum duration a state
@@ -516,7 +432,7 @@ def _scaled_pass_runs(
     the states the backward draw reads: every skill's ``d``-step state (``r = d - 1``) and
     its ``d - 1``-step one (``r = d - 2``) at every step, and all states at the last step
     (the other columns are left as they were). ``bound``, ``limit`` as in
-    :func:`scaled_pass` (``limit`` with its slack).
+    :func:`scaled_pass` (``limit`` with its slack), ``remaining`` the sum of ``bound``.
     """
     T = lik.shape[0]
     Ka = active.shape[0]
@@ -525,10 +441,6 @@ def _scaled_pass_runs(
     ring = d - 1
     store = messages.shape[0] > 0
     checked = bound.shape[0] > 0
-    remaining = 0.0
-    if checked:
-        for t in range(T):
-            remaining += bound[t]
     fm = np.zeros(Ka)  # the d-step states
     fl = np.zeros(Ka, dtype=np.int64)
     ym = np.zeros((Ka, ring))  # the young states over C_b
@@ -703,7 +615,7 @@ def shared_flips(
     eta : (N, K, K) transition weights. log_u : (N, K) logs of uniforms on (0, 1].
     denom : ``N + c - 1``. first : skills below it are never flipped (known skills).
     messages : (n_rows, >= d max K_i) receives each demo's filtered marginals under its final
-        features (states of :func:`predict` in skill order): the first pass's, or one more
+        features (states of :func:`expanded_chain` in skill order): the first pass's, or one more
         pass after a flip.
     d : the minimum duration of a run (steps).
 
@@ -794,7 +706,7 @@ def backward_sample(alpha: np.ndarray, trans: np.ndarray, u: np.ndarray, d: int 
     """Draw :math:`z_{1:T} \\sim p(z | y)` backwards from the filtered marginals.
 
     :math:`s_T \\sim \\hat\\alpha_T`, then :math:`p(s_t = j | s_{t+1}, y_{1:t}) \\propto
-    \\hat\\alpha_t(j) Q_{j s_{t+1}}` over the states ``s`` of :func:`predict` (with ``d = 1``
+    \\hat\\alpha_t(j) Q_{j s_{t+1}}` over the states ``s`` of :func:`expanded_chain` (with ``d = 1``
     the skills and ``Q = P``); returns their skills. With ``d = 1`` ``alpha`` is (T, K) (extra
     columns are ignored: ``K = trans.shape[0]``); with ``d > 1`` its rows are what
     :func:`scaled_pass` stores: ``K d`` mantissas, then their levels.

@@ -3,11 +3,17 @@ baseline commit measured in the same run, and how the cost grows with rows and s
 
     python benchmarks/bench_sweep.py [--baseline REF] [--burn 150] [--sweeps 100]
                                      [--rounds 3] [--scaling] [--no-baseline]
+                                     [--min-duration STEPS]
 
 *Start state.* mocap6 (6 demonstrations, 2064 AR steps, D = 12), normalised as ``BPARHMM``
 does, and one chain of this version run ``--burn`` sweeps from seed 0; its state (features,
 modes, AR parameters, transition weights, hyperparameters) is saved so that both versions
 start every repeat from the very same state with the same seed.
+
+*Model.* The plain BP-AR-HMM (arrays carry no times), or with ``--min-duration 5`` the
+minimum duration ``demoskill segment`` applies to mocap6 (0.5 s at 10 Hz): start state,
+sweeps, trace and floor all with it (then the baseline must be a commit that has the setting,
+7044c5f or later).
 
 *Versions.* The baseline (``--baseline``, default the commit before this sampler work) is
 extracted with ``git archive`` into a temporary folder and run as a subprocess with that
@@ -140,7 +146,7 @@ def _trace_every(settings) -> int:
     return int(getattr(settings, "trace_every", 1))
 
 
-def floor_ms(state, data, repeats: int = 20) -> float:
+def floor_ms(state, data, repeats: int = 20, d: int = 1) -> float:
     """CPU ms of the log-likelihood matrix and the forward passes of one sweep: per demo one
     for its skills, one per shared-feature flip candidate, FFBS and one birth, with the
     version's kernels."""
@@ -176,14 +182,16 @@ def floor_ms(state, data, repeats: int = 20) -> float:
             active = np.flatnonzero(F[i])
             trans = fw.transition_matrix(eta, active)
             if new:
-                messages = np.empty((rows.shape[0], K + 1))
+                extra = (fw.message_width(K + 1, d),) if d > 1 else (K + 1,)
+                messages = np.empty((rows.shape[0], *extra))
                 none = np.empty((0, 0))
-                fw.forward_scaled(lik_i, shift_i, rows, eta, active, messages)
+                dur = (d,) if d > 1 else ()
+                fw.forward_scaled(lik_i, shift_i, rows, eta, active, messages, *dur)
                 for k in candidates[i]:
                     trial = F[i].copy()
                     trial[k] = not trial[k]
-                    fw.forward_scaled(lik_i, shift_i, rows, eta, np.flatnonzero(trial), none)
-                fw.backward_sample(messages, trans, np.full(rows.shape[0], 0.5))
+                    fw.forward_scaled(lik_i, shift_i, rows, eta, np.flatnonzero(trial), none, *dur)
+                fw.backward_sample(messages, trans, np.full(rows.shape[0], 0.5), *dur)
             else:
                 fw.forward_log_likelihood_scaled(lik_i, shift_i, rows, eta, active)
                 for k in candidates[i]:
@@ -195,7 +203,7 @@ def floor_ms(state, data, repeats: int = 20) -> float:
                 alpha, _ = fw.forward_filter(np.ascontiguousarray(rows[:, active]), trans)
                 fw.backward_sample(alpha, trans, np.full(alpha.shape[0], 0.5))
             with_new = np.concatenate([rows, rows[:, :1]], axis=1)
-            fw.forward_log_likelihood(with_new, birth_eta[i], np.append(active, K))
+            fw.forward_log_likelihood(with_new, birth_eta[i], np.append(active, K), *dur)
         best = min(best, _cpu() - start)
     return 1e3 * best
 
@@ -233,7 +241,7 @@ def run_worker(args: argparse.Namespace) -> int:
     lengths = saved["lengths"]
     arrays = np.split(saved["values"], np.cumsum(lengths)[:-1])
     data = make_ar_data(arrays, 1)
-    settings = sampler.SamplerSettings(prior=MNIWPrior.from_data(arrays, 1))
+    settings = _settings(sampler, MNIWPrior.from_data(arrays, 1), args.min_duration)
     out = {"floor_ms": [], "sweep_ms": [], "moves_ms": [], "n_skills_end": []}
     with threadpool_limits(limits=1):
         # warm-up: numba caches and first calls of every path
@@ -241,8 +249,8 @@ def run_worker(args: argparse.Namespace) -> int:
         warm = np.random.default_rng(0)
         for _ in range(10):
             sampler.sweep(state, data, settings, warm)
-            sampler.log_likelihood(state, data)
-        floor_ms(_make_state(saved, data), data, repeats=2)
+            _trace(sampler, state, data, args.min_duration)
+        floor_ms(_make_state(saved, data), data, repeats=2, d=args.min_duration)
         totals: dict[str, float] = {}
         for label, names in MOVES:
             for name in names:
@@ -251,7 +259,7 @@ def run_worker(args: argparse.Namespace) -> int:
                     break
         every = _trace_every(settings)
         for repeat in range(args.repeats):
-            out["floor_ms"].append(floor_ms(_make_state(saved, data), data))
+            out["floor_ms"].append(floor_ms(_make_state(saved, data), data, d=args.min_duration))
             state = _make_state(saved, data)
             rng = np.random.default_rng(1000 + repeat)
             totals.clear()
@@ -259,7 +267,7 @@ def run_worker(args: argparse.Namespace) -> int:
             for it in range(args.sweeps):
                 sampler.sweep(state, data, settings, rng)
                 if (it + 1) % every == 0 or it + 1 == args.sweeps:
-                    sampler.log_likelihood(state, data)
+                    _trace(sampler, state, data, args.min_duration)
             elapsed = _cpu() - start
             out["sweep_ms"].append(1e3 * elapsed / args.sweeps)
             out["moves_ms"].append({k: 1e3 * v / args.sweeps for k, v in totals.items()})
@@ -367,7 +375,19 @@ def _run(src: Path, argv: list[str]) -> dict:
         os.unlink(out)
 
 
-def save_start_state(path: Path, burn: int) -> int:
+def _settings(sampler, prior, d: int):
+    """The sampler's settings, with the minimum duration only when there is one (a baseline
+    from before it takes no such setting)."""
+    if d > 1:
+        return sampler.SamplerSettings(prior=prior, min_duration=d)
+    return sampler.SamplerSettings(prior=prior)
+
+
+def _trace(sampler, state, data, d: int) -> float:
+    return sampler.log_likelihood(state, data, d) if d > 1 else sampler.log_likelihood(state, data)
+
+
+def save_start_state(path: Path, burn: int, d: int = 1) -> int:
     """Run this version's chain ``burn`` sweeps on mocap6 and save its state."""
     from threadpoolctl import threadpool_limits
 
@@ -377,7 +397,7 @@ def save_start_state(path: Path, burn: int) -> int:
 
     arrays = mocap6_arrays()
     data = make_ar_data(arrays, 1)
-    settings = sampler.SamplerSettings(prior=MNIWPrior.from_data(arrays, 1))
+    settings = _settings(sampler, MNIWPrior.from_data(arrays, 1), d)
     rng = np.random.default_rng(0)
     with threadpool_limits(limits=1):
         state = sampler.init_state(data, settings, rng)
@@ -419,9 +439,14 @@ def _summarise(results: list[dict]) -> dict:
     }
 
 
-def print_table(base: dict | None, new: dict, base_label: str, sweeps: int, K: int) -> None:
+def print_table(
+    base: dict | None, new: dict, base_label: str, sweeps: int, K: int, d: int = 1
+) -> None:
     cols = ("baseline", "this") if base else ("this",)
-    print(f"\nmocap6 (2064 AR steps, D = 12), {K} skills at the start, {sweeps} sweeps, CPU ms")
+    print(
+        f"\nmocap6 (2064 AR steps, D = 12), minimum duration {d} steps, {K} skills at the "
+        f"start, {sweeps} sweeps, CPU ms"
+    )
     header = f"{'':<32}" + "".join(f"{c:>12}{'share':>7}" for c in cols)
     header += f"{'baseline/this':>15}" if base else ""
     print(header)
@@ -512,6 +537,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=2, help="worker processes per version")
     parser.add_argument("--scaling", action="store_true", help="also the rows/skills scaling")
     parser.add_argument("--scaling-sweeps", type=int, default=5)
+    parser.add_argument(
+        "--min-duration",
+        type=int,
+        default=1,
+        help="minimum run length in AR steps (1: the plain model; 5: the default rule's 0.5 s "
+        "at mocap6's 10 Hz; a baseline must have the setting)",
+    )
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--scaling-worker", nargs=3, type=int, dest="size", help=argparse.SUPPRESS)
     parser.add_argument("--state", help=argparse.SUPPRESS)
@@ -526,12 +558,12 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         state_file = tmp / "start.npz"
-        K = save_start_state(state_file, args.burn)
+        K = save_start_state(state_file, args.burn, args.min_duration)
         base_src = None
         if not args.no_baseline:
             base_src = _extract(args.baseline)
         worker = ["--worker", "--state", str(state_file), "--sweeps", str(args.sweeps)]
-        worker += ["--repeats", str(args.repeats)]
+        worker += ["--repeats", str(args.repeats), "--min-duration", str(args.min_duration)]
         base_runs, new_runs = [], []
         for _ in range(args.rounds):
             if base_src is not None:
@@ -539,7 +571,7 @@ def main(argv: list[str] | None = None) -> int:
             new_runs.append(_run(this_src, worker))
         base = _summarise(base_runs) if base_runs else None
         new = _summarise(new_runs)
-        print_table(base, new, args.baseline, args.sweeps, K)
+        print_table(base, new, args.baseline, args.sweeps, K, args.min_duration)
         scaling = run_scaling(this_src, args.scaling_sweeps) if args.scaling else None
     RESULTS.mkdir(parents=True, exist_ok=True)
     out = RESULTS / f"bench_sweep-{time.strftime('%Y%m%d-%H%M%S')}.json"

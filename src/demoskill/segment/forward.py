@@ -251,6 +251,18 @@ def forward_scaled(
 
 
 @_jit
+def pass_limit(bound: np.ndarray, threshold: float) -> tuple[float, float]:
+    """A bounded pass's stopping limit (``threshold`` less its slack) and the sum of its
+    per-step ``bound``; ``(-inf, 0)`` without a bound (see :func:`scaled_pass`)."""
+    if bound.shape[0] == 0:
+        return -np.inf, 0.0
+    remaining = 0.0
+    for t in range(bound.shape[0]):
+        remaining += bound[t]
+    return threshold - _BOUND_SLACK * (abs(remaining) + abs(threshold) + bound.shape[0]), remaining
+
+
+@_jit
 def scaled_pass(
     lik: np.ndarray,
     shift: np.ndarray,
@@ -278,14 +290,9 @@ def scaled_pass(
     Ka = active.shape[0]
     store = messages.shape[0] > 0
     checked = bound.shape[0] > 0
-    remaining = 0.0
-    limit = -np.inf
-    if checked:
-        for t in range(T):
-            remaining += bound[t]
-        limit = threshold - _BOUND_SLACK * (abs(remaining) + abs(threshold) + T)
-        if remaining < limit:
-            return -np.inf
+    limit, remaining = pass_limit(bound, threshold)
+    if checked and remaining < limit:
+        return -np.inf
     if d > 1:
         return _scaled_pass_runs(
             lik, shift, log_lik, P, active, messages, bound, limit, remaining, d
@@ -401,6 +408,23 @@ def _renormalised(v: float, level: int) -> tuple[float, int]:
 
 
 @_jit
+def levelled_likelihoods(
+    lik: np.ndarray, log_lik: np.ndarray, shift: np.ndarray, columns: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The densities of skills ``columns`` as mantissas and levels, ``(T, n)`` each: ``lik``
+    where it is not tiny, else from its logarithm (:func:`_density_factor`); computed once
+    for the many passes of a demo's flips."""
+    T, n = lik.shape[0], columns.shape[0]
+    mant = np.empty((T, n))
+    lev = np.empty((T, n), dtype=np.int64)
+    for t in range(T):
+        for b in range(n):
+            c = columns[b]
+            mant[t, b], lev[t, b] = _density_factor(lik[t, c], log_lik[t, c], shift[t])
+    return mant, lev
+
+
+@_jit
 def _scaled_pass_runs(
     lik: np.ndarray,
     shift: np.ndarray,
@@ -413,7 +437,29 @@ def _scaled_pass_runs(
     remaining: float,
     d: int,
 ) -> float:
-    """:func:`scaled_pass` over the ``Ka d`` states of :func:`expanded_chain`, ``d > 1``.
+    """:func:`scaled_pass` over the ``Ka d`` states of :func:`expanded_chain`, ``d > 1``: the
+    densities levelled (:func:`levelled_likelihoods`), then :func:`runs_pass`."""
+    mant, lev = levelled_likelihoods(lik, log_lik, shift, active)
+    columns = np.arange(active.shape[0])
+    return runs_pass(mant, lev, shift, P, columns, messages, bound, limit, remaining, d)
+
+
+@_jit
+def runs_pass(
+    mant: np.ndarray,
+    lev: np.ndarray,
+    shift: np.ndarray,
+    P: np.ndarray,
+    columns: np.ndarray,
+    messages: np.ndarray,
+    bound: np.ndarray,
+    limit: float,
+    remaining: float,
+    d: int,
+) -> float:
+    """The forward pass over the ``Ka d`` states of :func:`expanded_chain`, ``d > 1``, from
+    levelled densities: skill ``b``'s density at step ``t`` is ``mant[t, columns[b]]
+    2^(100 lev[t, columns[b]])`` (times ``exp(shift[t])``).
 
     Masses are mantissas with levels, ``m 2^(100 l)`` (times the shifts' product), so no state
     is lost to underflow however far the skills' densities part: with a minimum duration a state
@@ -421,10 +467,11 @@ def _scaled_pass_runs(
     (A transition probability below about 1e-278 times a mantissa can still underflow; the plain
     pass, normalised every step, loses such paths too.) A skill's ``d - 1`` young states (runs
     shorter than ``d``) all take the same density every step, so they are kept divided by the
-    skill's running product of densities ``C_b`` in a ring (slot ``t mod (d - 1)`` is the run
+    skill's running product of densities ``C_b`` in a ring (row ``t mod (d - 1)`` is the run
     that entered ``d - 1`` steps ago and leaves for the ``d``-step state now, then takes the run
-    entering now): a step costs ``Ka^2 + O(Ka)``, not ``Ka d``. The mass entering skill ``b`` is
-    summed from the other skills' ``d``-step states at the highest level of all skills'
+    entering now, whose mass ``e_b p_t(b)`` over ``C_b`` after the step is ``e_b`` over ``C_b``
+    before it): a step costs ``Ka^2 + O(Ka)``, not ``Ka d``. The mass ``e_b`` entering skill
+    ``b`` is summed from the other skills' ``d``-step states at the highest level of all skills'
     ``d``-step states (a term ten or more levels below it is dropped).
 
     ``messages`` rows, if stored, have the layout of :func:`message_width`: the mantissa of
@@ -434,55 +481,61 @@ def _scaled_pass_runs(
     (the other columns are left as they were). ``bound``, ``limit`` as in
     :func:`scaled_pass` (``limit`` with its slack), ``remaining`` the sum of ``bound``.
     """
-    T = lik.shape[0]
-    Ka = active.shape[0]
+    T = mant.shape[0]
+    Ka = columns.shape[0]
     S = Ka * d
     last = d - 1
     ring = d - 1
     store = messages.shape[0] > 0
     checked = bound.shape[0] > 0
+    stay = np.empty(Ka)
+    move = P.copy()  # the transitions out of a d-step state into another skill
+    for a in range(Ka):
+        stay[a] = P[a, a]
+        move[a, a] = 0.0
     fm = np.zeros(Ka)  # the d-step states
     fl = np.zeros(Ka, dtype=np.int64)
-    ym = np.zeros((Ka, ring))  # the young states over C_b
-    yl = np.zeros((Ka, ring), dtype=np.int64)
+    ym = np.zeros((ring, Ka))  # the young states over C_b
+    yl = np.zeros((ring, Ka), dtype=np.int64)
     cm = np.ones(Ka)  # C_b
     cl = np.zeros(Ka, dtype=np.int64)
-    free = np.zeros(Ka)
+    enter = np.empty(Ka)
     log_sum = 0.0
     for t in range(T):
         log_sum += shift[t]
         q = t % ring  # leaves now, then holds the run entering now
-        top = _NO_LEVEL
-        for a in range(Ka):
-            if fm[a] > 0.0 and fl[a] > top:
-                top = fl[a]
         if t == 0:
             top = 0
-        for a in range(Ka):
-            free[a] = _down(fm[a], top - fl[a]) if fm[a] > 0.0 else 0.0
+            for b in range(Ka):
+                enter[b] = 1.0 / Ka
+        else:
+            top = _NO_LEVEL
+            for a in range(Ka):
+                if fm[a] > 0.0 and fl[a] > top:
+                    top = fl[a]
+            for b in range(Ka):
+                enter[b] = 0.0
+            for a in range(Ka):
+                free = _down(fm[a], top - fl[a]) if fm[a] > 0.0 else 0.0
+                if free > 0.0:
+                    for b in range(Ka):
+                        enter[b] += free * move[a, b]
+        young, young_l = ym[q], yl[q]
         for b in range(Ka):
-            mant, k = _density_factor(lik[t, active[b]], log_lik[t, active[b]], shift[t])
+            m, k = mant[t, columns[b]], lev[t, columns[b]]
             # the run of d - 1 steps becomes a d-step one, joining the d-step state's stay
-            old, old_l = _renormalised(ym[b, q] * cm[b], yl[b, q] + cl[b])
-            x, level = _add_levels(old, old_l, fm[b] * P[b, b], fl[b])
+            old, old_l = _renormalised(young[b] * cm[b], young_l[b] + cl[b])
+            x, level = _add_levels(old, old_l, fm[b] * stay[b], fl[b])
             x, level = _renormalised(x, level)
-            fm[b], fl[b] = _renormalised(x * mant, level + k)
-            enter = 0.0
-            if t == 0:
-                enter = 1.0 / Ka
-            else:
-                for a in range(Ka):
-                    if a != b:
-                        enter += free[a] * P[a, b]
-            if mant == 0.0:  # impossible here: no young state survives
+            fm[b], fl[b] = _renormalised(x * m, level + k)
+            if m == 0.0:  # impossible here: no young state survives
                 for j in range(ring):
-                    ym[b, j] = 0.0
+                    ym[j, b] = 0.0
                 cm[b], cl[b] = 1.0, 0
                 continue
-            cm[b], cl[b] = _renormalised(cm[b] * mant, cl[b] + k)
-            x, level = _renormalised(enter, top)
-            x, level = _renormalised(x * mant, level + k)
-            ym[b, q], yl[b, q] = _renormalised(x / cm[b], level - cl[b])
+            x, level = _renormalised(enter[b], top)
+            young[b], young_l[b] = _renormalised(x / cm[b], level - cl[b])
+            cm[b], cl[b] = _renormalised(cm[b] * m, cl[b] + k)
         if store:
             for b in range(Ka):
                 base = b * d
@@ -491,12 +544,12 @@ def _scaled_pass_runs(
                 if t == T - 1:
                     for r in range(ring):  # the young state of r + 1 steps entered at t - r
                         j = (t - r) % ring
-                        messages[t, base + r] = ym[b, j] * cm[b]
-                        messages[t, S + base + r] = yl[b, j] + cl[b]
+                        messages[t, base + r] = ym[j, b] * cm[b]
+                        messages[t, S + base + r] = yl[j, b] + cl[b]
                 else:
                     j = (t + 1) % ring  # the young state of d - 1 steps
-                    messages[t, base + last - 1] = ym[b, j] * cm[b]
-                    messages[t, S + base + last - 1] = yl[b, j] + cl[b]
+                    messages[t, base + last - 1] = ym[j, b] * cm[b]
+                    messages[t, S + base + last - 1] = yl[j, b] + cl[b]
         if checked:
             remaining -= bound[t]
             if t % _CHECK_EVERY == _CHECK_EVERY - 1:
@@ -507,15 +560,15 @@ def _scaled_pass_runs(
 
 @_jit
 def _run_log_total(fm, fl, ym, yl, cm, cl) -> float:
-    """``log`` of the total mass of :func:`_scaled_pass_runs`'s states."""
-    Ka, ring = ym.shape
+    """``log`` of the total mass of :func:`runs_pass`'s states."""
+    ring, Ka = ym.shape
     top = _NO_LEVEL
     for b in range(Ka):
         if fm[b] > 0.0 and fl[b] > top:
             top = fl[b]
         for j in range(ring):
-            if ym[b, j] > 0.0 and yl[b, j] + cl[b] > top:
-                top = yl[b, j] + cl[b]
+            if ym[j, b] > 0.0 and yl[j, b] + cl[b] > top:
+                top = yl[j, b] + cl[b]
     if top == _NO_LEVEL:
         return -np.inf
     total = 0.0
@@ -523,8 +576,8 @@ def _run_log_total(fm, fl, ym, yl, cm, cl) -> float:
         if fm[b] > 0.0:
             total += _down(fm[b], top - fl[b])
         for j in range(ring):
-            if ym[b, j] > 0.0:
-                total += _down(ym[b, j] * cm[b], top - yl[b, j] - cl[b])
+            if ym[j, b] > 0.0:
+                total += _down(ym[j, b] * cm[b], top - yl[j, b] - cl[b])
     return math.log(total) + top * _LEVEL * _LN2
 
 
@@ -632,11 +685,15 @@ def shared_flips(
     no_messages = np.empty((0, 0))
     demo_ll = np.empty(N)
     bound = np.empty(log_lik.shape[0])
+    mant = np.empty((0, 0))
+    lev = np.empty((0, 0), dtype=np.int64)
     for i in order:
         r0, r1 = offsets[i], offsets[i + 1]
         rows, scaled, sh, msg = log_lik[r0:r1], lik[r0:r1], shift[r0:r1], messages[r0:r1]
         owned = features[i].copy()
         ll = forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg, d)
+        if d > 1:  # once for all of the demo's candidates
+            mant, lev = levelled_likelihoods(scaled, rows, sh, np.arange(K))
         n = int(owned.sum())
         changed = False
         best, top, second = top_two(rows, owned)
@@ -651,10 +708,17 @@ def shared_flips(
             prior_term = log_prior if was else -log_prior
             flip_bound(rows, best, top, second, k, was, b)
             active = np.flatnonzero(owned)
-            ll_new = scaled_pass(
-                scaled, sh, rows, transition_matrix(eta[i], active), active, no_messages, b,
-                ll + log_u[i, k] - prior_term, d,
-            )  # fmt: skip
+            P = transition_matrix(eta[i], active)
+            threshold = ll + log_u[i, k] - prior_term
+            if d > 1:
+                limit, remaining = pass_limit(b, threshold)
+                ll_new = -np.inf
+                if remaining >= limit:
+                    ll_new = runs_pass(
+                        mant, lev, sh, P, active, no_messages, b, limit, remaining, d
+                    )
+            else:
+                ll_new = scaled_pass(scaled, sh, rows, P, active, no_messages, b, threshold)
             if log_u[i, k] < prior_term + ll_new - ll:
                 ll = ll_new
                 n += -1 if was else 1

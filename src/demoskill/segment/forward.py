@@ -351,58 +351,54 @@ def scaled_pass(
     return log_sum + math.log(product)
 
 
-#: A minimum-duration pass keeps every state's mass as ``m 2^(LEVEL l)``: a mantissa and an
-#: integer level; a mantissa that leaves [2^-LEVEL, 2^LEVEL] moves by whole levels. Densities
-#: below 2^-900 of the row's best enter as a mantissa and a level too, so a product of a
-#: mantissa and a density stays a normal number.
+#: A minimum-duration pass keeps every state's mass as ``m 2^(LEVEL l)``: a mantissa in
+#: [2^-LEVEL, 2^LEVEL) and an integer level (a zero mass has level :data:`_ZERO_LEVEL`, so that
+#: it never sets the highest level). Every density enters as such a pair too
+#: (:func:`levelled_likelihoods`), so one step moves a mantissa by a level or two at most.
 _LEVEL = 100
-_TINY_DENSITY = 2.0**-900
 _NO_LEVEL = -(2**62)
+_ZERO_LEVEL = -(2**40)
 _LN2 = math.log(2.0)
-#: 2^(-LEVEL j) for j = 0..9: a mass brought down j levels (10 or more: below 2^-1000 of the
+_HIGH = 2.0**_LEVEL
+_LOW = 2.0**-_LEVEL
+#: 2^(-LEVEL j) for j = 0..10: a mass brought down j levels (10 or more: below 2^-1000 of the
 #: term it is added to, dropped).
-_DOWN = np.array([2.0 ** (-_LEVEL * j) for j in range(10)])
+_DOWN = np.array([2.0 ** (-_LEVEL * j) for j in range(10)] + [0.0])
 
 
 @_inline
 def _density_factor(lik_tb: float, log_tb: float, shift_t: float) -> tuple[float, int]:
-    """``exp(log_tb - shift_t)`` as a mantissa and a level (``(lik_tb, 0)`` unless it is
-    tiny; a density far below the row's best from its logarithm)."""
-    if lik_tb > _TINY_DENSITY:
+    """``exp(log_tb - shift_t)`` as a mantissa in [2^-LEVEL, 1] and a level (``(lik_tb, 0)``
+    unless it is below 2^-LEVEL; such a density from its logarithm; zero as ``(0, 0)``)."""
+    if lik_tb >= _LOW:
         return lik_tb, 0
     x = log_tb - shift_t
-    if x == -np.inf:
+    if not x > -np.inf:  # -inf, or NaN in a row where every density is 0
         return 0.0, 0
-    k = int(math.floor(x / (_LEVEL * _LN2)))  # noqa: RUF046 (numba: an int either way)
-    return math.exp(x - k * _LEVEL * _LN2), k
+    k = int(math.ceil(x / (_LEVEL * _LN2)))  # noqa: RUF046 (numba: an int either way)
+    return min(1.0, max(_LOW, math.exp(x - k * _LEVEL * _LN2))), k
 
 
 @_inline
 def _down(x: float, levels: int) -> float:
-    """``x 2^(-LEVEL levels)``, ``levels >= 0`` (0 from 10 levels on)."""
-    return x * _DOWN[levels] if levels < 10 else 0.0
-
-
-@_inline
-def _add_levels(x1: float, l1: int, x2: float, l2: int) -> tuple[float, int]:
-    """``x1 2^(LEVEL l1) + x2 2^(LEVEL l2)`` at the larger term's level."""
-    if x2 == 0.0:
-        return x1, l1
-    if x1 == 0.0 or l2 > l1:
-        return x2 + _down(x1, l2 - l1), l2
-    return x1 + _down(x2, l1 - l2), l1
+    """``x 2^(-LEVEL levels)``, ``levels >= 0`` (0 from 10 levels on; no branch; the index
+    kept in the table whatever ``levels`` is)."""
+    return x * _DOWN[min(max(levels, 0), 10)]
 
 
 @_inline
 def _renormalised(v: float, level: int) -> tuple[float, int]:
-    """``(v, level)`` with ``v`` moved into [2^-LEVEL, 2^LEVEL] by whole levels (0 stays)."""
-    if 2.0**-_LEVEL < v < 2.0**_LEVEL or v == 0.0:
+    """``(v, level)`` with ``v`` moved into [2^-LEVEL, 2^LEVEL) by whole levels; a zero gets
+    :data:`_ZERO_LEVEL`."""
+    if _LOW <= v < _HIGH:
         return v, level
-    while v > 0.0 and v <= 2.0**-_LEVEL:
-        v *= 2.0**_LEVEL
+    if v == 0.0:
+        return 0.0, _ZERO_LEVEL
+    while v < _LOW:
+        v *= _HIGH
         level -= 1
-    while 2.0**_LEVEL <= v < np.inf:
-        v *= 2.0**-_LEVEL
+    while _HIGH <= v < np.inf:
+        v *= _LOW
         level += 1
     return v, level
 
@@ -411,9 +407,9 @@ def _renormalised(v: float, level: int) -> tuple[float, int]:
 def levelled_likelihoods(
     lik: np.ndarray, log_lik: np.ndarray, shift: np.ndarray, columns: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The densities of skills ``columns`` as mantissas and levels, ``(T, n)`` each: ``lik``
-    where it is not tiny, else from its logarithm (:func:`_density_factor`); computed once
-    for the many passes of a demo's flips."""
+    """The densities of skills ``columns`` as mantissas in [2^-100, 1] and levels, ``(T, n)``
+    each (:func:`_density_factor`; a zero density as a zero mantissa); computed once for the
+    many passes of a demo's flips."""
     T, n = lik.shape[0], columns.shape[0]
     mant = np.empty((T, n))
     lev = np.empty((T, n), dtype=np.int64)
@@ -458,7 +454,7 @@ def runs_pass(
     d: int,
 ) -> float:
     """The forward pass over the ``Ka d`` states of :func:`expanded_chain`, ``d > 1``, from
-    levelled densities: skill ``b``'s density at step ``t`` is ``mant[t, columns[b]]
+    :func:`levelled_likelihoods`: skill ``b``'s density at step ``t`` is ``mant[t, columns[b]]
     2^(100 lev[t, columns[b]])`` (times ``exp(shift[t])``).
 
     Masses are mantissas with levels, ``m 2^(100 l)`` (times the shifts' product), so no state
@@ -472,7 +468,9 @@ def runs_pass(
     entering now, whose mass ``e_b p_t(b)`` over ``C_b`` after the step is ``e_b`` over ``C_b``
     before it): a step costs ``Ka^2 + O(Ka)``, not ``Ka d``. The mass ``e_b`` entering skill
     ``b`` is summed from the other skills' ``d``-step states at the highest level of all skills'
-    ``d``-step states (a term ten or more levels below it is dropped).
+    ``d``-step states (a term ten or more levels below it is dropped). A step's arithmetic has
+    no branch; the mantissas are then moved back into range, which a step needs for a few of
+    them only.
 
     ``messages`` rows, if stored, have the layout of :func:`message_width`: the mantissa of
     state ``b d + r`` in column ``b d + r`` and its level in column ``Ka d + b d + r``, for
@@ -494,48 +492,59 @@ def runs_pass(
         stay[a] = P[a, a]
         move[a, a] = 0.0
     fm = np.zeros(Ka)  # the d-step states
-    fl = np.zeros(Ka, dtype=np.int64)
+    fl = np.full(Ka, _ZERO_LEVEL, dtype=np.int64)
     ym = np.zeros((ring, Ka))  # the young states over C_b
-    yl = np.zeros((ring, Ka), dtype=np.int64)
+    yl = np.full((ring, Ka), _ZERO_LEVEL, dtype=np.int64)
     cm = np.ones(Ka)  # C_b
     cl = np.zeros(Ka, dtype=np.int64)
     enter = np.empty(Ka)
+    enter_l = np.empty(Ka, dtype=np.int64)
+    free = np.empty(Ka)
+    m = np.empty(Ka)
+    k = np.empty(Ka, dtype=np.int64)
     log_sum = 0.0
     for t in range(T):
         log_sum += shift[t]
         q = t % ring  # leaves now, then holds the run entering now
+        for b in range(Ka):
+            m[b], k[b] = mant[t, columns[b]], lev[t, columns[b]]
         if t == 0:
             top = 0
             for b in range(Ka):
                 enter[b] = 1.0 / Ka
         else:
-            top = _NO_LEVEL
+            top = _ZERO_LEVEL
             for a in range(Ka):
-                if fm[a] > 0.0 and fl[a] > top:
-                    top = fl[a]
+                top = max(top, fl[a])
+            for a in range(Ka):
+                free[a] = _down(fm[a], top - fl[a])
             for b in range(Ka):
                 enter[b] = 0.0
             for a in range(Ka):
-                free = _down(fm[a], top - fl[a]) if fm[a] > 0.0 else 0.0
-                if free > 0.0:
-                    for b in range(Ka):
-                        enter[b] += free * move[a, b]
+                for b in range(Ka):
+                    enter[b] += free[a] * move[a, b]
+        for b in range(Ka):
+            enter_l[b] = top
+            if enter[b] < 2.0**-800:  # keep its digits through the division below
+                enter[b], enter_l[b] = _renormalised(enter[b], top)
         young, young_l = ym[q], yl[q]
         for b in range(Ka):
-            m, k = mant[t, columns[b]], lev[t, columns[b]]
             # the run of d - 1 steps becomes a d-step one, joining the d-step state's stay
-            old, old_l = _renormalised(young[b] * cm[b], young_l[b] + cl[b])
-            x, level = _add_levels(old, old_l, fm[b] * stay[b], fl[b])
-            x, level = _renormalised(x, level)
-            fm[b], fl[b] = _renormalised(x * m, level + k)
-            if m == 0.0:  # impossible here: no young state survives
+            old_l = young_l[b] + cl[b]
+            level = max(old_l, fl[b])
+            x = _down(young[b] * cm[b], level - old_l) + _down(fm[b] * stay[b], level - fl[b])
+            fm[b], fl[b] = x * m[b], level + k[b]
+            young[b], young_l[b] = enter[b] / cm[b], enter_l[b] - cl[b]
+            cm[b], cl[b] = cm[b] * m[b], cl[b] + k[b]
+        for b in range(Ka):
+            fm[b], fl[b] = _renormalised(fm[b], fl[b])
+            young[b], young_l[b] = _renormalised(young[b], young_l[b])
+            if m[b] == 0.0:  # impossible here: no young state survives
                 for j in range(ring):
-                    ym[j, b] = 0.0
+                    ym[j, b], yl[j, b] = 0.0, _ZERO_LEVEL
                 cm[b], cl[b] = 1.0, 0
-                continue
-            x, level = _renormalised(enter[b], top)
-            young[b], young_l[b] = _renormalised(x / cm[b], level - cl[b])
-            cm[b], cl[b] = _renormalised(cm[b] * m, cl[b] + k)
+            else:
+                cm[b], cl[b] = _renormalised(cm[b], cl[b])
         if store:
             for b in range(Ka):
                 base = b * d
@@ -562,22 +571,18 @@ def runs_pass(
 def _run_log_total(fm, fl, ym, yl, cm, cl) -> float:
     """``log`` of the total mass of :func:`runs_pass`'s states."""
     ring, Ka = ym.shape
-    top = _NO_LEVEL
+    top = _ZERO_LEVEL
     for b in range(Ka):
-        if fm[b] > 0.0 and fl[b] > top:
-            top = fl[b]
+        top = max(top, fl[b])
         for j in range(ring):
-            if ym[j, b] > 0.0 and yl[j, b] + cl[b] > top:
-                top = yl[j, b] + cl[b]
-    if top == _NO_LEVEL:
+            top = max(top, yl[j, b] + cl[b])
+    if top <= _ZERO_LEVEL // 2:
         return -np.inf
     total = 0.0
     for b in range(Ka):
-        if fm[b] > 0.0:
-            total += _down(fm[b], top - fl[b])
+        total += _down(fm[b], top - fl[b])
         for j in range(ring):
-            if ym[j, b] > 0.0:
-                total += _down(ym[j, b] * cm[b], top - yl[j, b] - cl[b])
+            total += _down(ym[j, b] * cm[b], top - yl[j, b] - cl[b])
     return math.log(total) + top * _LEVEL * _LN2
 
 

@@ -133,6 +133,39 @@ def test_scaled_pass_with_impossible_steps(rng) -> None:
     assert forward.forward_log_likelihood(log_lik, eta, np.arange(3), 3) == -np.inf
 
 
+def _eta2(p_stay: float) -> np.ndarray:
+    return np.array([[p_stay, 1.0], [1.0, p_stay]])
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["far below its row", "a huge total", "long run, rare stay", "rare stay, far levels"],
+)
+def test_scaled_pass_at_the_edges_of_the_levels(case) -> None:
+    # found by a review of the levelled pass: a density e^-1e300 below its row (its level
+    # overflowed), a total of -4e13 nats (below the first zero level), and a skill whose own
+    # d-step state is far above the others' (the mass entering it was summed at its level)
+    if case == "far below its row":
+        log_lik = np.full((8, 3), -200.0)
+        log_lik[:, 2] = 0.0
+        log_lik[3, 0] = -1e300
+        eta, active, d = np.array([[3.0, 1, 1], [1, 3, 1], [1, 1, 3]]), [0, 1], 2
+    elif case == "a huge total":
+        log_lik, eta, active, d = np.array([[-4e13, 0.0]]), _eta2(3.0), [0], 2
+    elif case == "long run, rare stay":
+        log_lik = np.zeros((260, 2))
+        log_lik[0, 1] = -800.0
+        log_lik[130:, 1] = -3000.0
+        eta, active, d = _eta2(1e-3), [0, 1], 130
+    else:
+        log_lik = np.array([[820, -774], [-1133, -340], [-411, -1935], [455, -2393]], float)
+        eta, active, d = _eta2(1e-200), [0, 1], 2
+    active = np.array(active)
+    ref = forward.forward_log_likelihood_numpy(log_lik, eta, active, d)
+    got = forward.forward_log_likelihood(log_lik, eta, active, d)
+    assert got == pytest.approx(ref, rel=1e-12)
+
+
 def test_bounded_pass_with_a_minimum_duration_decides_as_the_full_pass(rng) -> None:
     stopped = 0
     for _ in range(30):

@@ -357,7 +357,10 @@ def scaled_pass(
 #: (:func:`levelled_likelihoods`), so one step moves a mantissa by a level or two at most.
 _LEVEL = 100
 _NO_LEVEL = -(2**62)
-_ZERO_LEVEL = -(2**40)
+_ZERO_LEVEL = -(2**60)
+#: A log density more than this far below its row's best is taken as 0: its level (about
+#: 1.4e13 levels down) summed over 40 000 steps still stays far above :data:`_ZERO_LEVEL`.
+_LOWEST_LOG = -1e15
 _LN2 = math.log(2.0)
 _HIGH = 2.0**_LEVEL
 _LOW = 2.0**-_LEVEL
@@ -373,7 +376,7 @@ def _density_factor(lik_tb: float, log_tb: float, shift_t: float) -> tuple[float
     if lik_tb >= _LOW:
         return lik_tb, 0
     x = log_tb - shift_t
-    if not x > -np.inf:  # -inf, or NaN in a row where every density is 0
+    if not x > _LOWEST_LOG:  # -inf, NaN in a row where every density is 0, or as good as 0
         return 0.0, 0
     k = int(math.ceil(x / (_LEVEL * _LN2)))  # noqa: RUF046 (numba: an int either way)
     return min(1.0, max(_LOW, math.exp(x - k * _LEVEL * _LN2))), k
@@ -467,8 +470,8 @@ def runs_pass(
     that entered ``d - 1`` steps ago and leaves for the ``d``-step state now, then takes the run
     entering now, whose mass ``e_b p_t(b)`` over ``C_b`` after the step is ``e_b`` over ``C_b``
     before it): a step costs ``Ka^2 + O(Ka)``, not ``Ka d``. The mass ``e_b`` entering skill
-    ``b`` is summed from the other skills' ``d``-step states at the highest level of all skills'
-    ``d``-step states (a term ten or more levels below it is dropped). A step's arithmetic has
+    ``b`` is summed from the other skills' ``d``-step states at the highest level among them
+    (a term ten or more levels below it is dropped). A step's arithmetic has
     no branch; the mantissas are then moved back into range, which a step needs for a few of
     them only.
 
@@ -513,9 +516,12 @@ def runs_pass(
             for b in range(Ka):
                 enter[b] = 1.0 / Ka
         else:
-            top = _ZERO_LEVEL
+            top, first, second = _ZERO_LEVEL, 0, _ZERO_LEVEL
             for a in range(Ka):
-                top = max(top, fl[a])
+                if fl[a] > top:
+                    top, first, second = fl[a], a, top
+                elif fl[a] > second:
+                    second = fl[a]
             for a in range(Ka):
                 free[a] = _down(fm[a], top - fl[a])
             for b in range(Ka):
@@ -525,8 +531,17 @@ def runs_pass(
                     enter[b] += free[a] * move[a, b]
         for b in range(Ka):
             enter_l[b] = top
+        if t > 0 and top - second >= 10:
+            # the highest state's own skill gains nothing from it: its entering mass is summed
+            # at the highest of the other skills' levels, which the sum above would drop
+            x = 0.0
+            for a in range(Ka):
+                if a != first:
+                    x += _down(fm[a], second - fl[a]) * move[a, first]
+            enter[first], enter_l[first] = x, second
+        for b in range(Ka):
             if enter[b] < 2.0**-800:  # keep its digits through the division below
-                enter[b], enter_l[b] = _renormalised(enter[b], top)
+                enter[b], enter_l[b] = _renormalised(enter[b], enter_l[b])
         young, young_l = ym[q], yl[q]
         for b in range(Ka):
             # the run of d - 1 steps becomes a d-step one, joining the d-step state's stay

@@ -107,8 +107,12 @@ def forward_filter_numpy(
         log_alpha[t] = logsumexp(log_alpha[t - 1][:, None] + log_Q, axis=0)
         log_alpha[t] += np.repeat(log_lik[t], d)
     log_evidence = logsumexp(log_alpha, axis=1)
-    alpha = np.exp(log_alpha - log_evidence[:, None])
-    log_norm = np.diff(np.concatenate([[0.0], log_evidence]))
+    possible = np.isfinite(log_evidence)
+    alpha = np.zeros_like(log_alpha)  # a step no path reaches: no marginal, and -inf from then on
+    alpha[possible] = np.exp(log_alpha[possible] - log_evidence[possible, None])
+    before = np.concatenate([[0.0], log_evidence[:-1]])
+    log_norm = np.full(T, -np.inf)
+    log_norm[possible] = log_evidence[possible] - before[possible]
     return alpha, log_norm
 
 

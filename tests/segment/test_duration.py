@@ -192,48 +192,6 @@ def test_bounded_pass_with_a_minimum_duration_decides_as_the_full_pass(rng) -> N
     assert stopped > 0  # the bound does stop passes that cannot reach it
 
 
-@pytest.mark.parametrize("case", ["scale 1", "scale 300", "impossible steps"])
-def test_shared_flips_with_a_minimum_duration_match_numpy(rng, case) -> None:
-    # the flips run every candidate from the demo's densities levelled once
-    # (forward.levelled_likelihoods); scale 300: a third of them below 2^-900 of the row's best;
-    # impossible steps: densities of 0 (a candidate without skill 0 may have no path at all)
-    accepted = rejected = impossible = 0
-    for _ in range(6):
-        N, K, d = 3, 6, int(rng.integers(2, 5))
-        lengths = rng.integers(8, 40, size=N)
-        offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
-        scale = 300.0 if case == "scale 300" else 1.0
-        log_lik = scale * rng.standard_normal((offsets[-1], K))
-        if case == "impossible steps":
-            log_lik[rng.random(log_lik.shape) < 0.2] = -np.inf
-            log_lik[:, 0] = np.maximum(log_lik[:, 0], -5.0)  # skill 0 (kept) explains every row
-        eta = rng.gamma(1.0, size=(N, K, K)) + 5.0 * np.eye(K)
-        features = rng.random((N, K)) < 0.5
-        features[:, 0] = True
-        order = rng.permutation(N)
-        log_u = np.log(rng.random((N, K)))
-        lik, shift = forward.scaled_likelihoods(log_lik)
-        fast_f, ref_f = features.copy(), features.copy()
-        messages = np.zeros((offsets[-1], forward.message_width(K, d)))
-        with np.errstate(all="ignore"):
-            fast = forward.shared_flips(
-                lik, shift, log_lik, offsets, eta, fast_f, order, log_u, N + 0.5, 1, messages, d
-            )
-            ref = forward.shared_flips_numpy(
-                log_lik, offsets, eta, ref_f, order, log_u, N + 0.5, 1, d
-            )
-        np.testing.assert_array_equal(fast_f, ref_f)
-        np.testing.assert_allclose(fast, ref, rtol=1e-12)
-        changed = fast_f != features
-        accepted += int(changed[:, 1:].sum())
-        rejected += int((~changed[:, 1:]).sum())
-        for i in range(N):  # candidates with no path (a switched-off skill 0 is never tried)
-            rows = log_lik[offsets[i] : offsets[i + 1]]
-            impossible += int(np.isneginf(rows[:, ~features[i]]).any(axis=0).sum())
-    assert accepted > 0 and rejected > 0
-    assert case != "impossible steps" or impossible > 0
-
-
 @pytest.mark.parametrize("d", [2, 3])
 def test_backward_draws_follow_the_exact_posterior_over_valid_paths(rng, d) -> None:
     T, K = 6, 3

@@ -128,13 +128,18 @@ def test_scaled_pass_keeps_steps_far_below_the_row_maximum(gaps) -> None:
     assert finished == pytest.approx(exact, abs=1e-9)
 
 
+@pytest.mark.parametrize("d", [1, 3])
 @pytest.mark.parametrize("case", ["impossible rows", "a far better unowned skill", "large scale"])
-def test_shared_flips_match_numpy_on_hard_likelihoods(rng: np.random.Generator, case: str) -> None:
+def test_shared_flips_match_numpy_on_hard_likelihoods(
+    rng: np.random.Generator, case: str, d: int
+) -> None:
     """The bounded flips against the log-space reference where the bound and the scaled pass
     are most fragile: densities of -inf (a skill that cannot explain a row), an unowned skill
     3000 nats above the others (every owned density underflows against the row maximum: the
-    redo path), log densities of scale 300 (long passes rejected by the bound), and uniforms
-    near 1 (decisions by a hair)."""
+    redo path), log densities of scale 300 (long passes rejected by the bound; a third of the
+    densities below 2^-900 of the row's best, the levelled path of ``d > 1``), and uniforms
+    near 1 (decisions by a hair); with and without a minimum duration (``d = 3``: every
+    candidate's pass from the demo's densities levelled once)."""
     accepted = 0
     for _ in range(8):
         N, K = 4, 7
@@ -156,12 +161,14 @@ def test_shared_flips_match_numpy_on_hard_likelihoods(rng: np.random.Generator, 
         log_u = 1e-3 * np.log(rng.random((N, K)))
         lik, shift = forward.scaled_likelihoods(log_lik)
         fast_f, ref_f = features.copy(), features.copy()
-        messages = np.empty((offsets[-1], K + 1))
+        messages = np.empty((offsets[-1], forward.message_width(K, d)))
         with np.errstate(all="ignore"):
             fast = forward.shared_flips(
-                lik, shift, log_lik, offsets, eta, fast_f, order, log_u, N + 0.5, 1, messages
+                lik, shift, log_lik, offsets, eta, fast_f, order, log_u, N + 0.5, 1, messages, d
             )
-            ref = forward.shared_flips_numpy(log_lik, offsets, eta, ref_f, order, log_u, N + 0.5, 1)
+            ref = forward.shared_flips_numpy(
+                log_lik, offsets, eta, ref_f, order, log_u, N + 0.5, 1, d
+            )
         np.testing.assert_array_equal(fast_f, ref_f)
         np.testing.assert_allclose(fast, ref, rtol=1e-9, atol=1e-6)
         accepted += int((fast_f != features).sum())
@@ -191,10 +198,12 @@ def test_flip_bounds_are_the_largest_owned_density(rng: np.random.Generator) -> 
         np.testing.assert_array_equal(out, log_lik[:, trial].max(axis=1))
 
 
+@pytest.mark.parametrize("d", [1, 2])
 @pytest.mark.parametrize("scale", [1.0, 8.0])
-def test_shared_flips_match_numpy(rng: np.random.Generator, scale: float) -> None:
+def test_shared_flips_match_numpy(rng: np.random.Generator, scale: float, d: int) -> None:
     # log densities of scale 1 so that some flips are accepted and some rejected; of scale 8
-    # so that most switch-offs are rejected by the bound before or during their pass
+    # so that most switch-offs are rejected by the bound before or during their pass; d = 2:
+    # with a minimum duration (its stored states are checked in test_duration.py)
     accepted = rejected = 0
     for _ in range(10):
         N, K = 4, 7
@@ -208,15 +217,15 @@ def test_shared_flips_match_numpy(rng: np.random.Generator, scale: float) -> Non
         log_u = np.log(rng.random((N, K)))
         lik, shift = forward.scaled_likelihoods(log_lik)
         fast_f, ref_f = features.copy(), features.copy()
-        messages = np.empty((offsets[-1], K + 1))
+        messages = np.empty((offsets[-1], forward.message_width(K, d)))
         fast = forward.shared_flips(
-            lik, shift, log_lik, offsets, eta, fast_f, order, log_u, N + 0.5, 1, messages
+            lik, shift, log_lik, offsets, eta, fast_f, order, log_u, N + 0.5, 1, messages, d
         )
-        ref = forward.shared_flips_numpy(log_lik, offsets, eta, ref_f, order, log_u, N + 0.5, 1)
+        ref = forward.shared_flips_numpy(log_lik, offsets, eta, ref_f, order, log_u, N + 0.5, 1, d)
         np.testing.assert_array_equal(fast_f, ref_f)
         np.testing.assert_allclose(fast, ref, atol=1e-9)
         assert fast_f.any(axis=1).all() and fast_f[:, 0].all()  # skill 0 below `first`
-        for i in range(N):
+        for i in range(N if d == 1 else 0):
             rows = slice(offsets[i], offsets[i + 1])
             active = np.flatnonzero(fast_f[i])
             trans = forward.transition_matrix(eta[i], active)

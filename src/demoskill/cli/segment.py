@@ -23,6 +23,7 @@ forward kinematics).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from demoskill.cli._common import add_sampler_arguments, equalize_speed_of, progress_of
@@ -78,11 +79,9 @@ def run(args: argparse.Namespace) -> int:
         modelled = preprocess_auto(demos)
     min_duration = None  # the default rule (segment.duration.min_duration_steps)
     if args.min_duration is not None:
-        import numpy as np
-
         from demoskill.segment.duration import min_duration_steps
 
-        if not (np.isfinite(args.min_duration) and args.min_duration >= 0):
+        if not (math.isfinite(args.min_duration) and args.min_duration >= 0):
             raise DemoskillError(
                 f"--min-duration must be a number of seconds >= 0; got {args.min_duration}"
             )

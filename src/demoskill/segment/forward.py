@@ -141,36 +141,16 @@ def forward_log_likelihood(
     ----------
     log_lik : (T, K) the demo's rows of the likelihood matrix (all skills).
     eta : (K, K) the demo's transition weights. active : (K_i,) skill indices.
-    d : the minimum duration of a run (steps); above 1 the pass is :func:`forward_scaled`'s.
+    d : the minimum duration of a run (steps); 1: :func:`forward_filter`'s log normalisers
+        summed, above 1 the pass of :func:`forward_scaled`.
     """
     if d > 1:
         lik, shift = scaled_likelihoods(log_lik)
         return forward_scaled(lik, shift, log_lik, eta, active, np.empty((0, 0)), d)
-    T = log_lik.shape[0]
-    Ka = active.shape[0]
-    P = transition_matrix(eta, active)
-    prev = np.empty(Ka)
-    cur = np.empty(Ka)
+    _, log_norm = forward_filter(log_lik[:, active], transition_matrix(eta, active))
     total_log = 0.0
-    for t in range(T):
-        m = log_lik[t, active[0]]
-        for a in range(1, Ka):
-            v = log_lik[t, active[a]]
-            if v > m:
-                m = v
-        total = 0.0
-        for b in range(Ka):
-            if t == 0:
-                pred = 1.0 / Ka
-            else:
-                pred = 0.0
-                for a in range(Ka):
-                    pred += prev[a] * P[a, b]
-            cur[b] = pred * math.exp(log_lik[t, active[b]] - m)
-            total += cur[b]
-        for b in range(Ka):
-            prev[b] = cur[b] / total
-        total_log += math.log(total) + m
+    for t in range(log_norm.shape[0]):  # in order, as the filter's steps
+        total_log += log_norm[t]
     return total_log
 
 
@@ -242,28 +222,18 @@ def forward_scaled(
     active: np.ndarray,
     messages: np.ndarray,
     d: int = 1,
+    mant=None,
+    lev=None,
 ) -> float:
     """:func:`forward_log_likelihood` from :func:`scaled_likelihoods` of the demo's rows.
 
     One reciprocal and no logarithm per step: the normalisers' running product is folded
     into the log sum only when it nears underflow. If ``messages`` has rows, the filtered
     marginals go to ``messages[:, :message_width(K_i, d)]`` (for FFBS; with ``d > 1`` as
-    :func:`_scaled_pass_runs` stores them).
+    :func:`runs_pass` stores them). ``mant``, ``lev`` as in :func:`scaled_pass`.
     """
     P = transition_matrix(eta, active)
-    return scaled_pass(lik, shift, log_lik, P, active, messages, np.empty(0), -np.inf, d)
-
-
-@_jit
-def pass_limit(bound: np.ndarray, threshold: float) -> tuple[float, float]:
-    """A bounded pass's stopping limit (``threshold`` less its slack) and the sum of its
-    per-step ``bound``; ``(-inf, 0)`` without a bound (see :func:`scaled_pass`)."""
-    if bound.shape[0] == 0:
-        return -np.inf, 0.0
-    remaining = 0.0
-    for t in range(bound.shape[0]):
-        remaining += bound[t]
-    return threshold - _BOUND_SLACK * (abs(remaining) + abs(threshold) + bound.shape[0]), remaining
+    return scaled_pass(lik, shift, log_lik, P, active, messages, np.empty(0), -np.inf, d, mant, lev)
 
 
 @_jit
@@ -277,9 +247,14 @@ def scaled_pass(
     bound: np.ndarray,
     threshold: float,
     d: int = 1,
+    mant=None,
+    lev=None,
 ) -> float:
     r"""The recursion of :func:`forward_scaled` with the transition matrix ``P`` given,
-    optionally cut short when its result cannot reach ``threshold``.
+    optionally cut short when its result cannot reach ``threshold``; with ``d > 1`` the pass
+    of :func:`runs_pass`, from ``mant``, ``lev`` (:func:`levelled_likelihoods` of every
+    skill's column, computed once for many passes over the same rows) or, without them, from
+    the densities of the ``active`` skills levelled here.
 
     ``bound`` (T,), if it has entries, bounds every step's log normaliser from above,
     :math:`\log c_t \le b_t` (e.g. :math:`b_t = \max_{k \in \text{active}} \log p(y_t | k)`,
@@ -294,13 +269,21 @@ def scaled_pass(
     Ka = active.shape[0]
     store = messages.shape[0] > 0
     checked = bound.shape[0] > 0
-    limit, remaining = pass_limit(bound, threshold)
-    if checked and remaining < limit:
-        return -np.inf
+    remaining = 0.0
+    limit = -np.inf
+    if checked:
+        for t in range(T):
+            remaining += bound[t]
+        limit = threshold - _BOUND_SLACK * (abs(remaining) + abs(threshold) + T)
+        if remaining < limit:
+            return -np.inf
     if d > 1:
-        return _scaled_pass_runs(
-            lik, shift, log_lik, P, active, messages, bound, limit, remaining, d
-        )
+        if mant is None:
+            mant_a, lev_a = levelled_likelihoods(lik, log_lik, shift, active)
+            return runs_pass(
+                mant_a, lev_a, shift, P, np.arange(Ka), messages, bound, limit, remaining, d
+            )
+        return runs_pass(mant, lev, shift, P, active, messages, bound, limit, remaining, d)
     prev = np.empty(Ka)
     pred = np.empty(Ka)
     post = np.empty(Ka)
@@ -428,26 +411,6 @@ def levelled_likelihoods(
 
 
 @_jit
-def _scaled_pass_runs(
-    lik: np.ndarray,
-    shift: np.ndarray,
-    log_lik: np.ndarray,
-    P: np.ndarray,
-    active: np.ndarray,
-    messages: np.ndarray,
-    bound: np.ndarray,
-    limit: float,
-    remaining: float,
-    d: int,
-) -> float:
-    """:func:`scaled_pass` over the ``Ka d`` states of :func:`expanded_chain`, ``d > 1``: the
-    densities levelled (:func:`levelled_likelihoods`), then :func:`runs_pass`."""
-    mant, lev = levelled_likelihoods(lik, log_lik, shift, active)
-    columns = np.arange(active.shape[0])
-    return runs_pass(mant, lev, shift, P, columns, messages, bound, limit, remaining, d)
-
-
-@_jit
 def runs_pass(
     mant: np.ndarray,
     lev: np.ndarray,
@@ -516,9 +479,8 @@ def runs_pass(
         for b in range(Ka):
             m[b], k[b] = mant[t, columns[b]], lev[t, columns[b]]
         if t == 0:
-            top = 0
             for b in range(Ka):
-                enter[b] = 1.0 / Ka
+                enter[b], enter_l[b] = 1.0 / Ka, 0
         else:
             top, first, second = _ZERO_LEVEL, 0, _ZERO_LEVEL
             for a in range(Ka):
@@ -529,20 +491,18 @@ def runs_pass(
             for a in range(Ka):
                 free[a] = _down(fm[a], top - fl[a])
             for b in range(Ka):
-                enter[b] = 0.0
+                enter[b], enter_l[b] = 0.0, top
             for a in range(Ka):
                 for b in range(Ka):
                     enter[b] += free[a] * move[a, b]
-        for b in range(Ka):
-            enter_l[b] = top
-        if t > 0 and top - second >= 10:
-            # the highest state's own skill gains nothing from it: its entering mass is summed
-            # at the highest of the other skills' levels, which the sum above would drop
-            x = 0.0
-            for a in range(Ka):
-                if a != first:
-                    x += _down(fm[a], second - fl[a]) * move[a, first]
-            enter[first], enter_l[first] = x, second
+            if top - second >= 10:
+                # the highest state's own skill gains nothing from it: its entering mass is
+                # summed at the highest of the other skills' levels, which the sum drops
+                x = 0.0
+                for a in range(Ka):
+                    if a != first:
+                        x += _down(fm[a], second - fl[a]) * move[a, first]
+                enter[first], enter_l[first] = x, second
         for b in range(Ka):
             if enter[b] < 2.0**-800:  # keep its digits through the division below
                 enter[b], enter_l[b] = _renormalised(enter[b], enter_l[b])
@@ -715,9 +675,9 @@ def shared_flips(
         r0, r1 = offsets[i], offsets[i + 1]
         rows, scaled, sh, msg = log_lik[r0:r1], lik[r0:r1], shift[r0:r1], messages[r0:r1]
         owned = features[i].copy()
-        ll = forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg, d)
-        if d > 1:  # once for all of the demo's candidates
+        if d > 1:  # once for all of the demo's passes
             mant, lev = levelled_likelihoods(scaled, rows, sh, np.arange(K))
+        ll = forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg, d, mant, lev)
         n = int(owned.sum())
         changed = False
         best, top, second = top_two(rows, owned)
@@ -732,17 +692,10 @@ def shared_flips(
             prior_term = log_prior if was else -log_prior
             flip_bound(rows, best, top, second, k, was, b)
             active = np.flatnonzero(owned)
-            P = transition_matrix(eta[i], active)
-            threshold = ll + log_u[i, k] - prior_term
-            if d > 1:
-                limit, remaining = pass_limit(b, threshold)
-                ll_new = -np.inf
-                if remaining >= limit:
-                    ll_new = runs_pass(
-                        mant, lev, sh, P, active, no_messages, b, limit, remaining, d
-                    )
-            else:
-                ll_new = scaled_pass(scaled, sh, rows, P, active, no_messages, b, threshold)
+            ll_new = scaled_pass(
+                scaled, sh, rows, transition_matrix(eta[i], active), active, no_messages, b,
+                ll + log_u[i, k] - prior_term, d, mant, lev,
+            )  # fmt: skip
             if log_u[i, k] < prior_term + ll_new - ll:
                 ll = ll_new
                 n += -1 if was else 1
@@ -751,7 +704,7 @@ def shared_flips(
             else:
                 owned[k] = was
         if changed:
-            forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg, d)
+            forward_scaled(scaled, sh, rows, eta[i], np.flatnonzero(owned), msg, d, mant, lev)
         for k in range(K):
             owners[k] += owned[k] - features[i, k]
             features[i, k] = owned[k]

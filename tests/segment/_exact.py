@@ -92,6 +92,10 @@ class TinyModel:
     S0: float = 1.0
     max_skills: int = 3
     min_duration: int = 1
+    #: Per-demo noise scales with s_1 s_2 = 1 (two demos), integrated out on a grid of
+    #: u = log s_1 (:func:`log_data_given_modes_noise`); their iid InvGamma(a, b) prior's b.
+    noise_scales: bool = False
+    noise_b: float = 2.0
 
 
 def log_marginal_likelihood(y: np.ndarray, x: np.ndarray, model: TinyModel) -> float:
@@ -188,6 +192,52 @@ def log_data_given_modes(
         log_marginal_likelihood(y_all[z_all == k], x_all[z_all == k], model)
         for k in np.unique(z_all)
     )
+
+
+#: The grid of u = log s_1 on which the noise scales are integrated out.
+NOISE_GRID = np.linspace(-6.0, 6.0, 2401)
+
+
+def log_data_given_modes_noise(
+    ys: Sequence[np.ndarray], xs: Sequence[np.ndarray], z: Sequence[np.ndarray], model: TinyModel
+) -> float:
+    """log p(y | z) with theta and two demos' relative noise scales integrated out.
+
+    Demo i's noise is s_i s2 with s_1 = e^u, s_2 = e^-u. Given u the model is the plain one
+    for the demos divided by sqrt(s_i) (each skill's sums are sum_i S_ik / s_i), times
+    prod_i s_i^(-n_i / 2); u has the iid inverse-gamma prior restricted to the line,
+    exp(-2 b cosh u) (normalised on the grid). Written from these formulas, independently of
+    demoskill.segment.noise.
+    """
+    assert len(ys) == 2, "the relative scales are written out for two demos"
+    u = NOISE_GRID
+    inv_s = np.stack([np.exp(-u), np.exp(u)])  # 1 / s_i on the grid, (2, G)
+    log_prior = -2 * model.noise_b * np.cosh(u)
+    log_prior -= logsumexp(log_prior)
+    total = log_prior - 0.5 * (ys[0].size * u - ys[1].size * u)  # prod_i s_i^(-n_i/2)
+    ks = np.unique(np.concatenate(z))
+    for k in ks:
+        sums = np.zeros((4, u.size))
+        for i in range(2):
+            m = np.asarray(z[i]) == k
+            y, x = ys[i][m], xs[i][m]
+            sums += np.outer([np.sum(x * x), np.sum(x * y), np.sum(y * y), 0.0], inv_s[i])
+            sums[3] += m.sum()
+        sxx, sxy, syy, n = sums
+        k_n = model.K + sxx
+        m_n = (model.K * model.M + sxy) / k_n
+        a_0, b_0 = model.nu0 / 2, model.S0 / 2
+        a_n = a_0 + n / 2
+        b_n = b_0 + 0.5 * (syy + model.K * model.M**2 - k_n * m_n**2)
+        total = total + (
+            -0.5 * n * math.log(2 * math.pi)
+            + 0.5 * (math.log(model.K) - np.log(k_n))
+            + gammaln(a_n)
+            - gammaln(a_0)
+            + a_0 * math.log(b_0)
+            - a_n * np.log(b_n)
+        )
+    return float(logsumexp(total))
 
 
 def canonical_key(F: np.ndarray, z: Sequence[np.ndarray]) -> Key:
@@ -287,7 +337,8 @@ def exact_posterior(
         log_f = log_ibp_labelled(F, model)
         for z, key in _labelled_modes(F, ys, allowed, getattr(model, "min_duration", 1)):
             lw = log_f + log_modes_given_features(z, F, model)
-            lw += log_data_given_modes(ys, xs, z, model)
+            data_term = log_data_given_modes_noise if model.noise_scales else log_data_given_modes
+            lw += data_term(ys, xs, z, model)
             log_weights.setdefault(key, []).append(lw)
     keys = list(log_weights)
     lw = np.array([logsumexp(log_weights[k]) for k in keys])

@@ -46,6 +46,10 @@ A move set that cannot reach the whole support is compared with the posterior re
 what it can reach from its start (e.g. modes only: F fixed; split-merge alone: no owned but
 unused skill).
 
+*Noise scales.* With two demos' relative noise scales (``TinyModel(noise_scales=True)``) the
+exact posterior integrates ``u = log s_1`` out on a grid (``_exact.log_data_given_modes_noise``)
+and the full sweep with ``noise_scales=True`` is compared with it (power asserted as above).
+
 *Minimum duration.* With ``min_duration = 2`` the demos are longer (6 rows, 5 AR steps; 728
 classes, enumerated in ~1.5 s; the plain model's posterior puts ~0.25 on mode sequences with a
 short run): the full sweep with fixed and with sampled hyperparameters (power asserted, as
@@ -274,6 +278,25 @@ def posterior():
 def test_full_sweep_matches_exact_posterior(posterior):
     keys, _, _ = sample_chain(TinyModel(), FULL, 8000, seed=11)
     check_against(keys, posterior, n_skills, min_power=MIN_POWER)
+
+
+@pytest.fixture(scope="module")
+def noise_posterior():
+    return exact_posterior(ARRAYS, TinyModel(noise_scales=True))
+
+
+def test_full_sweep_with_noise_scales(noise_posterior, posterior):
+    """Per-demo relative noise scales (demoskill.segment.noise), integrated out of the exact
+    posterior on a grid; the model without them is printed as an alternative (total variation
+    0.02 from this one, too close for this chain length to tell apart)."""
+    model = TinyModel(noise_scales=True)
+    keys, _, _ = sample_chain(
+        model, FULL, 8000, seed=13, noise_scales=True, noise_scale_prior=(3.0, model.noise_b)
+    )
+    check_against(
+        keys, noise_posterior, n_skills, min_power=MIN_POWER,
+        alternatives={"the posterior without noise scales": posterior},
+    )  # fmt: skip
 
 
 def _sampled_hyper(priors: HyperPriors) -> dict:

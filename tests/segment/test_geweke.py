@@ -34,6 +34,8 @@ The default run is short (D = 1 and D = 2, and d = 2 with D = 1); the long runs 
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from _exact import free_transitions, ibp_draw
@@ -41,6 +43,7 @@ from scipy import stats
 
 from demoskill.segment.ardata import make_ar_data
 from demoskill.segment.mniw import MNIWPrior
+from demoskill.segment.noise import NOISE_SCALE_PRIOR
 from demoskill.segment.sampler import MOVES, SamplerSettings, sweep
 from demoskill.segment.state import ChainState, compute_stats
 from demoskill.segment.synthetic import sample_data_given_state
@@ -97,10 +100,15 @@ def _theta_from_prior(K: int, D: int, rng: np.random.Generator):
 
 
 def forward_state(
-    rng: np.random.Generator, lengths=LENGTHS, D: int = 1, min_duration: int = 1
+    rng: np.random.Generator,
+    lengths=LENGTHS,
+    D: int = 1,
+    min_duration: int = 1,
+    noise_scales: bool = False,
 ) -> ChainState:
     """One draw of every variable from the prior (the marginal-conditional simulator); z by
-    the run rule of ``min_duration`` (the module docstring)."""
+    the run rule of ``min_duration`` (the module docstring); with ``noise_scales`` (two demos)
+    the demos' relative noise scales from their prior (:func:`relative_scale_draw`)."""
     n_demos = len(lengths)
     while True:
         gamma = rng.gamma(PRIORS["gamma_prior"][0], 1 / PRIORS["gamma_prior"][1])
@@ -136,7 +144,20 @@ def forward_state(
         alpha=float(alpha),
         kappa=float(kappa),
         c=float(c),
+        noise_scales=relative_scale_draw(rng, n_demos) if noise_scales else None,
     )
+
+
+def relative_scale_draw(rng: np.random.Generator, n_demos: int) -> np.ndarray:
+    """Two demos' noise scales from iid InvGamma(a, b) restricted to s_1 s_2 = 1: with
+    u = log s_1 the density on that line is exp(-a u - b e^-u) exp(a u - b e^u) =
+    exp(-2 b cosh u), drawn here by inverting its CDF on a fine grid."""
+    assert n_demos == 2, "the restricted prior is written out for two demos"
+    b = NOISE_SCALE_PRIOR[1]
+    grid = np.linspace(-6.0, 6.0, 24001)
+    cdf = np.cumsum(np.exp(-2 * b * (np.cosh(grid) - 1)))
+    u = float(np.interp(rng.random() * cdf[-1], cdf, grid))
+    return np.exp([u, -u])
 
 
 NAMES = (
@@ -159,6 +180,8 @@ NAMES = (
 )
 #: Added with a minimum duration.
 DURATION_NAMES = ("first run length", "free self-transitions")
+#: Added with noise scales: the first demo's log scale (the second is its negative).
+NOISE_NAMES = ("log s_1", "(log s_1)^2")
 
 
 def statistics(state: ChainState, min_duration: int = 1) -> np.ndarray:
@@ -181,6 +204,9 @@ def statistics(state: ChainState, min_duration: int = 1) -> np.ndarray:
             free_self += sum(a == b for a, b in pairs)
             n_free += len(pairs)
         extra = [float(np.mean(first_runs)), free_self / n_free]
+    if state.noise_scales is not None:
+        u = float(np.log(state.noise_scales[0]))
+        extra = [*extra, u, u * u]
     return np.concatenate(
         [
             hyper,
@@ -232,16 +258,26 @@ def k_histogram_test(forward_k: np.ndarray, chain_k: np.ndarray) -> tuple[float,
 
 
 def geweke(
-    n_forward: int, n_sweeps: int, seed: int, lengths=LENGTHS, D: int = 1, min_duration: int = 1
+    n_forward: int,
+    n_sweeps: int,
+    seed: int,
+    lengths=LENGTHS,
+    D: int = 1,
+    min_duration: int = 1,
+    noise_scales: bool = False,
 ) -> None:
     """The z-tests and the K+ histogram test; with ``min_duration`` > 1, ``statistics`` also
     fails outright on a chain state with a short run."""
     rng = np.random.default_rng(seed)
-    settings = _settings(D, min_duration=min_duration)
+    settings = dataclasses.replace(
+        _settings(D, min_duration=min_duration), noise_scales=noise_scales
+    )
     d = min_duration
-    names = NAMES + (DURATION_NAMES if d > 1 else ())
-    forward = np.array([statistics(forward_state(rng, lengths, D, d), d) for _ in range(n_forward)])
-    state = forward_state(rng, lengths, D, d)
+    names = NAMES + (DURATION_NAMES if d > 1 else ()) + (NOISE_NAMES if noise_scales else ())
+    forward = np.array(
+        [statistics(forward_state(rng, lengths, D, d, noise_scales), d) for _ in range(n_forward)]
+    )
+    state = forward_state(rng, lengths, D, d, noise_scales)
     chain = np.empty((n_sweeps, len(names)))
     for it in range(n_sweeps):
         data = _attach_data(state, rng, lengths, D)
@@ -292,6 +328,23 @@ def test_geweke_full_sweep():
 
 def test_geweke_full_sweep_two_dimensions():
     geweke(n_forward=3000, n_sweeps=1500, seed=2025, D=2)
+
+
+def test_geweke_noise_scales():
+    """Per-demo noise scales (relative, s_1 s_2 = 1): their Metropolis step and every other
+    move on the rescaled data leave the joint invariant."""
+    geweke(n_forward=4000, n_sweeps=3000, seed=2031, lengths=(12, 20), noise_scales=True)
+
+
+def test_forward_relative_scales_have_the_restricted_prior():
+    # exp(-2 b cosh u) with b = 2 is close to N(0, 1 / (2 b)) near 0; E[u] = 0 by symmetry
+    rng = np.random.default_rng(12)
+    u = np.log([relative_scale_draw(rng, 2)[0] for _ in range(20000)])
+    grid = np.linspace(-6, 6, 24001)
+    w = np.exp(-2 * NOISE_SCALE_PRIOR[1] * (np.cosh(grid) - 1))
+    var = float(np.sum(w * grid**2) / np.sum(w))
+    assert abs(u.mean()) < 4 * np.sqrt(var / u.size)
+    assert u.var() == pytest.approx(var, rel=0.05)
 
 
 def test_forward_modes_follow_the_minimum_duration():

@@ -91,6 +91,12 @@ class BPARHMM:
         demonstration (invariant to the recording's rate; :meth:`framed`).
     s0_factor : float, default 2.5
         Prior mean of a skill's noise covariance, in units of ``prior_scale``.
+    noise_scales : bool, default False
+        Give every demonstration a noise scale of its own, sampled with the rest
+        (:mod:`demoskill.segment.noise`): skill ``k``'s noise in demonstration ``i`` is
+        ``s_i Sigma_k``, so a demonstration that follows the task less closely (faster,
+        lagging, wobbling) shares its skills instead of getting its own. The best chain's
+        scales are ``noise_scales_``.
     frames : "none", "auto" or sequence of str, default "none"
         Candidate reference frames of the skills (:mod:`demoskill.segment.framed`): every
         skill acts relative to the robot frame or to one object of each demonstration's
@@ -171,6 +177,8 @@ class BPARHMM:
         Whether they were.
     speed_ratio_ : float
         Fastest over slowest demonstration speed (:func:`~demoskill.segment.speed.speeds_differ`).
+    noise_scales_ : ndarray, shape (N,) or None
+        The best chain's final noise scale of every demonstration (``noise_scales=True``).
     n_jobs_ : int
         Worker processes used (with ``client``: the cluster's worker threads at the end of
         the fit, at most ``n_chains``).
@@ -207,6 +215,7 @@ class BPARHMM:
         prior_scale: str = "differences",
         s0_factor: float = 2.5,
         frames: str | Sequence[str] = "none",
+        noise_scales: bool = False,
         client: Any = None,
     ) -> None:
         self.n_chains = n_chains
@@ -238,6 +247,7 @@ class BPARHMM:
         self.prior_scale = prior_scale
         self.s0_factor = s0_factor
         self.frames = frames
+        self.noise_scales = noise_scales
         self.client = client
 
     @classmethod
@@ -424,6 +434,8 @@ class BPARHMM:
         by_likelihood = self.select == "likelihood" and known is None
         self.selected_by_ = "likelihood" if by_likelihood else "posterior"
         self.best_chain_ = int(np.argmax(finals if by_likelihood else posteriors))
+        scales = self.chains_[self.best_chain_].state.noise_scales
+        self.noise_scales_ = None if scales is None else np.array(scales, dtype=float)
         self.segmentation_ = self.segmentation()
         return self
 
@@ -555,6 +567,7 @@ class BPARHMM:
             max_skills=self.max_skills,
             min_duration=min_duration,
             init=self.init,
+            noise_scales=bool(self.noise_scales),
         )
 
     def _orientation_rule(self) -> str | bool:
@@ -613,6 +626,10 @@ class BPARHMM:
             settings["known_skills"] = {str(k): v for k, v in sorted(known_labels.items())}
         settings.update(prior_scale=self.prior_scale, s0_factor=self.s0_factor)
         settings["frames"] = list(self.data_.frame_names)
+        if state.noise_scales is not None:
+            settings["demo_noise_scales"] = {
+                str(n): float(v) for n, v in zip(self._names, state.noise_scales, strict=True)
+            }
         if self.data_.frame_names:
             names = frame_names_of_skills(state, self.data_)
             by_label = sorted(label_of_skill.items(), key=lambda item: item[1])

@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from demoskill.segment import kernels
+from demoskill.segment import kernels, noise
 from demoskill.segment.densities import log_ibp, log_modes_collapsed
 from demoskill.segment.framed import collapsed_log_marginals
 from demoskill.segment.splitmerge import prior_constants
@@ -47,7 +47,18 @@ if TYPE_CHECKING:
 
 
 def log_posterior(state: ChainState, data: ARData, settings: SamplerSettings) -> float:
-    """:math:`\\log p(F, z, y)` up to a constant, with :math:`\\theta, \\eta` integrated out."""
+    """:math:`\\log p(F, z, y)` up to a constant, with :math:`\\theta, \\eta` integrated out
+    (with noise scales :math:`\\log p(F, z, s, y)`: their prior and the recorded data's
+    Jacobian, :mod:`demoskill.segment.noise`)."""
+    lp = 0.0
+    if state.noise_scales is not None:
+        lp = noise.log_prior(state.noise_scales, settings.noise_scale_prior)
+        lp += noise.log_jacobian(state, data)
+        data = noise.working_data(state, data)
+    return lp + _log_posterior(state, data, settings)
+
+
+def _log_posterior(state: ChainState, data: ARData, settings: SamplerSettings) -> float:
     known = settings.known
     consts = prior_constants(settings.prior)
     nk = state.n_known if known is not None else 0

@@ -31,7 +31,7 @@ import numpy as np
 
 from demoskill._random import SeedLike, as_generator
 from demoskill.exceptions import DemoskillError
-from demoskill.segment import forward
+from demoskill.segment import forward, noise
 from demoskill.segment.ardata import ARData
 from demoskill.segment.features import sample_shared_features, sample_unique_features
 from demoskill.segment.framed import sample_frames
@@ -39,6 +39,7 @@ from demoskill.segment.framed import skill_log_likelihoods as framed_log_likelih
 from demoskill.segment.known import init_known_state, sample_known_features
 from demoskill.segment.mniw import MNIWPrior
 from demoskill.segment.modes import sample_modes
+from demoskill.segment.noise import NOISE_SCALE_PRIOR, sample_noise_scales
 from demoskill.segment.params import refresh_eta, update_parameters
 from demoskill.segment.splitmerge import split_merge
 from demoskill.segment.state import ChainState, compute_stats
@@ -102,6 +103,12 @@ class SamplerSettings:
     min_duration : int
         Shortest run of a skill, in AR steps (every run of a demo's mode sequence but its
         last; ``1``: the plain BP-AR-HMM): :mod:`demoskill.segment.duration`.
+    noise_scales : bool
+        Give every demonstration a noise scale :math:`s_i` (skill ``k``'s noise is
+        :math:`s_i \\Sigma_k` in it), updated by Gibbs after ``theta``
+        (:mod:`demoskill.segment.noise`); ``False``: the plain model.
+    noise_scale_prior : (a, b)
+        Inverse-gamma prior of every :math:`s_i`.
     trace_every : int
         :func:`run_chain` records :math:`\\log p(y \\mid F, \\theta, \\eta)` after every
         ``trace_every``-th sweep and after the last (a forward pass per demo each time; only
@@ -131,6 +138,8 @@ class SamplerSettings:
     known: Any = None
     min_duration: int = 1
     trace_every: int = 10
+    noise_scales: bool = False
+    noise_scale_prior: tuple[float, float] = NOISE_SCALE_PRIOR
 
     def validate(self) -> None:
         """Raise :class:`DemoskillError` naming the first bad setting."""
@@ -142,7 +151,7 @@ class SamplerSettings:
                 raise DemoskillError(f"{name} must be a positive number; got {value!r}")
         if not (np.isfinite(self.kappa) and self.kappa >= 0):
             raise DemoskillError(f"kappa must be >= 0; got {self.kappa!r}")
-        for name in ("gamma_prior", "alpha_prior", "kappa_prior", "c_prior"):
+        for name in ("gamma_prior", "alpha_prior", "kappa_prior", "c_prior", "noise_scale_prior"):
             value = getattr(self, name)
             if len(value) != 2 or not all(np.isfinite(v) and v > 0 for v in value):
                 raise DemoskillError(f"{name} must be (shape, rate) > 0; got {value!r}")
@@ -255,10 +264,11 @@ def log_likelihood(state: ChainState, data: ARData, min_duration: int = 1) -> fl
     """:math:`\\log p(y \\mid F, \\theta, \\eta)`, modes marginalised (forward algorithm,
     runs of at least ``min_duration`` steps).
 
-    The quantity that selects the best chain (Fox et al. 2009; Niekum et al. 2012).
+    The quantity that selects the best chain (Fox et al. 2009; Niekum et al. 2012). With noise
+    scales, of the recorded data (:func:`demoskill.segment.noise.log_jacobian`).
     """
-    log_lik = skill_log_likelihoods(state, data)
-    return float(
+    log_lik = skill_log_likelihoods(state, noise.working_data(state, data))
+    return noise.log_jacobian(state, data) + float(
         sum(
             forward.forward_log_likelihood(
                 log_lik[data.demo_slice(i)],
@@ -275,7 +285,17 @@ def init_state(data: ARData, settings: SamplerSettings, rng: np.random.Generator
     """The starting state: features and modes by ``settings.init``, then η and θ drawn."""
     settings.validate()
     if settings.known is not None:
-        return init_known_state(data, settings, rng)
+        state = init_known_state(data, settings, rng)
+    else:
+        state = _init_plain_state(data, settings, rng)
+    if settings.noise_scales:  # every scale starts at 1: the rescaled data are the data
+        state.noise_scales = np.ones(state.n_demos)
+    return state
+
+
+def _init_plain_state(
+    data: ARData, settings: SamplerSettings, rng: np.random.Generator
+) -> ChainState:
     N = data.n_demos
     lengths = data.lengths
     if settings.init == "one_shared":
@@ -326,8 +346,13 @@ def _cap_blocks(blocks: list[int], cap: int) -> list[int]:
 def sweep(
     state: ChainState, data: ARData, settings: SamplerSettings, rng: np.random.Generator
 ) -> ChainState:
-    """One sweep of the moves in ``settings.moves`` (mutates and returns ``state``)."""
+    """One sweep of the moves in ``settings.moves`` (mutates and returns ``state``).
+
+    ``data`` are the recorded data; with noise scales the moves see them rescaled
+    (:func:`demoskill.segment.noise.working_data`) and the scales are updated last.
+    """
     moves = settings.moves
+    recorded, data = data, noise.working_data(state, data)
     if "eta" in moves:
         refresh_eta(state, rng)
     if {"shared_features", "unique_features", "modes"} & set(moves):
@@ -356,6 +381,10 @@ def sweep(
     owned = state.features.any(axis=0)
     owned[: state.n_known] = True
     state.keep_skills(owned)
+    if settings.noise_scales and "theta" in moves:
+        anchored = settings.known is not None  # the library's data are at scale 1
+        sample_noise_scales(state, recorded, rng, settings.noise_scale_prior, anchored)
+        state.stats = compute_stats(state, noise.working_data(state, recorded))
     return state
 
 

@@ -55,6 +55,9 @@ class ChainState:
     frames : ndarray of int, shape (K,)
         Each skill's reference frame, an index into the data's candidate frames
         (:mod:`demoskill.segment.framed`); all 0 without frames.
+    noise_scales : ndarray, shape (N,), optional
+        Per-demonstration noise scales :math:`s_i` (:mod:`demoskill.segment.noise`); ``None``
+        for the plain model (every scale 1).
     theta_version : int
         Bumped whenever ``A``, ``Sigma`` or the skill set changes (keys the likelihood cache).
     """
@@ -73,6 +76,7 @@ class ChainState:
     n_known: int = 0
     frames: np.ndarray = field(default=None)  # type: ignore[assignment]
     theta_version: int = 0
+    noise_scales: np.ndarray | None = None
     cache: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -117,6 +121,7 @@ class ChainState:
             n_known=self.n_known,
             frames=self.frames.copy(),
             theta_version=self.theta_version,
+            noise_scales=None if self.noise_scales is None else self.noise_scales.copy(),
         )
 
     # -- edits -----------------------------------------------------------------------------

@@ -128,6 +128,11 @@ def _markov_modes(P: np.ndarray, owned: np.ndarray, n: int, rng: np.random.Gener
     return z
 
 
+def _noise_scale(state: Any, i: int) -> float:
+    scales = getattr(state, "noise_scales", None)
+    return 1.0 if scales is None else float(scales[i])
+
+
 def _simulate_ar(
     A: np.ndarray,
     Sigma: np.ndarray,
@@ -269,7 +274,9 @@ def sample_data_given_state(
     ----------
     state : ChainState-like
         Needs ``modes`` (list of int arrays, one per demo, length ``lengths[i] - order``, indexing
-        rows of ``A``), ``A`` (K, D, D r) and ``Sigma`` (K, D, D).
+        rows of ``A``), ``A`` (K, D, D r) and ``Sigma`` (K, D, D); with ``noise_scales`` (not
+        ``None``) demo ``i``'s noise is ``noise_scales[i] Sigma_k``
+        (:mod:`demoskill.segment.noise`).
     lengths : sequence of int
         Rows T_i per demonstration.
     rng : None, int, SeedSequence or Generator
@@ -293,5 +300,5 @@ def sample_data_given_state(
                 f"state.modes[{i}] has {z.size} steps; expected {n - order} for {n} rows"
             )
         start = np.zeros((order, dim)) if initial is None else np.asarray(initial[i], float)
-        out.append(_simulate_ar(A, Sigma, z, start, rng))
+        out.append(_simulate_ar(A, Sigma * _noise_scale(state, i), z, start, rng))
     return out

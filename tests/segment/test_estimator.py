@@ -167,6 +167,24 @@ def test_auto_speed_equalisation_follows_the_speed_ratio(rng: np.random.Generato
         assert (model.speed_warp_ is not None) is expected
 
 
+def test_noise_scales_same_result_for_any_jobs_and_recorded(rng: np.random.Generator) -> None:
+    """With a noise scale per demo: the same seed gives the same labels and scales for any
+    number of workers, the scales' product is 1 (no library) and the segmentation records
+    them by demo."""
+    arrays = _demos(rng)
+    kw = dict(n_chains=2, n_iter=15, random_state=5, noise_scales=True)
+    a = BPARHMM(n_jobs=1, **kw).fit(arrays)
+    b = BPARHMM(n_jobs=2, **kw).fit(arrays)
+    np.testing.assert_array_equal(a.noise_scales_, b.noise_scales_)
+    for da, db in zip(a.segmentation_.demos, b.segmentation_.demos, strict=True):
+        np.testing.assert_array_equal(da.labels, db.labels)
+    assert np.prod(a.noise_scales_) == pytest.approx(1.0, rel=1e-9)
+    assert not np.allclose(a.noise_scales_, 1.0)  # they were sampled
+    recorded = a.segmentation_.settings["demo_noise_scales"]
+    assert list(recorded.values()) == pytest.approx(list(a.noise_scales_))
+    assert BPARHMM(n_chains=1, n_iter=2, random_state=5).fit(arrays).noise_scales_ is None
+
+
 def test_n_jobs_defaults_to_the_cpus_and_never_exceeds_the_chains(
     rng: np.random.Generator,
 ) -> None:

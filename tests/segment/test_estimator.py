@@ -181,7 +181,7 @@ def test_noise_scales_same_result_for_any_jobs_and_recorded(rng: np.random.Gener
     assert np.prod(a.noise_scales_) == pytest.approx(1.0, rel=1e-9)
     assert not np.allclose(a.noise_scales_, 1.0)  # they were sampled
     recorded = a.segmentation_.settings["demo_noise_scales"]
-    assert list(recorded.values()) == pytest.approx(list(a.noise_scales_))
+    assert recorded == pytest.approx(list(a.noise_scales_))
     assert BPARHMM(n_chains=1, n_iter=2, random_state=5).fit(arrays).noise_scales_ is None
 
 

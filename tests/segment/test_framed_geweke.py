@@ -13,10 +13,14 @@ frame moves are checked too.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from _exact import ibp_draw
+from test_geweke import relative_scale_draw
 
+from demoskill.segment import noise
 from demoskill.segment.framed import framed_ar_data, own_frame_stats
 from demoskill.segment.mniw import MNIWPrior
 from demoskill.segment.sampler import MOVES, SamplerSettings, sweep
@@ -67,8 +71,11 @@ def _batch_means_se(x: np.ndarray, n_batches: int = 10) -> np.ndarray:
     return batches.std(axis=0, ddof=1) / np.sqrt(n_batches)
 
 
-def forward_state(rng: np.random.Generator, lengths=LENGTHS) -> ChainState:
-    """Every variable from the prior, frames included."""
+def forward_state(
+    rng: np.random.Generator, lengths=LENGTHS, noise_scales: bool = False
+) -> ChainState:
+    """Every variable from the prior, frames included (and two demos' relative noise scales,
+    ``test_geweke.relative_scale_draw``)."""
     n_demos = len(lengths)
     while True:
         gamma = rng.gamma(PRIORS["gamma_prior"][0], 1 / PRIORS["gamma_prior"][1])
@@ -105,25 +112,33 @@ def forward_state(rng: np.random.Generator, lengths=LENGTHS) -> ChainState:
         kappa=float(kappa),
         c=float(c),
         frames=frames.astype(np.int64),
+        noise_scales=relative_scale_draw(rng, n_demos) if noise_scales else None,
     )
 
 
 def data_given_state(state: ChainState, lengths, rng: np.random.Generator) -> list[np.ndarray]:
-    """y_t = p + a (y_{t-1} - p) + b + e_t, p the origin of the step's skill's frame."""
+    """y_t = p + a (y_{t-1} - p) + b + e_t, p the origin of the step's skill's frame, e_t of
+    variance s_i Sigma_k with noise scales."""
     out = []
     for i, n in enumerate(lengths):
         y = np.empty(n)
         y[0] = INITIAL[i]
+        s = 1.0 if state.noise_scales is None else float(state.noise_scales[i])
         for t, k in enumerate(state.modes[i], start=1):
             p = ORIGINS[state.frames[k], i]
             a, b = state.A[k, 0]
-            y[t] = p + a * (y[t - 1] - p) + b + np.sqrt(state.Sigma[k, 0, 0]) * rng.normal()
+            y[t] = p + a * (y[t - 1] - p) + b + np.sqrt(s * state.Sigma[k, 0, 0]) * rng.normal()
         out.append(y[:, None])
     return out
 
 
 def statistics(state: ChainState) -> np.ndarray:
+    """NAMES (and NOISE_NAMES with noise scales)."""
     z = np.concatenate([np.r_[np.diff(m) == 0] for m in state.modes])
+    extra = []
+    if state.noise_scales is not None:
+        u = float(np.log(state.noise_scales[0]))
+        extra = [u, u * u]
     return np.array(
         [
             state.gamma,
@@ -136,39 +151,63 @@ def statistics(state: ChainState) -> np.ndarray:
             float(np.mean(np.log(state.Sigma[:, 0, 0]))),
             float(np.mean(z)),
             float(np.mean(state.frames == 1)),
+            *extra,
         ]
     )
 
 
-def geweke_z(n_forward: int, n_sweeps: int, seed: int, lengths=LENGTHS, **settings) -> np.ndarray:
+def geweke_z(
+    n_forward: int,
+    n_sweeps: int,
+    seed: int,
+    lengths=LENGTHS,
+    noise_scales: bool = False,
+    **settings,
+) -> np.ndarray:
     rng = np.random.default_rng(seed)
-    sampler = _settings(**settings)
-    forward = np.array([statistics(forward_state(rng, lengths)) for _ in range(n_forward)])
-    state = forward_state(rng, lengths)
-    chain = np.empty((n_sweeps, len(NAMES)))
+    sampler = dataclasses.replace(_settings(**settings), noise_scales=noise_scales)
+    names = _names(noise_scales)
+    forward = np.array(
+        [statistics(forward_state(rng, lengths, noise_scales)) for _ in range(n_forward)]
+    )
+    state = forward_state(rng, lengths, noise_scales)
+    chain = np.empty((n_sweeps, len(names)))
     for it in range(n_sweeps):
         arrays = data_given_state(state, lengths, rng)
         data = framed_ar_data(arrays, 1, ORIGINS[:, :, None], ["robot", "object"])
-        state.stats = own_frame_stats(state, data)
         state.cache.clear()
+        state.stats = own_frame_stats(state, noise.working_data(state, data))
         state = sweep(state, data, sampler, rng)
         chain[it] = statistics(state)
     se = np.sqrt(forward.var(axis=0, ddof=1) / n_forward + _batch_means_se(chain) ** 2)
     z = (chain.mean(axis=0) - forward.mean(axis=0)) / se
-    for name, f, s, zi in zip(NAMES, forward.mean(axis=0), chain.mean(axis=0), z, strict=True):
+    for name, f, s, zi in zip(names, forward.mean(axis=0), chain.mean(axis=0), z, strict=True):
         print(f"{name:>18}: forward {f:8.4f}  sampler {s:8.4f}  z = {zi:6.2f}")
     return z
 
 
+def _names(noise_scales: bool) -> tuple[str, ...]:
+    return NAMES + (("log s_1", "(log s_1)^2") if noise_scales else ())
+
+
 def _assert_all_close(z: np.ndarray) -> None:
-    # 10 statistics: |z| < 3.5 each is a family-wise level of about 0.005
-    bad = [f"{n} (z = {v:.2f})" for n, v in zip(NAMES, z, strict=True) if abs(v) >= 3.5]
+    # 10-12 statistics: |z| < 3.5 each is a family-wise level of about 0.005
+    names = _names(z.size > len(NAMES))
+    bad = [f"{n} (z = {v:.2f})" for n, v in zip(names, z, strict=True) if abs(v) >= 3.5]
     assert not bad, "Geweke test failed for " + ", ".join(bad)
 
 
 def test_geweke_sweep_with_frames():
     """A short run in the default suite (frames are an option, not the default model)."""
     _assert_all_close(geweke_z(n_forward=4000, n_sweeps=1000, seed=31))
+
+
+def test_geweke_sweep_with_frames_and_noise_scales():
+    """Frames and per-demo noise scales together: the frame step must see the rescaled data
+    (run on the recorded ones, (log s_1)^2 is off by z = -9)."""
+    _assert_all_close(
+        geweke_z(n_forward=4000, n_sweeps=2000, seed=41, lengths=(6, 11), noise_scales=True)
+    )
 
 
 @pytest.mark.slow

@@ -41,6 +41,7 @@ import pytest
 from _exact import free_transitions, ibp_draw
 from scipy import stats
 
+from demoskill.segment import noise
 from demoskill.segment.ardata import make_ar_data
 from demoskill.segment.mniw import MNIWPrior
 from demoskill.segment.noise import NOISE_SCALE_PRIOR
@@ -229,7 +230,7 @@ def _attach_data(state: ChainState, rng: np.random.Generator, lengths, D: int):
     initial = [np.ones((1, D)), -0.5 * np.ones((1, D))]
     arrays = sample_data_given_state(state, lengths, rng, initial=initial)
     data = make_ar_data(arrays, 1)
-    state.stats = compute_stats(state, data)
+    state.stats = compute_stats(state, noise.working_data(state, data))
     return data
 
 

@@ -626,10 +626,8 @@ class BPARHMM:
             settings["known_skills"] = {str(k): v for k, v in sorted(known_labels.items())}
         settings.update(prior_scale=self.prior_scale, s0_factor=self.s0_factor)
         settings["frames"] = list(self.data_.frame_names)
-        if state.noise_scales is not None:
-            settings["demo_noise_scales"] = {
-                str(n): float(v) for n, v in zip(self._names, state.noise_scales, strict=True)
-            }
+        if state.noise_scales is not None:  # in demo order (names may repeat)
+            settings["demo_noise_scales"] = [float(v) for v in state.noise_scales]
         if self.data_.frame_names:
             names = frame_names_of_skills(state, self.data_)
             by_label = sorted(label_of_skill.items(), key=lambda item: item[1])

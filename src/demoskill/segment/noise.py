@@ -53,8 +53,10 @@ if TYPE_CHECKING:
     from demoskill.segment.ardata import ARData
     from demoskill.segment.state import ChainState
 
-#: Default ``(a, b)`` of the inverse-gamma prior of every scale: mean ``b / (a - 1) = 1`` and
-#: standard deviation 1; a demonstration's own steps (hundreds times ``D / 2``) dominate it.
+#: Default ``(a, b)`` (shape, scale) of the inverse-gamma prior of every scale: mean
+#: ``b / (a - 1) = 1`` and standard deviation 1; a demonstration's own steps (hundreds times
+#: ``D / 2``) dominate it. Without a library only ``b`` matters: on the plane
+#: ``sum_i log s_i = 0`` the shape's factor ``prod_i s_i^-a`` is 1.
 NOISE_SCALE_PRIOR = (3.0, 2.0)
 
 

@@ -154,7 +154,8 @@ class SamplerSettings:
         for name in ("gamma_prior", "alpha_prior", "kappa_prior", "c_prior", "noise_scale_prior"):
             value = getattr(self, name)
             if len(value) != 2 or not all(np.isfinite(v) and v > 0 for v in value):
-                raise DemoskillError(f"{name} must be (shape, rate) > 0; got {value!r}")
+                kind = "(shape, scale)" if name == "noise_scale_prior" else "(shape, rate)"
+                raise DemoskillError(f"{name} must be {kind} > 0; got {value!r}")
         bad = [m for m in self.moves if m not in MOVES]
         if bad:
             raise DemoskillError(f"unknown moves {bad}; choose from {MOVES}")

@@ -117,16 +117,16 @@ def log_prior(scales: np.ndarray, prior: tuple[float, float] = NOISE_SCALE_PRIOR
 
 def residual_quadratic_forms(state: ChainState, data: ARData) -> np.ndarray:
     """Per demonstration, :math:`\\sum_t r_t^\\top \\Sigma_{z_t}^{-1} r_t` on the recorded data
-    ``data``, each skill in its own frame."""
+    ``data``, each skill in its own frame (one pass over the skills)."""
+    z = state.all_modes()
+    demo_of_step = np.repeat(np.arange(state.n_demos), data.lengths)
     out = np.zeros(state.n_demos)
-    for i, z in enumerate(state.modes):
-        sl = data.demo_slice(i)
-        for k in np.unique(z):
-            rows = sl.start + np.flatnonzero(z == k)
-            view = data.view(int(state.frames[k]))
-            r = view.Y[rows] - view.X[rows] @ state.A[k].T
-            u = solve_triangular(np.linalg.cholesky(state.Sigma[k]), r.T, lower=True)
-            out[i] += float(np.sum(u * u))
+    for k in np.unique(z):
+        rows = np.flatnonzero(z == k)
+        view = data.view(int(state.frames[k]))
+        r = view.Y[rows] - view.X[rows] @ state.A[k].T
+        u = solve_triangular(np.linalg.cholesky(state.Sigma[k]), r.T, lower=True)
+        out += np.bincount(demo_of_step[rows], weights=np.sum(u * u, axis=0), minlength=out.size)
     return out
 
 

@@ -108,21 +108,26 @@ def log_marginal_likelihood(y: np.ndarray, x: np.ndarray, model: TinyModel) -> f
     """
     y = np.asarray(y, float)
     x = np.asarray(x, float)
-    n = y.size
-    if n == 0:
+    if y.size == 0:
         return 0.0
-    k_n = model.K + np.sum(x * x)
-    m_n = (model.K * model.M + np.sum(x * y)) / k_n
+    return float(log_evidence(np.sum(x * x), np.sum(x * y), np.sum(y * y), y.size, model))
+
+
+def log_evidence(sxx, sxy, syy, n, model: TinyModel):
+    """:func:`log_marginal_likelihood` from the sums ``sum x^2, sum x y, sum y^2`` and ``n``
+    (scalars or arrays of them)."""
+    k_n = model.K + sxx
+    m_n = (model.K * model.M + sxy) / k_n
     a_0, b_0 = model.nu0 / 2, model.S0 / 2
     a_n = a_0 + n / 2
-    b_n = b_0 + 0.5 * (np.sum(y * y) + model.K * model.M**2 - k_n * m_n**2)
-    return float(
+    b_n = b_0 + 0.5 * (syy + model.K * model.M**2 - k_n * m_n**2)
+    return (
         -0.5 * n * math.log(2 * math.pi)
-        + 0.5 * (math.log(model.K) - math.log(k_n))
+        + 0.5 * (math.log(model.K) - np.log(k_n))
         + gammaln(a_n)
         - gammaln(a_0)
         + a_0 * math.log(b_0)
-        - a_n * math.log(b_n)
+        - a_n * np.log(b_n)
     )
 
 
@@ -223,20 +228,7 @@ def log_data_given_modes_noise(
             y, x = ys[i][m], xs[i][m]
             sums += np.outer([np.sum(x * x), np.sum(x * y), np.sum(y * y), 0.0], inv_s[i])
             sums[3] += m.sum()
-        sxx, sxy, syy, n = sums
-        k_n = model.K + sxx
-        m_n = (model.K * model.M + sxy) / k_n
-        a_0, b_0 = model.nu0 / 2, model.S0 / 2
-        a_n = a_0 + n / 2
-        b_n = b_0 + 0.5 * (syy + model.K * model.M**2 - k_n * m_n**2)
-        total = total + (
-            -0.5 * n * math.log(2 * math.pi)
-            + 0.5 * (math.log(model.K) - np.log(k_n))
-            + gammaln(a_n)
-            - gammaln(a_0)
-            + a_0 * math.log(b_0)
-            - a_n * np.log(b_n)
-        )
+        total = total + log_evidence(*sums, model)
     return float(logsumexp(total))
 
 

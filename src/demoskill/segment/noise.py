@@ -60,13 +60,6 @@ if TYPE_CHECKING:
 NOISE_SCALE_PRIOR = (3.0, 2.0)
 
 
-def scales_of(state: ChainState) -> np.ndarray:
-    """The state's noise scales, ones when it has none."""
-    if state.noise_scales is None:
-        return np.ones(state.n_demos)
-    return np.asarray(state.noise_scales, dtype=np.float64)
-
-
 def rescaled_data(data: ARData, scales: np.ndarray) -> ARData:
     """``data`` with demonstration ``i``'s rows of ``Y`` and ``X`` divided by
     ``sqrt(scales[i])``, in every frame."""
@@ -92,12 +85,12 @@ def working_data(state: ChainState, data: ARData) -> ARData:
     (cached on the state for these scales)."""
     if state.noise_scales is None:
         return data
-    key = (id(data), np.asarray(state.noise_scales).tobytes())
+    key = np.asarray(state.noise_scales).tobytes()
     cached = state.cache.get("noise_data")
-    if cached is not None and cached[0] == key and cached[1] is data:
+    if cached is not None and cached[0] is data and cached[1] == key:
         return cached[2]
     work = rescaled_data(data, state.noise_scales)
-    state.cache["noise_data"] = (key, data, work)
+    state.cache["noise_data"] = (data, key, work)
     return work
 
 
@@ -105,7 +98,7 @@ def log_jacobian(state: ChainState, data: ARData) -> float:
     """``log p(y | ...) - log p(y / sqrt(s) | ...)``: ``-D/2 sum_i n_i log s_i``."""
     if state.noise_scales is None:
         return 0.0
-    return float(-0.5 * data.n_dims * np.sum(data.lengths * np.log(scales_of(state))))
+    return float(-0.5 * data.n_dims * np.sum(data.lengths * np.log(state.noise_scales)))
 
 
 def log_prior(scales: np.ndarray, prior: tuple[float, float] = NOISE_SCALE_PRIOR) -> float:
@@ -162,12 +155,12 @@ def sample_noise_scales(
         state.noise_scales = scale / rng.gamma(shape)
         return
     n = state.n_demos
-    steps = RELATIVE_STEPS_PER_DEMO * n if n > 1 else 0
-    pairs = rng.integers(0, n, size=(steps, 2)) if n > 1 else np.zeros((0, 2), dtype=np.int64)
+    steps = RELATIVE_STEPS_PER_DEMO * n if n > 1 else 0  # one demonstration keeps s = 1
+    pairs = rng.integers(0, n, size=(steps, 2))
     normals = rng.standard_normal(steps)
     uniforms = rng.random(steps)
     state.noise_scales = relative_scales_mh(
-        scales_of(state), shape, scale, pairs, normals, uniforms
+        state.noise_scales, shape, scale, pairs, normals, uniforms
     )
 
 

@@ -105,10 +105,11 @@ class SamplerSettings:
         last; ``1``: the plain BP-AR-HMM): :mod:`demoskill.segment.duration`.
     noise_scales : bool
         Give every demonstration a noise scale :math:`s_i` (skill ``k``'s noise is
-        :math:`s_i \\Sigma_k` in it), updated by Gibbs after ``theta``
-        (:mod:`demoskill.segment.noise`); ``False``: the plain model.
+        :math:`s_i \\Sigma_k` in it), updated at the end of a sweep with ``theta``: by Gibbs
+        with a library, else their ratios by Metropolis (:mod:`demoskill.segment.noise`);
+        ``False``: the plain model.
     noise_scale_prior : (a, b)
-        Inverse-gamma prior of every :math:`s_i`.
+        Shape and scale of the inverse-gamma prior of every :math:`s_i`.
     trace_every : int
         :func:`run_chain` records :math:`\\log p(y \\mid F, \\theta, \\eta)` after every
         ``trace_every``-th sweep and after the last (a forward pass per demo each time; only

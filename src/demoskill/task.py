@@ -78,6 +78,7 @@ from demoskill.replay import (
     plan_demonstration,
 )
 from demoskill.segment.result import Segmentation, merge_short_segments
+from demoskill.segment.tabletop import normalizer_from_dict
 
 if TYPE_CHECKING:
     from demoskill.library.model import SkillLibrary
@@ -126,7 +127,7 @@ class Task:
         cannot be planned.
     settings : mapping
         What :func:`learn` was asked and decided (``settings["decisions"]``).
-    normalizer : DifferenceNormalizer or None
+    normalizer : DifferenceNormalizer, TabletopNormalizer or None
         The normalisation the segmenter used (a library's, when learned with one).
     skill_map : mapping of int to int
         For a task kept in a library: the label :func:`learn` gave -> library skill id (the
@@ -139,7 +140,7 @@ class Task:
     frames: FrameAssignment | None
     dmps: tuple[tuple[Any, ...], ...] | None
     settings: Mapping[str, Any] = field(default_factory=dict)
-    normalizer: DifferenceNormalizer | None = None
+    normalizer: Any = None
     skill_map: Mapping[int, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -467,6 +468,11 @@ def learn(
         seg = model.fit_predict(demos)
         normalizer = model.normalizer_
         decisions["equalize_speed"] = _speed_reason(model, equalize_speed, known)
+        decisions["view"] = (
+            "the tabletop view (height, horizontal speed, vertical velocity, angular speed)"
+            if model.view_ == "tabletop"
+            else "the recorded channels"
+        )
     else:
         seg = _given_segmentation(segmentation, demos)
         normalizer = known.normalizer if known is not None else DifferenceNormalizer().fit(demos)
@@ -774,7 +780,7 @@ def task_from_document(
     dmps = _read_dmps(document, arrays, fields, where, array_file)
     normalizer = fields.get(document, "normalizer", "object", where, nullable=True)
     if normalizer is not None:
-        normalizer = part(DifferenceNormalizer.from_dict, join(where, "normalizer"), normalizer)
+        normalizer = part(normalizer_from_dict, join(where, "normalizer"), normalizer)
     skill_map = {}
     for j, pair in enumerate(fields.items(document, "skill_map", "list", where)):
         at = join(join(where, "skill_map"), j)

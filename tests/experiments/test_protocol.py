@@ -39,6 +39,7 @@ def test_a_task_experiment_learns_with_its_segmenter_and_records_it(name, tmp_pa
     settings = learned.segmentation.settings
     assert (settings["frames"] == []) == (name != "framed")
     assert settings["prior_scale"] == ("residual" if name == "framed" else "differences")
+    assert settings["view"] == ("tabletop" if name == "tabletop" else "recorded")
     asked = experiment.settings()
     assert asked["segmenter"] == name
     command = ExperimentRun(experiment.name, tmp_path, asked, False).command

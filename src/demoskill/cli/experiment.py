@@ -9,9 +9,9 @@
                                  [--jobs J] [--grouping motion|oracle]
                                  [--variants given learned] [--exp1 DIR] [--quiet]
 
-Every experiment also takes ``--segmenter default|paper|framed``: the settings of the
+Every experiment also takes ``--segmenter default|paper|framed|tabletop``: the settings of the
 segmenter ``demoskill.learn`` uses (``BPARHMM()``, ``BPARHMM.paper()``,
-``BPARHMM.framed()``), recorded in ``results.json`` and the report.
+``BPARHMM.framed()``, ``BPARHMM.tabletop()``), recorded in ``results.json`` and the report.
 
 Each experiment is a sub-command of ``experiment`` with its own options; it writes
 ``DIR/results.json``, ``DIR/report.md``, its figures and videos, and prints one line per stage on
@@ -63,7 +63,9 @@ def _add_segmenter(parser: argparse.ArgumentParser) -> None:
         choices=SEGMENTERS,
         default="default",
         help="the segmenter's settings: 'default' BPARHMM(), 'paper' BPARHMM.paper() (Fox et "
-        "al.'s), 'framed' BPARHMM.framed() (latent reference frames)",
+        "al.'s), 'framed' BPARHMM.framed() (latent reference frames), 'tabletop' "
+        "BPARHMM.tabletop() (skills of the end effector's height and speeds, the same in any "
+        "arrangement)",
     )
 
 

@@ -215,7 +215,7 @@ class LibraryExperiment:
         default: learn Experiment 1's task here with ``exp1_chains`` x ``exp1_iters`` sweeps.
     progress, video : bool
         Stage lines on standard error; the video of the first new demonstrations.
-    segmenter : {"default", "paper", "framed"} or BPARHMM
+    segmenter : {"default", "paper", "framed", "tabletop"} or BPARHMM
         The segmenter settings of every :func:`demoskill.learn` the experiment runs (the
         learned library's and the new demonstrations'; :func:`~demoskill.experiments.
         runner.make_segmenter`).

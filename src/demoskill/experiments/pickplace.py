@@ -122,8 +122,9 @@ class PickPlaceExperiment(TaskExperiment):
             "green": lambda t: xy(t["config"]["green_block"]), "demo used": "demo_used",
             "frames": lambda t: ", ".join(map(str, t.get("frames", []))), "outcome": "reason",
         })  # fmt: skip
-        for t in novel:
-            report.figure(out / fig[f"figure4_{t['scene']}"], f"{t['scene']}: after each DMP")
+        for t in novel:  # a trial that failed before it ran (no plan) has no snapshots
+            if f"figure4_{t['scene']}" in fig:
+                report.figure(out / fig[f"figure4_{t['scene']}"], f"{t['scene']}: after each DMP")
         report.timings(timer, "The machine is shared; times are upper bounds.")
         return report.write()
 

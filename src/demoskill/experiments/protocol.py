@@ -64,7 +64,7 @@ class TaskExperiment:
         Stage lines on standard error (and progress bars on a terminal).
     video : bool
         Render and encode the videos (rendering is slow on a machine without a GPU).
-    segmenter : {"default", "paper", "framed"} or BPARHMM
+    segmenter : {"default", "paper", "framed", "tabletop"} or BPARHMM
         The segmenter settings :func:`demoskill.learn` uses
         (:func:`~demoskill.experiments.runner.make_segmenter`): ``BPARHMM()``,
         ``BPARHMM.paper()`` or ``BPARHMM.framed()``.

@@ -258,7 +258,7 @@ def check_choice(name: str, value: Any, choices: Sequence[Any]) -> None:
 
 #: The segmenters an experiment can learn with (``--segmenter``): the estimator whose settings
 #: :func:`demoskill.learn` uses (``learn(..., segmenter=...)``).
-SEGMENTERS = ("default", "paper", "framed")
+SEGMENTERS = ("default", "paper", "framed", "tabletop")
 
 
 def make_segmenter(segmenter: Any) -> Any:
@@ -266,7 +266,8 @@ def make_segmenter(segmenter: Any) -> Any:
 
     ``segmenter`` is a name of :data:`SEGMENTERS` (``"default"`` ``BPARHMM()``, ``"paper"``
     ``BPARHMM.paper()``, Fox et al.'s settings, ``"framed"`` skills with latent reference
-    frames, ``BPARHMM.framed()``) or a configured ``BPARHMM``, whose settings are copied
+    frames, ``BPARHMM.framed()``, ``"tabletop"`` the tabletop view, ``BPARHMM.tabletop()``) or
+    a configured ``BPARHMM``, whose settings are copied
     (an unfitted estimator with the same ``get_params()``; the given one is not changed).
     """
     from demoskill.segment.estimator import BPARHMM
@@ -274,9 +275,8 @@ def make_segmenter(segmenter: Any) -> Any:
     check_segmenter(segmenter)
     if isinstance(segmenter, BPARHMM):
         return type(segmenter)(**segmenter.get_params())
-    if segmenter == "paper":
-        return BPARHMM.paper()
-    return BPARHMM.framed() if segmenter == "framed" else BPARHMM()
+    presets = {"paper": BPARHMM.paper, "framed": BPARHMM.framed, "tabletop": BPARHMM.tabletop}
+    return presets.get(segmenter, BPARHMM)()
 
 
 def check_segmenter(segmenter: Any) -> None:

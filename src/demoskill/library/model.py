@@ -119,8 +119,10 @@ class SkillLibrary:
     order : int
         AR order ``r`` of the skills' VAR models (default 1, the paper's; a library without
         channels takes the first task's).
-    normalizer : DifferenceNormalizer, mapping or None
-        The normalisation the statistics are expressed in (its ``to_dict`` form is stored).
+    normalizer : DifferenceNormalizer, TabletopNormalizer, mapping or None
+        The normalisation the statistics are expressed in (its ``to_dict`` form is stored); a
+        :class:`~demoskill.segment.tabletop.TabletopNormalizer` for skills learned in the
+        tabletop view.
         ``None``: statistics in the raw coordinates, or, for a library without channels, the
         first task's normaliser.
 
@@ -172,6 +174,10 @@ class SkillLibrary:
 
     @property
     def n_dims(self) -> int:
+        """``D`` of the skills' statistics: the normaliser's output (the tabletop view has
+        other channels than the recorded ones), or the channels."""
+        if self.normalizer is not None and hasattr(self.normalizer, "n_dims_"):
+            return int(self.normalizer.n_dims_)
         return len(self.channels)
 
     @property
@@ -575,11 +581,11 @@ class SkillLibrary:
 def _as_normalizer(normalizer: Any, n_dims: int) -> Any:
     if normalizer is None:
         return None
-    if isinstance(normalizer, Mapping):
-        from demoskill.preprocess import DifferenceNormalizer
+    from demoskill.segment.tabletop import input_dims, normalizer_from_dict
 
+    if isinstance(normalizer, Mapping):
         try:
-            normalizer = DifferenceNormalizer.from_dict(normalizer)
+            normalizer = normalizer_from_dict(normalizer)
         except DemoskillError as exc:
             raise LibraryError(f"library normalizer: {exc}") from None
     if not (hasattr(normalizer, "to_dict") and hasattr(normalizer, "transform")):
@@ -588,7 +594,7 @@ def _as_normalizer(normalizer: Any, n_dims: int) -> Any:
             f"got {type(normalizer).__name__}"
         )
     try:
-        size = len(normalizer.to_dict()["scale"])
+        size = input_dims(normalizer)
     except (DemoskillError, KeyError, TypeError) as exc:
         raise LibraryError(f"library normalizer is not usable: {exc!r}") from None
     if size != n_dims:

@@ -44,10 +44,18 @@ from demoskill.segment.result import (
     padded_modes,
 )
 from demoskill.segment.sampler import MOVES, ChainResult, SamplerSettings, log_likelihood
-from demoskill.segment.speed import equalize_speed, labels_to_rows, speeds_differ
+from demoskill.segment.speed import (
+    equalize_speed,
+    labels_to_rows,
+    resample_rows,
+    speeds_differ,
+)
 
 #: Ways to pick the best chain (``BPARHMM(select=...)``).
 SELECTIONS = ("posterior", "likelihood")
+
+#: What the sampler sees (``BPARHMM(view=...)``).
+VIEWS = ("recorded", "tabletop", "auto")
 #: Settings of :class:`BPARHMM` that say where, how or with what it runs, not what model it
 #: samples (left out of :meth:`BPARHMM.model_settings`): the seed, the workers, the progress
 #: display, the cluster, a library's skills.
@@ -106,6 +114,15 @@ class BPARHMM:
         in the scenes of its demonstrations too; each library skill keeps the frame its
         library data fit best (:func:`~demoskill.segment.known.framed_known_skills`). Why
         the default is ``"none"`` (measured): ``docs/segmentation.md``.
+    view : {"recorded", "tabletop", "auto"}, default "recorded"
+        What the sampler sees. ``"recorded"``: the recorded channels, normalised. ``"tabletop"``:
+        the end effector's height, horizontal speed, vertical velocity and angular speed with
+        the other channels (the gripper), which do not change when the scene is turned about
+        the vertical or moved on the table (:mod:`demoskill.segment.tabletop`), so
+        demonstrations in different arrangements share their skills; needs ``x y z`` channels
+        in a base frame with z up, and ``frames="none"`` (frames are detected after
+        segmenting). ``"auto"``: ``"tabletop"`` when that is possible. With a library, the
+        library's view.
     gamma, alpha, kappa, c : float
         Initial IBP mass (5), transition concentration (1), sticky bias (25), IBP
         concentration (1) (Hughes et al. 2012 start values).
@@ -216,6 +233,7 @@ class BPARHMM:
         s0_factor: float = 2.5,
         frames: str | Sequence[str] = "none",
         noise_scales: bool = False,
+        view: str = "recorded",
         client: Any = None,
     ) -> None:
         self.n_chains = n_chains
@@ -248,6 +266,7 @@ class BPARHMM:
         self.s0_factor = s0_factor
         self.frames = frames
         self.noise_scales = noise_scales
+        self.view = view
         self.client = client
 
     @classmethod
@@ -290,6 +309,21 @@ class BPARHMM:
         replace any of them.
         """
         settings: dict[str, Any] = dict(frames="auto", prior_scale="residual", s0_factor=1.0)
+        settings.update(overrides)
+        return cls(**settings)
+
+    @classmethod
+    def tabletop(cls, **overrides: Any) -> BPARHMM:
+        """Skills of the tabletop view: ``view="tabletop"`` (:mod:`demoskill.segment.tabletop`).
+
+        The sampler sees the end effector's height, horizontal speed, vertical velocity and
+        angular speed and the other channels, which do not change when a demonstration's scene
+        is turned about the vertical or moved on the table, so demonstrations in different
+        arrangements share their skills. Not the default: on the whiteboard task it loses
+        the over-head lift more often (``docs/segmentation.md`` has the measurements).
+        ``overrides`` replace any setting.
+        """
+        settings: dict[str, Any] = dict(view="tabletop")
         settings.update(overrides)
         return cls(**settings)
 
@@ -359,25 +393,25 @@ class BPARHMM:
         # q and -q are one orientation: a sign flip must not look like a jump
         demos = [continuous_quaternions(d) if isinstance(d, Demonstration) else d for d in demos]
         names, arrays = _as_arrays(demos)
-        if known is not None:
+        self.view_ = self._decide_view(demos)
+        self.speed_warp_ = None
+        if self.view_ == "tabletop":
+            arrays = self._tabletop_arrays(demos, arrays, known)
+        elif known is not None:
             from demoskill.segment.known import library_arrays
 
             arrays = library_arrays(known, demos, self.order)
             self.normalizer_ = known.normalizer
         elif self.normalize:
-            orientation = "lever" if self.normalize is True else str(self.normalize)
-            named = all(isinstance(d, Demonstration) for d in demos)
-            self.normalizer_ = DifferenceNormalizer(orientation).fit(
-                list(demos) if named else arrays
-            )
+            self.normalizer_ = self._recorded_normalizer(demos, arrays)
             arrays = [self.normalizer_.transform(a) for a in arrays]
         else:
             self.normalizer_ = None
-        self.speed_warp_ = None
-        self.equalized_speed_, self.speed_ratio_ = self._decide_speed(arrays, known)
-        if self.equalized_speed_:
-            arrays, self.speed_warp_ = equalize_speed(arrays, min_rows=self.order + 2)
-        frame_names = self._frame_names(demos)
+        if self.view_ != "tabletop":
+            self.equalized_speed_, self.speed_ratio_ = self._decide_speed(arrays, known)
+            if self.equalized_speed_:
+                arrays, self.speed_warp_ = equalize_speed(arrays, min_rows=self.order + 2)
+        frame_names = self._frame_names(demos) if self.view_ == "recorded" else []
         prior_arrays = arrays
         if known is not None:
             from demoskill.segment.known import library_demo_arrays, library_frame_names
@@ -467,6 +501,8 @@ class BPARHMM:
             raise DemoskillError(
                 f"equalize_speed must be True, False or 'auto'; got {self.equalize_speed!r}"
             )
+        if self.view not in VIEWS:
+            raise DemoskillError(f"view must be one of {', '.join(VIEWS)}; got {self.view!r}")
         if self.select not in SELECTIONS:
             raise DemoskillError(
                 f"select must be one of {', '.join(SELECTIONS)}; got {self.select!r}"
@@ -522,6 +558,67 @@ class BPARHMM:
         """Worker processes: ``n_jobs`` (default all CPUs), at most one per chain and at most
         :func:`demoskill.limits.max_jobs`."""
         return worker_count(self.n_jobs, self.n_chains)
+
+    def _recorded_normalizer(self, demos: Sequence[Any], arrays: list[np.ndarray]) -> Any:
+        """A :class:`DifferenceNormalizer` of the recorded channels, fitted on ``demos``."""
+        orientation = "lever" if self.normalize in (True, False) else str(self.normalize)
+        named = all(isinstance(d, Demonstration) for d in demos)
+        return DifferenceNormalizer(orientation).fit(list(demos) if named else arrays)
+
+    def _decide_view(self, demos: Sequence[Any]) -> str:
+        """``"tabletop"`` or ``"recorded"``: what the sampler sees (``view``; with a library,
+        the library's view)."""
+        from demoskill.segment.tabletop import TabletopNormalizer, has_tabletop_view
+
+        known = self.known_skills
+        if known is not None:
+            return "tabletop" if isinstance(known.normalizer, TabletopNormalizer) else "recorded"
+        if self.view == "recorded":
+            return "recorded"
+        named = all(isinstance(d, Demonstration) for d in demos)
+        possible = named and has_tabletop_view(demos[0].channels)
+        no_frames = isinstance(self.frames, str) and self.frames == "none"
+        if self.view == "auto":
+            return "tabletop" if possible and no_frames else "recorded"
+        if not possible:
+            raise DemoskillError(
+                "view='tabletop' needs Demonstration objects with x y z channels (the end "
+                "effector's position, z up); use view='recorded' for these data"
+            )
+        if not no_frames:
+            raise DemoskillError(
+                "view='tabletop' segments without positions, so skills cannot have frames: use "
+                "frames='none' (frames are found after segmenting, demoskill.frames)"
+            )
+        return "tabletop"
+
+    def _tabletop_arrays(
+        self, demos: Sequence[Demonstration], arrays: list[np.ndarray], known: Any
+    ) -> list[np.ndarray]:
+        """The normalised tabletop view (:mod:`demoskill.segment.tabletop`) of ``arrays``.
+
+        Speeds are equalised on the recorded channels first (normalised alike in any turn of
+        the scene, :func:`~demoskill.segment.tabletop.speed_normalizer`), so a faster
+        demonstration is resampled before its per-row speeds are taken. Sets ``normalizer_``
+        (the library's with known skills), ``equalized_speed_``, ``speed_ratio_`` and
+        ``speed_warp_``.
+        """
+        from demoskill.segment.tabletop import TabletopNormalizer, speed_normalizer
+
+        recorded = speed_normalizer(demos, arrays)
+        scaled = [recorded.transform(a) for a in arrays]
+        self.equalized_speed_, self.speed_ratio_ = self._decide_speed(scaled, known)
+        if self.equalized_speed_:
+            _, self.speed_warp_ = equalize_speed(scaled, min_rows=self.order + 2)
+            sizes = self.speed_warp_.n_resampled
+            arrays = [resample_rows(a, m) for a, m in zip(arrays, sizes, strict=True)]
+        if known is not None:  # never resampled: the library's skills have its speed
+            from demoskill.segment.known import library_arrays
+
+            self.normalizer_ = known.normalizer
+            return library_arrays(known, demos, self.order)
+        self.normalizer_ = TabletopNormalizer().fit_arrays(arrays, demos[0].channels)
+        return [self.normalizer_.transform(a) for a in arrays]
 
     def _framed_data(self, demos, names: list[str], arrays: list[np.ndarray]) -> ARData:
         """The (normalised, resampled) ``arrays`` seen from the robot frame and each object's."""
@@ -626,6 +723,9 @@ class BPARHMM:
             settings["known_skills"] = {str(k): v for k, v in sorted(known_labels.items())}
         settings.update(prior_scale=self.prior_scale, s0_factor=self.s0_factor)
         settings["frames"] = list(self.data_.frame_names)
+        settings["view"] = self.view_
+        if self.view_ == "tabletop":
+            settings["view_channels"] = list(self.normalizer_.channels_)
         if state.noise_scales is not None:  # in demo order (names may repeat)
             settings["demo_noise_scales"] = [float(v) for v in state.noise_scales]
         if self.data_.frame_names:

@@ -1,0 +1,207 @@
+"""The tabletop view (`segment/tabletop.py`): exact invariance to the table's symmetries, the
+derivatives against closed forms, the lever-arm rule, saving, and what it does for segmenting."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from demoskill.demo import CARTESIAN_CHANNELS, Demonstration
+from demoskill.exceptions import DemoskillError, InvalidDemonstrationError
+from demoskill.segment import BPARHMM
+from demoskill.segment.metrics import hamming_distance
+from demoskill.segment.tabletop import (
+    TabletopNormalizer,
+    angular_speeds,
+    input_dims,
+    normalizer_from_dict,
+)
+from synthetic_tasks import pick_place_task
+
+
+def _turned(demo: Demonstration, yaw: float, shift: np.ndarray) -> Demonstration:
+    """``demo`` with the scene turned by ``yaw`` about the vertical and moved by ``shift``."""
+    turn = Rotation.from_euler("z", yaw)
+    values = demo.values.copy()
+    values[:, :3] = turn.apply(values[:, :3]) + shift
+    values[:, 3:7] = (turn * Rotation.from_quat(values[:, 3:7])).as_quat()
+    return demo.replace(values=values)
+
+
+def _fitted(demos: list[Demonstration]) -> TabletopNormalizer:
+    return TabletopNormalizer(lever_arm=0.7).fit(demos)
+
+
+def test_the_view_is_the_same_when_the_scene_is_turned_and_moved_on_the_table() -> None:
+    demos, _ = pick_place_task(0, n_demos=2)
+    view = _fitted(demos)
+    rng = np.random.default_rng(3)
+    for demo in demos:
+        moved = _turned(demo, rng.uniform(-np.pi, np.pi), np.r_[rng.normal(0, 0.3, 2), 0.0])
+        assert np.abs(moved.values[:, :2] - demo.values[:, :2]).max() > 0.05
+        np.testing.assert_allclose(view.transform(moved.values), view.transform(demo.values),
+                                   atol=1e-10)  # fmt: skip
+
+
+def test_the_view_tells_down_from_up_and_a_lift_from_a_reach() -> None:
+    demos, _ = pick_place_task(0, n_demos=1)
+    view = _fitted(demos)
+    flipped = demos[0].values.copy()
+    flipped[:, 2] = 0.7 - flipped[:, 2]  # every descent a lift and every lift a descent
+    a, b = view.view(demos[0].values), view.view(flipped)
+    np.testing.assert_allclose(b[:, 2], -a[:, 2], atol=1e-12)  # vertical velocity changes sign
+    np.testing.assert_allclose(b[:, 1], a[:, 1], atol=1e-12)  # horizontal speed does not
+    assert np.abs(a[:, 2]).max() > 1e-3
+
+
+def test_derivatives_against_closed_forms() -> None:
+    t = np.arange(40) / 10.0
+    radius, rate, climb, spin = 0.2, 0.8, 0.03, 1.3  # m, rad/s, m/s, rad/s
+    xyz = np.c_[radius * np.cos(rate * t), radius * np.sin(rate * t), 0.1 + climb * t]
+    axis = np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5])
+    q = Rotation.from_rotvec(np.outer(spin * t, axis)).as_quat()
+    values = np.c_[xyz, q, np.zeros(len(t))]
+    demo = Demonstration(t, values, CARTESIAN_CHANNELS)
+    view = TabletopNormalizer(lever_arm=0.5).fit([demo]).view(values)
+    dt = 0.1
+    chord = 2 * radius * np.sin(rate * dt) / (2 * dt)  # central difference of a circle, per s
+    np.testing.assert_allclose(view[1:-1, 0], xyz[1:-1, 2], atol=1e-12)  # height
+    np.testing.assert_allclose(view[1:-1, 1], chord * dt, rtol=1e-9)  # horizontal speed per row
+    np.testing.assert_allclose(view[:, 2], climb * dt, rtol=1e-9)  # vertical velocity per row
+    np.testing.assert_allclose(view[:, 3], 0.5 * spin * dt, rtol=1e-9)  # L |omega| per row
+    np.testing.assert_allclose(angular_speeds(q), spin * dt, rtol=1e-9)
+    np.testing.assert_allclose(view[:, 4], 0.0)  # the gripper, passed through
+
+
+def test_the_lever_rule_keeps_a_still_wrist_small() -> None:
+    """The angular speed is scaled like the linear speeds, so a wrist that only jitters keeps
+    a small weight, however small the jitter (a per-channel scale would blow it up to 1)."""
+    demos, _ = pick_place_task(1, n_demos=3)
+    rng = np.random.default_rng(0)
+    weights = []
+    for jitter in (1e-4, 1e-3):
+        still = []
+        for demo in demos:
+            values = demo.values.copy()
+            noise = Rotation.from_rotvec(rng.normal(0, jitter, (len(values), 3)))
+            values[:, 3:7] = (noise * Rotation.from_euler("x", np.pi)).as_quat()
+            still.append(demo.replace(values=values))
+        view = _fitted(still)
+        scale = view.scale_
+        assert scale[3] == pytest.approx(np.sqrt(np.mean(scale[1:3] ** 2)))
+        step = np.diff(np.concatenate([view.transform(d.values) for d in still]), axis=0)
+        weights.append(step.std(axis=0))
+    for w in weights:
+        assert w[3] < 0.2 * w[1]
+    assert weights[0][3] < 0.3 * weights[1][3]  # ten times the jitter, a larger weight
+
+
+def test_saved_and_loaded_it_transforms_alike_and_checks_its_input() -> None:
+    demos, _ = pick_place_task(2, n_demos=2)
+    view = TabletopNormalizer().fit(demos)
+    again = normalizer_from_dict(view.to_dict())
+    assert isinstance(again, TabletopNormalizer)
+    assert again.channels_ == ("height", "horizontal_speed", "vertical_velocity",
+                               "angular_speed", "gripper")  # fmt: skip
+    np.testing.assert_array_equal(again.transform(demos[1].values), view.transform(demos[1].values))
+    assert input_dims(again) == 8 and again.n_dims_ == 5
+    with pytest.raises(InvalidDemonstrationError, match="8 recorded channels"):
+        again.transform(demos[0].values[:, :7])
+    with pytest.raises(InvalidDemonstrationError, match="x y z"):
+        TabletopNormalizer().fit([Demonstration(demos[0].times, demos[0].values[:, 3:])])
+    saved = view.to_dict()
+    broken = saved | {"scale": saved["scale"][:3], "mean": saved["mean"][:3]}
+    with pytest.raises(InvalidDemonstrationError, match="5 view channels"):
+        normalizer_from_dict(broken)
+
+
+def test_a_segmentation_is_the_same_in_a_turned_and_moved_scene() -> None:
+    demos, _ = pick_place_task(3, n_demos=3)
+    moved = [_turned(d, 1.1 * i, np.array([0.1 * i, -0.2, 0.0])) for i, d in enumerate(demos)]
+    fits = [
+        BPARHMM(view="tabletop", n_chains=1, n_iter=30, random_state=5, n_jobs=1).fit(x)
+        for x in (demos, moved)
+    ]
+    for a, b in zip(fits[0].segmentation_.demos, fits[1].segmentation_.demos, strict=True):
+        np.testing.assert_array_equal(a.labels, b.labels)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_demos_in_random_arrangements_share_their_skills_in_the_tabletop_view(seed: int) -> None:
+    """Reach and return home in five random scenes: the recorded view gives every scene's
+    reaches skills of their own (10-13 skills, Hamming 0.69-0.82 on seeds 0-2 with these
+    settings); the tabletop view finds 4 (reach and return, each split by the gripper's state)
+    and is far closer to the truth."""
+    demos, truth = pick_place_task(seed)
+    true = [d.labels for d in truth.demos]
+    hamming = {}
+    for view in ("tabletop", "recorded"):
+        est = BPARHMM(view=view, n_chains=2, n_iter=150, random_state=seed, n_jobs=1,
+                      min_duration=1).fit(demos)  # fmt: skip
+        hamming[view] = hamming_distance(true, [d.labels for d in est.segmentation_.demos])
+        if view == "tabletop":
+            assert len(est.segmentation_.skills) <= 5
+            channels = est.normalizer_.channels_
+            assert channels[:3] == ("height", "horizontal_speed", "vertical_velocity")
+    assert hamming["tabletop"] < 0.35
+    assert hamming["recorded"] > hamming["tabletop"] + 0.25
+
+
+def test_a_faster_demonstration_is_resampled_before_its_speeds_are_taken() -> None:
+    """A copy shown 1.5 times faster: after speed equalisation its view is the original's."""
+    demos, _ = pick_place_task(4, n_demos=1)
+    slow = demos[0]
+    t = np.arange(0, slow.times[-1] / 1.5, 0.1)
+    fast_values = np.column_stack([np.interp(t * 1.5, slow.times, c) for c in slow.values.T])
+    fast = Demonstration(t, fast_values, slow.channels, name="fast")
+    est = BPARHMM(view="tabletop", equalize_speed=True, n_chains=1, n_iter=1, n_jobs=1)
+    est.fit([slow, fast, slow.replace(name="again")])
+    assert est.equalized_speed_
+    assert abs(est.speed_warp_.n_resampled[1] - len(slow.times)) <= 2
+    slow_rows, fast_rows = est.data_.Ys[0], est.data_.Ys[1]
+    m = min(len(slow_rows), len(fast_rows))
+    spread = np.ptp(slow_rows, axis=0)
+    speeds = [1, 2, 3]  # horizontal speed, vertical velocity, angular speed
+    gap = np.abs(fast_rows[:m, speeds] - slow_rows[:m, speeds]).max(axis=0)
+    assert np.all(gap < 0.15 * spread[speeds])
+    # taken before resampling, the fast copy's per-row speeds would be 1.5 times the slow one's
+    raw = [est.normalizer_.view(d.values)[:, 1].max() for d in (slow, fast)]
+    assert raw[1] / raw[0] == pytest.approx(1.5, rel=0.05)
+
+
+def test_bad_view_settings_are_clear_errors() -> None:
+    demos, _ = pick_place_task(0, n_demos=2)
+    with pytest.raises(DemoskillError, match="view must be one of"):
+        BPARHMM(view="table").fit(demos)
+    with pytest.raises(DemoskillError, match="x y z channels"):
+        BPARHMM(view="tabletop").fit([d.values for d in demos])
+    with pytest.raises(DemoskillError, match="frames='none'"):
+        BPARHMM(view="tabletop", frames="auto").fit(demos)
+    auto = BPARHMM(view="auto", n_chains=1, n_iter=1, n_jobs=1)
+    assert auto.fit(demos).view_ == "tabletop"
+    assert auto.fit([d.values for d in demos]).view_ == "recorded"
+
+
+def test_a_library_of_tabletop_skills_is_saved_loaded_and_recognises_them(tmp_path) -> None:
+    """A task learned in the tabletop view goes into a library whose statistics are in that
+    view; after a save and load, a new demonstration in another arrangement gets its skills
+    (every row here; 49 % with the recorded view and these settings, a scratch run)."""
+    import demoskill
+    from demoskill.library.model import SkillLibrary
+
+    demos, _ = pick_place_task(5, n_demos=4)
+    segmenter = BPARHMM(view="tabletop", n_chains=2, n_iter=100, min_duration=1)
+    task = demoskill.learn(demos[:3], seed=1, jobs=1, segmenter=segmenter)
+    library = SkillLibrary()
+    library.add(task, "pick-place")
+    assert isinstance(library.normalizer, TabletopNormalizer) and library.n_dims == 5
+    library.save(tmp_path / "lib")
+    loaded = SkillLibrary.load(tmp_path / "lib")
+    assert isinstance(loaded.normalizer, TabletopNormalizer)
+    np.testing.assert_array_equal(loaded.normalize(demos[3]), library.normalize(demos[3]))
+    new = demoskill.learn(demos[3:], seed=2, jobs=1, library=loaded, segmenter=segmenter)
+    assert isinstance(new.normalizer, TabletopNormalizer)
+    rows = np.concatenate([d.labels for d in new.segmentation.demos])
+    known = set(new.recognised)
+    assert known and np.isin(rows, list(known)).mean() > 0.9

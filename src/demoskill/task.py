@@ -65,7 +65,6 @@ from demoskill.dmp.state import dmp_from_state, dmp_to_state
 from demoskill.exceptions import DemoskillError, LibraryError, ReplayError
 from demoskill.frames import FrameAssignment, detect_frames, frames_for_replay
 from demoskill.preprocess import (
-    DifferenceNormalizer,
     decide_preprocessing,
     preprocess_auto,
     preprocess_paper,
@@ -475,7 +474,7 @@ def learn(
         )
     else:
         seg = _given_segmentation(segmentation, demos)
-        normalizer = known.normalizer if known is not None else DifferenceNormalizer().fit(demos)
+        normalizer = known.normalizer if known is not None else model.normalizer_for(demos)
         decisions["segmentation"] = "given (not sampled)"
     min_rows = min_segment_rows()
     seg = merge_short_segments(seg, min_rows)
@@ -781,6 +780,12 @@ def task_from_document(
     normalizer = fields.get(document, "normalizer", "object", where, nullable=True)
     if normalizer is not None:
         normalizer = part(normalizer_from_dict, join(where, "normalizer"), normalizer)
+        reads = getattr(normalizer, "input_channels_", None)
+        if reads is not None and tuple(reads) != tuple(channels):
+            raise fields.error(
+                join(where, "normalizer"),
+                f"reads the channels ({' '.join(reads)}); the task has ({' '.join(channels)})",
+            )
     skill_map = {}
     for j, pair in enumerate(fields.items(document, "skill_map", "list", where)):
         at = join(join(where, "skill_map"), j)

@@ -116,13 +116,34 @@ def test_saved_and_loaded_it_transforms_alike_and_checks_its_input() -> None:
         normalizer_from_dict(broken)
 
 
+def _curved(demo: Demonstration, bend: float) -> Demonstration:
+    """``demo`` with a sideways bend on its path (PCHIP would not commute with a turn)."""
+    values = demo.values.copy()
+    u = np.linspace(0.0, 6 * np.pi, len(values))
+    values[:, 0] += bend * np.sin(u)
+    values[:, 1] += bend * np.sin(1.7 * u) ** 2
+    return demo.replace(values=values)
+
+
 def test_a_segmentation_is_the_same_in_a_turned_and_moved_scene() -> None:
+    """Every demonstration turned and moved on its own, one shown faster (so the speeds are
+    equalised, by resampling): the sampler's data and the segmentation are unchanged."""
     demos, _ = pick_place_task(3, n_demos=3)
+    demos = [_curved(d, 0.03 * (i + 1)) for i, d in enumerate(demos)]
+    fast = demos[0]
+    t = np.arange(0, fast.times[-1] / 1.6, 0.1)
+    values = np.column_stack([np.interp(t * 1.6, fast.times, c) for c in fast.values.T])
+    values[:, 3:7] /= np.linalg.norm(values[:, 3:7], axis=1, keepdims=True)
+    demos.append(Demonstration(t, values, fast.channels, name="fast"))
     moved = [_turned(d, 1.1 * i, np.array([0.1 * i, -0.2, 0.0])) for i, d in enumerate(demos)]
     fits = [
-        BPARHMM(view="tabletop", n_chains=1, n_iter=30, random_state=5, n_jobs=1).fit(x)
+        BPARHMM(view="tabletop", equalize_speed="auto", n_chains=1, n_iter=30, random_state=5,
+                n_jobs=1).fit(x)
         for x in (demos, moved)
-    ]
+    ]  # fmt: skip
+    assert fits[0].equalized_speed_ and fits[1].equalized_speed_
+    assert fits[0].speed_warp_.n_resampled == fits[1].speed_warp_.n_resampled
+    np.testing.assert_allclose(fits[1].data_.Y, fits[0].data_.Y, atol=1e-9)
     for a, b in zip(fits[0].segmentation_.demos, fits[1].segmentation_.demos, strict=True):
         np.testing.assert_array_equal(a.labels, b.labels)
 
@@ -186,7 +207,8 @@ def test_bad_view_settings_are_clear_errors() -> None:
 def test_a_library_of_tabletop_skills_is_saved_loaded_and_recognises_them(tmp_path) -> None:
     """A task learned in the tabletop view goes into a library whose statistics are in that
     view; after a save and load, a new demonstration in another arrangement gets its skills
-    (every row here; 49 % with the recorded view and these settings, a scratch run)."""
+    (at least 90 % of its rows; all of them in this run, 49 % with the recorded view and
+    these settings, a scratch run)."""
     import demoskill
     from demoskill.library.model import SkillLibrary
 
@@ -205,3 +227,47 @@ def test_a_library_of_tabletop_skills_is_saved_loaded_and_recognises_them(tmp_pa
     rows = np.concatenate([d.labels for d in new.segmentation.demos])
     known = set(new.recognised)
     assert known and np.isin(rows, list(known)).mean() > 0.9
+
+
+def test_a_still_linear_channel_does_not_set_the_angular_scale() -> None:
+    """Planar motion at a constant height: the vertical velocity never changes (its scale is
+    the placeholder 1), so the angular speed takes the horizontal speed's scale alone."""
+    demos, _ = pick_place_task(1, n_demos=2)
+    flat = []
+    for demo in demos:
+        values = demo.values.copy()
+        values[:, 2] = 0.2
+        flat.append(demo.replace(values=values))
+    scale = TabletopNormalizer().fit(flat).scale_
+    assert scale[2] == 1.0
+    assert scale[3] == pytest.approx(scale[1])
+
+
+def test_a_given_segmentation_makes_a_library_in_the_segmenters_view() -> None:
+    import demoskill
+
+    demos, truth = pick_place_task(6, n_demos=2)
+    for segmenter, kind in ((BPARHMM.tabletop(), TabletopNormalizer), (BPARHMM(), None)):
+        task = demoskill.learn(demos, segmentation=truth, preprocess="none", segmenter=segmenter)
+        if kind is None:
+            assert not isinstance(task.normalizer, TabletopNormalizer)
+        else:
+            assert isinstance(task.normalizer, kind)
+
+
+def test_a_normaliser_that_reads_other_channels_is_refused() -> None:
+    from demoskill.exceptions import LibraryError
+    from demoskill.library.model import SkillLibrary
+
+    demos, _ = pick_place_task(2, n_demos=1)
+    saved = TabletopNormalizer().fit(demos).to_dict()
+    shuffled = ("x", "y", "gripper", "qx", "qy", "qz", "qw", "z")
+    with pytest.raises(LibraryError, match="reads the channels"):
+        SkillLibrary(shuffled, 1, saved)
+    with pytest.raises(LibraryError, match="not usable"):
+        SkillLibrary(demos[0].channels, 1, TabletopNormalizer())
+    with pytest.raises(InvalidDemonstrationError, match="unknown normaliser kind 'polar'"):
+        normalizer_from_dict(saved | {"kind": "polar"})
+    permuted = demos[0].replace(values=demos[0].values[:, ::-1], channels=demos[0].channels[::-1])
+    with pytest.raises(DemoskillError, match="same channels in the same order"):
+        BPARHMM.tabletop(n_chains=1, n_iter=1).fit([demos[0], permuted])

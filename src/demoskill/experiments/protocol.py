@@ -67,7 +67,7 @@ class TaskExperiment:
     segmenter : {"default", "paper", "framed", "tabletop"} or BPARHMM
         The segmenter settings :func:`demoskill.learn` uses
         (:func:`~demoskill.experiments.runner.make_segmenter`): ``BPARHMM()``,
-        ``BPARHMM.paper()`` or ``BPARHMM.framed()``.
+        ``BPARHMM.paper()``, ``BPARHMM.framed()`` or ``BPARHMM.tabletop()``.
     """
 
     out_dir: str | os.PathLike[str]

@@ -155,7 +155,7 @@ class SkillLibrary:
             raise LibraryError(f"library channels must be unique names; got {channels}")
         self.channels = channels
         self.order = int(order)
-        self.normalizer = _as_normalizer(normalizer, len(channels))
+        self.normalizer = _as_normalizer(normalizer, channels)
 
     # -- queries -------------------------------------------------------------------------
     @property
@@ -578,7 +578,7 @@ class SkillLibrary:
 
 
 # -- helpers ------------------------------------------------------------------------------------
-def _as_normalizer(normalizer: Any, n_dims: int) -> Any:
+def _as_normalizer(normalizer: Any, channels: tuple[str, ...]) -> Any:
     if normalizer is None:
         return None
     from demoskill.segment.tabletop import input_dims, normalizer_from_dict
@@ -597,8 +597,14 @@ def _as_normalizer(normalizer: Any, n_dims: int) -> Any:
         size = input_dims(normalizer)
     except (DemoskillError, KeyError, TypeError) as exc:
         raise LibraryError(f"library normalizer is not usable: {exc!r}") from None
-    if size != n_dims:
-        raise LibraryError(f"the normalizer has {size} dimensions; the library has {n_dims}")
+    if size != len(channels):
+        raise LibraryError(f"the normalizer has {size} dimensions; the library has {len(channels)}")
+    expected = getattr(normalizer, "input_channels_", None)
+    if expected is not None and tuple(expected) != channels:
+        raise LibraryError(
+            f"the normalizer reads the channels ({' '.join(expected)}); the library has "
+            f"({' '.join(channels)})"
+        )
     return normalizer
 
 

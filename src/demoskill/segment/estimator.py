@@ -44,12 +44,7 @@ from demoskill.segment.result import (
     padded_modes,
 )
 from demoskill.segment.sampler import MOVES, ChainResult, SamplerSettings, log_likelihood
-from demoskill.segment.speed import (
-    equalize_speed,
-    labels_to_rows,
-    resample_rows,
-    speeds_differ,
-)
+from demoskill.segment.speed import equalize_speed, labels_to_rows, speeds_differ
 
 #: Ways to pick the best chain (``BPARHMM(select=...)``).
 SELECTIONS = ("posterior", "likelihood")
@@ -121,7 +116,8 @@ class BPARHMM:
         the vertical or moved on the table (:mod:`demoskill.segment.tabletop`), so
         demonstrations in different arrangements share their skills; needs ``x y z`` channels
         in a base frame with z up, and ``frames="none"`` (frames are detected after
-        segmenting). ``"auto"``: ``"tabletop"`` when that is possible. With a library, the
+        segmenting). The view has its own normalisation (``normalize`` applies to the recorded
+        channels only). ``"auto"``: ``"tabletop"`` when that is possible. With a library, the
         library's view.
     gamma, alpha, kappa, c : float
         Initial IBP mass (5), transition concentration (1), sticky bias (25), IBP
@@ -183,7 +179,10 @@ class BPARHMM:
     final_log_likelihoods_, final_log_posteriors_ : ndarray, shape (chains,)
         Both scores of every chain's final state.
     chains_ : list of ChainResult
-    normalizer_ : DifferenceNormalizer or None
+    normalizer_ : DifferenceNormalizer, TabletopNormalizer or None
+        The normalisation the sampler's data are in (the library's with known skills).
+    view_ : {"recorded", "tabletop"}
+        What the sampler saw (``view``, decided).
     prior_ : MNIWPrior
     settings_ : SamplerSettings
     data_ : ARData
@@ -393,7 +392,7 @@ class BPARHMM:
         # q and -q are one orientation: a sign flip must not look like a jump
         demos = [continuous_quaternions(d) if isinstance(d, Demonstration) else d for d in demos]
         names, arrays = _as_arrays(demos)
-        self.view_ = self._decide_view(demos)
+        self.view_ = self._decide_view(demos, known)
         self.speed_warp_ = None
         if self.view_ == "tabletop":
             arrays = self._tabletop_arrays(demos, arrays, known)
@@ -559,18 +558,33 @@ class BPARHMM:
         :func:`demoskill.limits.max_jobs`."""
         return worker_count(self.n_jobs, self.n_chains)
 
+    def normalizer_for(self, demos: Sequence[Demonstration]) -> Any:
+        """The normaliser :meth:`fit` would fit to ``demos`` (without a library), without
+        sampling: a :class:`~demoskill.segment.tabletop.TabletopNormalizer` in the tabletop
+        view, else the recorded channels' :class:`DifferenceNormalizer` (``None`` with
+        ``normalize=False``). For a segmentation given by other means
+        (``demoskill.learn(segmentation=...)``), so a library built from it is in the view
+        this estimator segments in."""
+        from demoskill.segment.tabletop import TabletopNormalizer
+
+        demos = [continuous_quaternions(d) if isinstance(d, Demonstration) else d for d in demos]
+        if self._decide_view(demos, known=None) == "tabletop":
+            _check_same_channels(demos)
+            return TabletopNormalizer().fit(demos)
+        _, arrays = _as_arrays(demos)
+        return self._recorded_normalizer(demos, arrays) if self.normalize else None
+
     def _recorded_normalizer(self, demos: Sequence[Any], arrays: list[np.ndarray]) -> Any:
         """A :class:`DifferenceNormalizer` of the recorded channels, fitted on ``demos``."""
         orientation = "lever" if self.normalize in (True, False) else str(self.normalize)
         named = all(isinstance(d, Demonstration) for d in demos)
         return DifferenceNormalizer(orientation).fit(list(demos) if named else arrays)
 
-    def _decide_view(self, demos: Sequence[Any]) -> str:
+    def _decide_view(self, demos: Sequence[Any], known: Any) -> str:
         """``"tabletop"`` or ``"recorded"``: what the sampler sees (``view``; with a library,
         the library's view)."""
         from demoskill.segment.tabletop import TabletopNormalizer, has_tabletop_view
 
-        known = self.known_skills
         if known is not None:
             return "tabletop" if isinstance(known.normalizer, TabletopNormalizer) else "recorded"
         if self.view == "recorded":
@@ -597,26 +611,35 @@ class BPARHMM:
     ) -> list[np.ndarray]:
         """The normalised tabletop view (:mod:`demoskill.segment.tabletop`) of ``arrays``.
 
-        Speeds are equalised on the recorded channels first (normalised alike in any turn of
-        the scene, :func:`~demoskill.segment.tabletop.speed_normalizer`), so a faster
-        demonstration is resampled before its per-row speeds are taken. Sets ``normalizer_``
-        (the library's with known skills), ``equalized_speed_``, ``speed_ratio_`` and
+        Speeds are equalised on the recorded channels first (measured alike in any turn of the
+        scene, :func:`~demoskill.segment.tabletop.speed_normalizer`; resampled by a cubic
+        spline, which is linear in the data and so commutes with the turn), so a faster
+        demonstration is resampled before its per-row speeds are taken. With known skills
+        nothing is resampled (the library's skills have its speed) and the view is the
+        library's. Sets ``normalizer_``, ``equalized_speed_``, ``speed_ratio_`` and
         ``speed_warp_``.
         """
-        from demoskill.segment.tabletop import TabletopNormalizer, speed_normalizer
+        from demoskill.segment.tabletop import (
+            TabletopNormalizer,
+            speed_normalizer,
+            spline_resample_rows,
+        )
 
+        if known is not None:
+            from demoskill.segment.known import library_arrays
+
+            self.normalizer_ = known.normalizer
+            view = library_arrays(known, demos, self.order)  # the library's checks first
+            self.equalized_speed_, self.speed_ratio_ = self._decide_speed(view, known)
+            return view
+        _check_same_channels(demos)
         recorded = speed_normalizer(demos, arrays)
         scaled = [recorded.transform(a) for a in arrays]
         self.equalized_speed_, self.speed_ratio_ = self._decide_speed(scaled, known)
         if self.equalized_speed_:
             _, self.speed_warp_ = equalize_speed(scaled, min_rows=self.order + 2)
             sizes = self.speed_warp_.n_resampled
-            arrays = [resample_rows(a, m) for a, m in zip(arrays, sizes, strict=True)]
-        if known is not None:  # never resampled: the library's skills have its speed
-            from demoskill.segment.known import library_arrays
-
-            self.normalizer_ = known.normalizer
-            return library_arrays(known, demos, self.order)
+            arrays = [spline_resample_rows(a, m) for a, m in zip(arrays, sizes, strict=True)]
         self.normalizer_ = TabletopNormalizer().fit_arrays(arrays, demos[0].channels)
         return [self.normalizer_.transform(a) for a in arrays]
 
@@ -671,6 +694,8 @@ class BPARHMM:
         """What ``normalize`` did: ``"lever"``, ``"paper"`` or ``False`` (for the settings)."""
         if self.normalizer_ is None:
             return False
+        if self.view_ == "tabletop":
+            return "tabletop"
         return "lever" if getattr(self.normalizer_, "lever_arm_", None) is not None else "paper"
 
     # -- queries ---------------------------------------------------------------------------
@@ -797,6 +822,19 @@ def _who(demo: Any, i: int) -> str:
     source = demo.metadata.get("source")
     where = f" ({source})" if source else ""
     return f"demos[{i}] {demo.name!r}{where}" if demo.name else f"demos[{i}]{where}"
+
+
+def _check_same_channels(demos: Sequence[Demonstration]) -> None:
+    """The tabletop view reads the pose by channel name: every demonstration has demos[0]'s
+    channels in its order."""
+    first = tuple(demos[0].channels)
+    for i, demo in enumerate(demos):
+        if tuple(demo.channels) != first:
+            raise DemoskillError(
+                f"demos[{i}] ({demo.name or 'unnamed'}) has channels ({' '.join(demo.channels)}); "
+                f"demos[0] has ({' '.join(first)}): the tabletop view needs the same channels in "
+                "the same order"
+            )
 
 
 def _check_positive_int(name: str, value: Any) -> None:

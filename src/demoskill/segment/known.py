@@ -87,8 +87,10 @@ class KnownSkills:
         The channels (names and order) new demonstrations must have; empty: not checked.
     order : int
         AR order of the skills.
-    normalizer : DifferenceNormalizer or None
-        The library's normalisation, applied to new demonstrations (never refitted).
+    normalizer : DifferenceNormalizer, TabletopNormalizer or None
+        The library's normalisation, applied to new demonstrations (never refitted); a
+        :class:`~demoskill.segment.tabletop.TabletopNormalizer` for a library in the tabletop
+        view, whose statistics have the view's dimensions.
     frames : ndarray of int, shape (K,), optional
         With reference frames (:mod:`demoskill.segment.framed`): each skill's frame, an index
         into ``frame_names``; the statistics are then those of the library's data seen from

@@ -28,7 +28,10 @@ rotation that moves a point at the workspace's scale :math:`L` as far as a trans
 end effector weighs as much). Without the rule a nearly still wrist's jitter would be blown up
 to the weight of the arm's motion.
 
-The z axis of the robot's base frame must point up (the URDF/REP-103 convention, and MuJoCo's).
+The z axis of the robot's base frame must point up (the URDF/REP-103 convention, and MuJoCo's),
+and ``x y z`` must share one unit: the horizontal speed mixes ``x`` and ``y``, so a
+demonstration with ``x`` in millimetres and ``y`` in metres has no tabletop view (the recorded
+view, normalised per channel, does not mind).
 Segment frames are found afterwards from the recorded poses (:mod:`demoskill.frames`), so the
 view loses nothing the replay needs.
 """
@@ -39,6 +42,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
 from demoskill.demo import POSITION_CHANNELS, QUATERNION_CHANNELS, Demonstration
@@ -57,8 +61,8 @@ def has_tabletop_view(channels: Sequence[str]) -> bool:
 
 def table_lever_arm(arrays: Sequence[np.ndarray], position: Sequence[int]) -> float:
     """The workspace's scale :math:`L`, unchanged when any demonstration's scene is turned
-    about the vertical or moved on the table: per demonstration, the diagonal of the smallest
-    upright cylinder about its horizontal centroid that holds its positions,
+    about the vertical or moved on the table: per demonstration, the diagonal of the
+    upright cylinder about its horizontal centroid that just holds its positions,
     :math:`\\sqrt{(2 r_{max})^2 + (z_{max} - z_{min})^2}`; their root mean square over the
     demonstrations (1 when nothing moves)."""
     diagonals = []
@@ -73,16 +77,38 @@ def table_lever_arm(arrays: Sequence[np.ndarray], position: Sequence[int]) -> fl
 def speed_normalizer(
     demos: Sequence[Demonstration], arrays: Sequence[np.ndarray]
 ) -> DifferenceNormalizer:
-    """A :class:`DifferenceNormalizer` of the recorded channels to measure speeds by, unchanged
-    (up to the mean) when the scene is turned about the vertical or moved on the table: ``x``
-    and ``y`` share one scale (the root mean square of theirs) and the lever arm is
-    :func:`table_lever_arm`'s."""
+    """A :class:`DifferenceNormalizer` of the recorded channels to measure speeds by (the step
+    lengths of speed equalisation), unchanged when any demonstration's scene is turned about
+    the vertical or moved on the table: ``x`` and ``y`` share one scale, the root mean square
+    of the horizontal steps per axis (no mean removed, so each demonstration's own turn
+    cannot change it), and the lever arm is :func:`table_lever_arm`'s."""
     position, _, _ = _columns(tuple(demos[0].channels))
     normalizer = DifferenceNormalizer("lever", table_lever_arm(arrays, position)).fit(list(demos))
-    scale = normalizer.scale_.copy()
-    scale[position[:2]] = float(np.sqrt(np.mean(scale[position[:2]] ** 2)))
-    normalizer.scale_ = scale
+    steps = np.concatenate([np.diff(np.asarray(a, dtype=float)[:, position[:2]], axis=0)
+                            for a in arrays])  # fmt: skip
+    horizontal = float(np.sqrt(np.mean(steps**2))) if steps.size else 0.0
+    if horizontal > 0:
+        scale = normalizer.scale_.copy()
+        scale[position[:2]] = horizontal
+        normalizer.scale_ = scale
     return normalizer
+
+
+def spline_resample_rows(values: np.ndarray, n: int) -> np.ndarray:
+    """``values`` (T, D) resampled to ``n`` evenly spaced rows by a cubic spline per column.
+
+    A spline is linear in the data, so resampling commutes with turning the scene (the
+    shape-preserving PCHIP of :func:`~demoskill.segment.speed.resample_rows` does not, which
+    would make the view of a resampled demonstration depend on its arrangement).
+    """
+    values = np.asarray(values, dtype=float)
+    t = values.shape[0]
+    if n == t or t < 2:
+        return values.copy()
+    if t < 4:
+        grid = np.linspace(0.0, t - 1.0, n)
+        return np.column_stack([np.interp(grid, np.arange(t), c) for c in values.T])
+    return CubicSpline(np.arange(t), values, axis=0)(np.linspace(0.0, t - 1.0, n))
 
 
 def row_velocities(values: np.ndarray) -> np.ndarray:
@@ -117,8 +143,8 @@ class TabletopNormalizer:
     Parameters
     ----------
     lever_arm : float, optional
-        :math:`L` in metres. Default: the diagonal of the positions' bounding box, pooled over
-        the demonstrations (as :class:`DifferenceNormalizer` takes it).
+        :math:`L`, in the positions' unit. Default :func:`table_lever_arm` (unchanged by the
+        arrangement, unlike the bounding box :class:`DifferenceNormalizer` takes).
     """
 
     kind = "tabletop"
@@ -210,11 +236,16 @@ class TabletopNormalizer:
     def _with_angular_rule(
         self, normalizer: DifferenceNormalizer, views: list[np.ndarray]
     ) -> DifferenceNormalizer:
-        """The angular speed scaled like the linear speeds (the lever-arm rule), mean again."""
+        """The angular speed scaled like the linear speeds that move (the lever-arm rule; a
+        still one keeps the placeholder scale 1, which says nothing), centred again."""
         if not self.quaternion_columns_:
             return normalizer
+        steps = np.concatenate([np.diff(v, axis=0) for v in views], axis=0)
+        moving = [c for c in (1, 2) if steps.shape[0] and np.any(steps[:, c] != 0.0)]
+        if not moving:
+            return normalizer
         scale = normalizer.scale_.copy()
-        scale[3] = float(np.sqrt(np.mean(scale[1:3] ** 2)))
+        scale[3] = float(np.sqrt(np.mean(scale[moving] ** 2)))
         pooled = np.concatenate(views, axis=0) / scale
         return DifferenceNormalizer.from_dict(
             {"scale": scale.tolist(), "mean": pooled.mean(axis=0).tolist(), "orientation": "paper"}
@@ -295,13 +326,20 @@ def _columns(channels: Sequence[str]) -> tuple[list[int], list[int], list[int]]:
 
 def normalizer_from_dict(data: Mapping[str, Any]) -> DifferenceNormalizer | TabletopNormalizer:
     """A saved normaliser of either kind (:class:`DifferenceNormalizer` without ``kind``)."""
-    if data.get("kind") == TabletopNormalizer.kind:
+    kind = data.get("kind")
+    if kind == TabletopNormalizer.kind:
         return TabletopNormalizer.from_dict(data)
+    if kind is not None:
+        raise InvalidDemonstrationError(
+            f"unknown normaliser kind {kind!r}; known: {TabletopNormalizer.kind!r} (or none, "
+            "a DifferenceNormalizer)"
+        )
     return DifferenceNormalizer.from_dict(data)
 
 
 def input_dims(normalizer: Any) -> int:
     """The number of recorded channels ``normalizer.transform`` takes."""
     if isinstance(normalizer, TabletopNormalizer):
+        normalizer._check_fitted()
         return normalizer.n_input_dims_
     return len(normalizer.to_dict()["scale"])

@@ -75,6 +75,20 @@ def test_given_library_takes_the_segmenters_ar_order():
     assert stats.n.sum() == demo.n_steps - 2  # every step but the first two
 
 
+def test_given_library_is_in_the_segmenters_view():
+    """With the tabletop segmenter the given library's statistics are of the tabletop view
+    (5 channels: height, the three speeds, the gripper), so the new demonstrations are
+    segmented in the view the experiment asked for."""
+    from demoskill.segment import BPARHMM
+    from demoskill.segment.tabletop import TabletopNormalizer
+
+    demo = _demo()
+    library = given_library(demo, segmenter=BPARHMM.tabletop())
+    assert isinstance(library.normalizer, TabletopNormalizer)
+    assert library.known_feature_stats().Syx.shape == (3, 5, 5)
+    assert not isinstance(given_library(demo).normalizer, TabletopNormalizer)
+
+
 def test_score_segments_by_majority_overlap():
     demo = _demo()
     labels = np.array([5] * 18 + [6] * 2 + [7] * 47 + [8] * 66)

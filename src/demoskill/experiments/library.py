@@ -102,6 +102,7 @@ def given_library(
     demo: Demonstration,
     steps: Sequence[tuple[str, Sequence[str]]] = LIBRARY_STEPS,
     order: int = 1,
+    segmenter: Any = None,
 ) -> SkillLibrary:
     """A library from one pre-segmented demonstration, through the public path: the task
     ``demoskill.learn([demo], segmentation=...)`` learns with the labels of the true phases
@@ -110,7 +111,9 @@ def given_library(
     ``demo`` is at the rate learn segments at (a recording preprocessed as learn preprocesses
     it), so that the labels are one per row; it is not preprocessed again. Skill ``k`` of the
     library is the ``k``-th distinct step name, named after it. ``order`` is the AR order of
-    the library's skills (that of the segmenter the library will be used with).
+    the library's skills (that of the segmenter the library will be used with); the
+    library's statistics are in ``segmenter``'s view (``BPARHMM.normalizer_for``; default
+    ``BPARHMM()``'s, the recorded channels).
     """
     import demoskill
 
@@ -118,7 +121,9 @@ def given_library(
     seg = Segmentation.from_labels(
         [step_labels(demo, steps)], names=[demo.name], settings={"order": int(order)}
     )
-    task = demoskill.learn([demo], segmentation=seg, name="given", preprocess="none")
+    task = demoskill.learn(
+        [demo], segmentation=seg, name="given", preprocess="none", segmenter=segmenter
+    )
     library = SkillLibrary()
     stored = library.add(task)
     for skill, library_id in stored.skill_map.items():
@@ -267,9 +272,9 @@ class LibraryExperiment:
                 first = demonstrate(task, task.demonstration_configurations()[:1])[0]
                 # labels per row of the demonstration as learn segments it (10 Hz)
                 steps = GROUPINGS[self.grouping]
-                order = make_segmenter(self.segmenter).order  # the skills' AR order
+                segmenter = make_segmenter(self.segmenter)  # the skills' AR order and view
                 libraries["given"] = (
-                    given_library(preprocess_paper(first)[0], steps, order),
+                    given_library(preprocess_paper(first)[0], steps, segmenter.order, segmenter),
                     steps,
                 )
         if "learned" in self.variants:

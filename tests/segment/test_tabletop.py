@@ -241,6 +241,28 @@ def test_a_still_linear_channel_does_not_set_the_angular_scale() -> None:
     scale = TabletopNormalizer().fit(flat).scale_
     assert scale[2] == 1.0
     assert scale[3] == pytest.approx(scale[1])
+    # round-off jitter (what smoothing leaves of a flat channel) is still a still channel
+    jitter = np.random.default_rng(0)
+    rough = []
+    for d in flat:
+        values = d.values.copy()
+        values[:, 2] += jitter.normal(0, 1e-16, len(values))
+        rough.append(d.replace(values=values))
+    assert TabletopNormalizer().fit(rough).scale_[3] == pytest.approx(scale[1])
+
+
+def test_resampling_keeps_a_gripper_step_in_its_range() -> None:
+    """The spline is used only where a turn mixes the columns (x y and the quaternion); a
+    gripper's hard step keeps PCHIP's range (a spline overshoots it by about 10 %)."""
+    from demoskill.segment.tabletop import spline_resample_rows
+
+    values = np.zeros((60, 8))
+    values[:, 6] = 1.0
+    values[:, 0] = np.linspace(0.0, 0.3, 60)
+    values[30:, 7] = 1.0  # the gripper closes at once
+    out = spline_resample_rows(values, 150, [0, 1, 3, 4, 5, 6])
+    assert out[:, 7].min() >= 0.0 and out[:, 7].max() <= 1.0
+    np.testing.assert_allclose(out[:, 0], np.linspace(0.0, 0.3, 150), atol=1e-12)
 
 
 def test_a_given_segmentation_makes_a_library_in_the_segmenters_view() -> None:
@@ -266,6 +288,12 @@ def test_a_normaliser_that_reads_other_channels_is_refused() -> None:
         SkillLibrary(shuffled, 1, saved)
     with pytest.raises(LibraryError, match="not usable"):
         SkillLibrary(demos[0].channels, 1, TabletopNormalizer())
+    from demoskill.exceptions import NotFittedError
+
+    with pytest.raises(NotFittedError):
+        TabletopNormalizer().transform(demos[0].values)
+    with pytest.raises(DemoskillError, match="view must be one of"):
+        BPARHMM(view="bogus").normalizer_for(demos)
     with pytest.raises(InvalidDemonstrationError, match="unknown normaliser kind 'polar'"):
         normalizer_from_dict(saved | {"kind": "polar"})
     permuted = demos[0].replace(values=demos[0].values[:, ::-1], channels=demos[0].channels[::-1])

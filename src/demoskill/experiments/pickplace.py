@@ -85,10 +85,12 @@ class PickPlaceExperiment(TaskExperiment):
         if self.segmentation != "truth":
             return super().learn(demos, seeds, bars)
         import demoskill
+        from demoskill.experiments.runner import make_segmenter
         from demoskill.preprocess import preprocess_paper
 
         oracle = truth_segmentation(preprocess_paper(demos), ORACLE_STEPS)
-        return demoskill.learn(demos, segmentation=oracle, name=self.name)
+        return demoskill.learn(demos, segmentation=oracle, name=self.name,
+                               segmenter=make_segmenter(self.segmenter))  # fmt: skip
 
     @staticmethod
     def write_report(out: Path, results: dict[str, Any], timer: StageTimer) -> Path:

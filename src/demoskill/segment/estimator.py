@@ -559,14 +559,15 @@ class BPARHMM:
         return worker_count(self.n_jobs, self.n_chains)
 
     def normalizer_for(self, demos: Sequence[Demonstration]) -> Any:
-        """The normaliser :meth:`fit` would fit to ``demos`` (without a library), without
-        sampling: a :class:`~demoskill.segment.tabletop.TabletopNormalizer` in the tabletop
-        view, else the recorded channels' :class:`DifferenceNormalizer` (``None`` with
-        ``normalize=False``). For a segmentation given by other means
-        (``demoskill.learn(segmentation=...)``), so a library built from it is in the view
-        this estimator segments in."""
+        """The normaliser :meth:`fit` would fit to ``demos`` (without a library and without
+        speed resampling: the rows as given), without sampling: a
+        :class:`~demoskill.segment.tabletop.TabletopNormalizer` in the tabletop view, else the
+        recorded channels' :class:`DifferenceNormalizer` (``None`` with ``normalize=False``).
+        For a segmentation given by other means (``demoskill.learn(segmentation=...)``), so a
+        library built from it is in the view this estimator segments in."""
         from demoskill.segment.tabletop import TabletopNormalizer
 
+        self._check_settings()
         demos = [continuous_quaternions(d) if isinstance(d, Demonstration) else d for d in demos]
         if self._decide_view(demos, known=None) == "tabletop":
             _check_same_channels(demos)
@@ -623,6 +624,7 @@ class BPARHMM:
             TabletopNormalizer,
             speed_normalizer,
             spline_resample_rows,
+            tabletop_columns,
         )
 
         if known is not None:
@@ -639,7 +641,11 @@ class BPARHMM:
         if self.equalized_speed_:
             _, self.speed_warp_ = equalize_speed(scaled, min_rows=self.order + 2)
             sizes = self.speed_warp_.n_resampled
-            arrays = [spline_resample_rows(a, m) for a, m in zip(arrays, sizes, strict=True)]
+            position, quaternion, _ = tabletop_columns(tuple(demos[0].channels))
+            turned = [*position[:2], *quaternion]
+            arrays = [
+                spline_resample_rows(a, m, turned) for a, m in zip(arrays, sizes, strict=True)
+            ]
         self.normalizer_ = TabletopNormalizer().fit_arrays(arrays, demos[0].channels)
         return [self.normalizer_.transform(a) for a in arrays]
 

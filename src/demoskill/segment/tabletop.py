@@ -47,7 +47,8 @@ from scipy.spatial.transform import Rotation
 
 from demoskill.demo import POSITION_CHANNELS, QUATERNION_CHANNELS, Demonstration
 from demoskill.exceptions import InvalidDemonstrationError, NotFittedError
-from demoskill.preprocess import DifferenceNormalizer
+from demoskill.preprocess import _ZERO_SPREAD, DifferenceNormalizer
+from demoskill.segment.speed import resample_rows
 
 #: The view's own channels, in order, before the passed-through ones.
 LINEAR_CHANNELS = ("height", "horizontal_speed", "vertical_velocity")
@@ -80,35 +81,59 @@ def speed_normalizer(
     """A :class:`DifferenceNormalizer` of the recorded channels to measure speeds by (the step
     lengths of speed equalisation), unchanged when any demonstration's scene is turned about
     the vertical or moved on the table: ``x`` and ``y`` share one scale, the root mean square
-    of the horizontal steps per axis (no mean removed, so each demonstration's own turn
-    cannot change it), and the lever arm is :func:`table_lever_arm`'s."""
-    position, _, _ = _columns(tuple(demos[0].channels))
-    normalizer = DifferenceNormalizer("lever", table_lever_arm(arrays, position)).fit(list(demos))
-    steps = np.concatenate([np.diff(np.asarray(a, dtype=float)[:, position[:2]], axis=0)
-                            for a in arrays])  # fmt: skip
-    horizontal = float(np.sqrt(np.mean(steps**2))) if steps.size else 0.0
-    if horizontal > 0:
-        scale = normalizer.scale_.copy()
-        scale[position[:2]] = horizontal
-        normalizer.scale_ = scale
+    of the horizontal steps per axis (no mean removed, so each demonstration's own turn cannot
+    change it); the quaternions get the lever-arm rule's scale from that and ``z``'s, with
+    :func:`table_lever_arm`'s lever arm."""
+    position, quaternion, _ = tabletop_columns(tuple(demos[0].channels))
+    lever = table_lever_arm(arrays, position)
+    normalizer = DifferenceNormalizer("lever", lever).fit(list(demos))
+    xy = [np.asarray(a, dtype=float)[:, position[:2]] for a in arrays]
+    steps = np.concatenate([np.diff(a, axis=0) for a in xy])
+    scale = normalizer.scale_.copy()
+    if not {0, 1} <= _still_columns(xy):  # the horizontal plane moves
+        scale[position[:2]] = float(np.sqrt(np.mean(steps**2)))
+    if quaternion:
+        still = _still_columns([np.asarray(a, dtype=float)[:, position] for a in arrays])
+        moving = [position[i] for i in range(3) if i not in still]
+        if moving:
+            scale[quaternion] = float(np.sqrt(np.mean(scale[moving] ** 2))) / (2.0 * lever)
+    normalizer.scale_ = scale
     return normalizer
 
 
-def spline_resample_rows(values: np.ndarray, n: int) -> np.ndarray:
-    """``values`` (T, D) resampled to ``n`` evenly spaced rows by a cubic spline per column.
+def _still_columns(arrays: Sequence[np.ndarray]) -> set[int]:
+    """Columns whose first differences do not vary (:class:`DifferenceNormalizer`'s rule for
+    a constant channel, which gets the placeholder scale 1), round-off jitter included."""
+    data = [np.asarray(a, dtype=float) for a in arrays]
+    steps = np.concatenate([np.diff(a, axis=0) for a in data], axis=0)
+    if steps.shape[0] == 0:
+        return set(range(data[0].shape[1]))
+    level = np.max(np.abs(np.concatenate(data, axis=0)), axis=0)
+    still = steps.std(axis=0) <= _ZERO_SPREAD * np.maximum(level, 1.0)
+    return {int(c) for c in np.flatnonzero(still)}
 
-    A spline is linear in the data, so resampling commutes with turning the scene (the
-    shape-preserving PCHIP of :func:`~demoskill.segment.speed.resample_rows` does not, which
-    would make the view of a resampled demonstration depend on its arrangement).
+
+def spline_resample_rows(values: np.ndarray, n: int, columns: Sequence[int]) -> np.ndarray:
+    """``values`` (T, D) resampled to ``n`` evenly spaced rows: ``columns`` by a cubic spline,
+    the others by :func:`~demoskill.segment.speed.resample_rows` (PCHIP).
+
+    A spline is linear in the data, so on ``x y`` and the quaternions resampling commutes with
+    turning the scene (PCHIP's slope limiter does not, which would make the view of a
+    resampled demonstration depend on its arrangement). PCHIP keeps the other channels inside
+    their range (a spline overshoots a gripper's step by about 10 %).
     """
     values = np.asarray(values, dtype=float)
     t = values.shape[0]
     if n == t or t < 2:
         return values.copy()
+    out = resample_rows(values, n)
+    cols = list(columns)
+    grid = np.linspace(0.0, t - 1.0, n)
     if t < 4:
-        grid = np.linspace(0.0, t - 1.0, n)
-        return np.column_stack([np.interp(grid, np.arange(t), c) for c in values.T])
-    return CubicSpline(np.arange(t), values, axis=0)(np.linspace(0.0, t - 1.0, n))
+        out[:, cols] = np.column_stack([np.interp(grid, np.arange(t), values[:, c]) for c in cols])
+    else:
+        out[:, cols] = CubicSpline(np.arange(t), values[:, cols], axis=0)(grid)
+    return out
 
 
 def row_velocities(values: np.ndarray) -> np.ndarray:
@@ -208,7 +233,7 @@ class TabletopNormalizer:
             )
         if not arrays:
             raise InvalidDemonstrationError("TabletopNormalizer.fit needs demonstrations")
-        position, quaternion, passed = _columns(channels)
+        position, quaternion, passed = tabletop_columns(channels)
         lever = self.lever_arm
         if lever is None:
             lever = table_lever_arm(arrays, position)
@@ -240,8 +265,7 @@ class TabletopNormalizer:
         still one keeps the placeholder scale 1, which says nothing), centred again."""
         if not self.quaternion_columns_:
             return normalizer
-        steps = np.concatenate([np.diff(v, axis=0) for v in views], axis=0)
-        moving = [c for c in (1, 2) if steps.shape[0] and np.any(steps[:, c] != 0.0)]
+        moving = [c for c in (1, 2) if c not in _still_columns(views)]
         if not moving:
             return normalizer
         scale = normalizer.scale_.copy()
@@ -253,6 +277,8 @@ class TabletopNormalizer:
 
     def transform(self, values: np.ndarray) -> np.ndarray:
         """Recorded ``values`` (T, n_input_dims_) -> the normalised view (T, n_dims_)."""
+        if not hasattr(self, "scale_normalizer_"):
+            raise NotFittedError("TabletopNormalizer is not fitted; call fit(demos) first")
         return self.scale_normalizer_.transform(self.view(values))
 
     @property
@@ -304,7 +330,7 @@ class TabletopNormalizer:
                 "a tabletop normaliser's input channels include x y z and its lever arm is > 0"
             )
         out = cls(lever)
-        out._set(channels, *_columns(channels), lever)
+        out._set(channels, *tabletop_columns(channels), lever)
         if inner.n_dims_ != out.n_dims_:
             raise InvalidDemonstrationError(
                 f"a tabletop normaliser of ({' '.join(channels)}) has {out.n_dims_} view "
@@ -314,7 +340,7 @@ class TabletopNormalizer:
         return out
 
 
-def _columns(channels: Sequence[str]) -> tuple[list[int], list[int], list[int]]:
+def tabletop_columns(channels: Sequence[str]) -> tuple[list[int], list[int], list[int]]:
     """The position, quaternion (empty without all four) and passed-through columns."""
     index = {name: i for i, name in enumerate(channels)}
     position = [index[c] for c in POSITION_CHANNELS]

@@ -103,6 +103,11 @@ class DifferenceNormalizer:
         always scaled per channel.
     lever_arm : float, optional
         :math:`L` in the units of the positions; default the workspace diagonal.
+    shared_xy : bool, default False
+        With the lever rule, ``x`` and ``y`` share one scale, the root mean square of the
+        horizontal steps (no mean removed), so turning any sequence about the vertical does
+        not change the scales (the tabletop view's speed measure,
+        :func:`demoskill.segment.tabletop.speed_normalizer`).
 
     Attributes
     ----------
@@ -114,15 +119,21 @@ class DifferenceNormalizer:
         ``D``.
     lever_arm_ : float
         :math:`L` as used (only when the lever rule applied).
+    constant_ : ndarray of bool, shape (D,)
+        The channels whose differences do not vary (scale 1, a placeholder); set by
+        :meth:`fit` only.
     """
 
-    def __init__(self, orientation: str = "lever", lever_arm: float | None = None) -> None:
+    def __init__(
+        self, orientation: str = "lever", lever_arm: float | None = None, shared_xy: bool = False
+    ) -> None:
         if orientation not in ("lever", "paper"):
             raise DemoskillError(f"orientation must be 'lever' or 'paper'; got {orientation!r}")
         if lever_arm is not None and not (np.isfinite(lever_arm) and lever_arm > 0):
             raise DemoskillError(f"lever_arm must be a positive number; got {lever_arm!r}")
         self.orientation = orientation
         self.lever_arm = lever_arm
+        self.shared_xy = shared_xy
 
     def fit(self, arrays: Sequence[np.ndarray | Demonstration]) -> DifferenceNormalizer:
         """Learn ``scale_`` and ``mean_`` from sequences of shape ``(T_i, D)``.
@@ -157,12 +168,17 @@ class DifferenceNormalizer:
         constant = spread <= _ZERO_SPREAD * np.maximum(level, 1.0)
         scale = np.where(constant, 1.0, spread)
         pose = _pose_columns(arrays) if self.orientation == "lever" else None
+        if pose is not None and self.shared_xy and not np.all(constant[pose[0][:2]]):
+            # x and y share one scale, the root mean square of the horizontal steps (no mean
+            # removed): unchanged when any sequence is turned about z
+            scale[pose[0][:2]] = float(np.sqrt(np.mean(diffs[:, pose[0][:2]] ** 2)))
         if pose is not None:
             scale = self._lever_scales(scale, constant, data, *pose)
         pooled = np.concatenate(data, axis=0) / scale
         self.scale_ = scale
         self.mean_ = pooled.mean(axis=0)
         self.n_dims_ = int(n_dims)
+        self.constant_ = constant
         return self
 
     def _lever_scales(

@@ -77,7 +77,7 @@ from demoskill.replay import (
     plan_demonstration,
 )
 from demoskill.segment.result import Segmentation, merge_short_segments
-from demoskill.segment.tabletop import normalizer_from_dict
+from demoskill.segment.tabletop import check_reads, normalizer_from_dict
 
 if TYPE_CHECKING:
     from demoskill.library.model import SkillLibrary
@@ -780,12 +780,7 @@ def task_from_document(
     normalizer = fields.get(document, "normalizer", "object", where, nullable=True)
     if normalizer is not None:
         normalizer = part(normalizer_from_dict, join(where, "normalizer"), normalizer)
-        reads = getattr(normalizer, "input_channels_", None)
-        if reads is not None and tuple(reads) != tuple(channels):
-            raise fields.error(
-                join(where, "normalizer"),
-                f"reads the channels ({' '.join(reads)}); the task has ({' '.join(channels)})",
-            )
+        part(check_reads, join(where, "normalizer"), normalizer, channels)
     skill_map = {}
     for j, pair in enumerate(fields.items(document, "skill_map", "list", where)):
         at = join(join(where, "skill_map"), j)

@@ -152,8 +152,8 @@ def test_a_segmentation_is_the_same_in_a_turned_and_moved_scene() -> None:
 def test_demos_in_random_arrangements_share_their_skills_in_the_tabletop_view(seed: int) -> None:
     """Reach and return home in five random scenes: the recorded view gives every scene's
     reaches skills of their own (10-13 skills, Hamming 0.69-0.82 on seeds 0-2 with these
-    settings); the tabletop view finds 4 (reach and return, each split by the gripper's state)
-    and is far closer to the truth."""
+    settings); the tabletop view finds 3-4 (reach and return, split by the gripper's state)
+    and is far closer to the truth (0.24-0.25)."""
     demos, truth = pick_place_task(seed)
     true = [d.labels for d in truth.demos]
     hamming = {}
@@ -297,5 +297,5 @@ def test_a_normaliser_that_reads_other_channels_is_refused() -> None:
     with pytest.raises(InvalidDemonstrationError, match="unknown normaliser kind 'polar'"):
         normalizer_from_dict(saved | {"kind": "polar"})
     permuted = demos[0].replace(values=demos[0].values[:, ::-1], channels=demos[0].channels[::-1])
-    with pytest.raises(DemoskillError, match="same channels in the same order"):
+    with pytest.raises(DemoskillError, match=r"expected the same to match demos\[0\]"):
         BPARHMM.tabletop(n_chains=1, n_iter=1).fit([demos[0], permuted])

@@ -581,7 +581,7 @@ class SkillLibrary:
 def _as_normalizer(normalizer: Any, channels: tuple[str, ...]) -> Any:
     if normalizer is None:
         return None
-    from demoskill.segment.tabletop import input_dims, normalizer_from_dict
+    from demoskill.segment.tabletop import check_reads, input_dims, normalizer_from_dict
 
     if isinstance(normalizer, Mapping):
         try:
@@ -599,12 +599,10 @@ def _as_normalizer(normalizer: Any, channels: tuple[str, ...]) -> Any:
         raise LibraryError(f"library normalizer is not usable: {exc!r}") from None
     if size != len(channels):
         raise LibraryError(f"the normalizer has {size} dimensions; the library has {len(channels)}")
-    expected = getattr(normalizer, "input_channels_", None)
-    if expected is not None and tuple(expected) != channels:
-        raise LibraryError(
-            f"the normalizer reads the channels ({' '.join(expected)}); the library has "
-            f"({' '.join(channels)})"
-        )
+    try:
+        check_reads(normalizer, channels)
+    except DemoskillError as exc:
+        raise LibraryError(f"library normalizer: {exc}") from None
     return normalizer
 
 

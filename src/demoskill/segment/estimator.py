@@ -20,7 +20,7 @@ import numpy as np
 
 from demoskill._progress import ProgressLike
 from demoskill._random import SeedLike
-from demoskill.demo import Demonstration
+from demoskill.demo import Demonstration, check_same_channels
 from demoskill.exceptions import DemoskillError, NotFittedError, SegmentationError
 from demoskill.limits import REGRESSORS_VARIABLE, max_regressors_per_step, worker_count
 from demoskill.preprocess import DifferenceNormalizer, continuous_quaternions
@@ -394,19 +394,20 @@ class BPARHMM:
         names, arrays = _as_arrays(demos)
         self.view_ = self._decide_view(demos, known)
         self.speed_warp_ = None
-        if self.view_ == "tabletop":
-            arrays = self._tabletop_arrays(demos, arrays, known)
-        elif known is not None:
+        fit_view = self.view_ == "tabletop" and known is None  # a library brings its own
+        if known is not None:
             from demoskill.segment.known import library_arrays
 
             arrays = library_arrays(known, demos, self.order)
             self.normalizer_ = known.normalizer
+        elif fit_view:
+            arrays = self._tabletop_arrays(demos, arrays)
         elif self.normalize:
             self.normalizer_ = self._recorded_normalizer(demos, arrays)
             arrays = [self.normalizer_.transform(a) for a in arrays]
         else:
             self.normalizer_ = None
-        if self.view_ != "tabletop":
+        if not fit_view:  # the tabletop view equalises before it is taken
             self.equalized_speed_, self.speed_ratio_ = self._decide_speed(arrays, known)
             if self.equalized_speed_:
                 arrays, self.speed_warp_ = equalize_speed(arrays, min_rows=self.order + 2)
@@ -570,14 +571,13 @@ class BPARHMM:
         self._check_settings()
         demos = [continuous_quaternions(d) if isinstance(d, Demonstration) else d for d in demos]
         if self._decide_view(demos, known=None) == "tabletop":
-            _check_same_channels(demos)
             return TabletopNormalizer().fit(demos)
         _, arrays = _as_arrays(demos)
         return self._recorded_normalizer(demos, arrays) if self.normalize else None
 
     def _recorded_normalizer(self, demos: Sequence[Any], arrays: list[np.ndarray]) -> Any:
         """A :class:`DifferenceNormalizer` of the recorded channels, fitted on ``demos``."""
-        orientation = "lever" if self.normalize in (True, False) else str(self.normalize)
+        orientation = "lever" if self.normalize is True else str(self.normalize)
         named = all(isinstance(d, Demonstration) for d in demos)
         return DifferenceNormalizer(orientation).fit(list(demos) if named else arrays)
 
@@ -608,17 +608,16 @@ class BPARHMM:
         return "tabletop"
 
     def _tabletop_arrays(
-        self, demos: Sequence[Demonstration], arrays: list[np.ndarray], known: Any
+        self, demos: Sequence[Demonstration], arrays: list[np.ndarray]
     ) -> list[np.ndarray]:
-        """The normalised tabletop view (:mod:`demoskill.segment.tabletop`) of ``arrays``.
+        """The normalised tabletop view (:mod:`demoskill.segment.tabletop`) of ``arrays``,
+        without a library.
 
         Speeds are equalised on the recorded channels first (measured alike in any turn of the
-        scene, :func:`~demoskill.segment.tabletop.speed_normalizer`; resampled by a cubic
-        spline, which is linear in the data and so commutes with the turn), so a faster
-        demonstration is resampled before its per-row speeds are taken. With known skills
-        nothing is resampled (the library's skills have its speed) and the view is the
-        library's. Sets ``normalizer_``, ``equalized_speed_``, ``speed_ratio_`` and
-        ``speed_warp_``.
+        scene, :func:`~demoskill.segment.tabletop.speed_normalizer`; ``x y`` and the
+        quaternions resampled by a cubic spline, which commutes with the turn), so a faster
+        demonstration is resampled before its per-row speeds are taken. Sets ``normalizer_``,
+        ``equalized_speed_``, ``speed_ratio_`` and ``speed_warp_``.
         """
         from demoskill.segment.tabletop import (
             TabletopNormalizer,
@@ -627,24 +626,17 @@ class BPARHMM:
             tabletop_columns,
         )
 
-        if known is not None:
-            from demoskill.segment.known import library_arrays
-
-            self.normalizer_ = known.normalizer
-            view = library_arrays(known, demos, self.order)  # the library's checks first
-            self.equalized_speed_, self.speed_ratio_ = self._decide_speed(view, known)
-            return view
-        _check_same_channels(demos)
+        check_same_channels(demos)
         recorded = speed_normalizer(demos, arrays)
         scaled = [recorded.transform(a) for a in arrays]
-        self.equalized_speed_, self.speed_ratio_ = self._decide_speed(scaled, known)
+        self.equalized_speed_, self.speed_ratio_ = self._decide_speed(scaled, None)
         if self.equalized_speed_:
             _, self.speed_warp_ = equalize_speed(scaled, min_rows=self.order + 2)
-            sizes = self.speed_warp_.n_resampled
             position, quaternion, _ = tabletop_columns(tuple(demos[0].channels))
             turned = [*position[:2], *quaternion]
             arrays = [
-                spline_resample_rows(a, m, turned) for a, m in zip(arrays, sizes, strict=True)
+                spline_resample_rows(a, m, turned)
+                for a, m in zip(arrays, self.speed_warp_.n_resampled, strict=True)
             ]
         self.normalizer_ = TabletopNormalizer().fit_arrays(arrays, demos[0].channels)
         return [self.normalizer_.transform(a) for a in arrays]
@@ -828,19 +820,6 @@ def _who(demo: Any, i: int) -> str:
     source = demo.metadata.get("source")
     where = f" ({source})" if source else ""
     return f"demos[{i}] {demo.name!r}{where}" if demo.name else f"demos[{i}]{where}"
-
-
-def _check_same_channels(demos: Sequence[Demonstration]) -> None:
-    """The tabletop view reads the pose by channel name: every demonstration has demos[0]'s
-    channels in its order."""
-    first = tuple(demos[0].channels)
-    for i, demo in enumerate(demos):
-        if tuple(demo.channels) != first:
-            raise DemoskillError(
-                f"demos[{i}] ({demo.name or 'unnamed'}) has channels ({' '.join(demo.channels)}); "
-                f"demos[0] has ({' '.join(first)}): the tabletop view needs the same channels in "
-                "the same order"
-            )
 
 
 def _check_positive_int(name: str, value: Any) -> None:

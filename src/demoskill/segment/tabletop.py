@@ -45,9 +45,14 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
-from demoskill.demo import POSITION_CHANNELS, QUATERNION_CHANNELS, Demonstration
+from demoskill.demo import (
+    POSITION_CHANNELS,
+    QUATERNION_CHANNELS,
+    Demonstration,
+    check_same_channels,
+)
 from demoskill.exceptions import InvalidDemonstrationError, NotFittedError
-from demoskill.preprocess import _ZERO_SPREAD, DifferenceNormalizer
+from demoskill.preprocess import DifferenceNormalizer
 from demoskill.segment.speed import resample_rows
 
 #: The view's own channels, in order, before the passed-through ones.
@@ -80,37 +85,12 @@ def speed_normalizer(
 ) -> DifferenceNormalizer:
     """A :class:`DifferenceNormalizer` of the recorded channels to measure speeds by (the step
     lengths of speed equalisation), unchanged when any demonstration's scene is turned about
-    the vertical or moved on the table: ``x`` and ``y`` share one scale, the root mean square
-    of the horizontal steps per axis (no mean removed, so each demonstration's own turn cannot
-    change it); the quaternions get the lever-arm rule's scale from that and ``z``'s, with
-    :func:`table_lever_arm`'s lever arm."""
-    position, quaternion, _ = tabletop_columns(tuple(demos[0].channels))
+    the vertical or moved on the table: ``x`` and ``y`` share one scale (``shared_xy``), the
+    quaternions get the lever-arm rule's scale from it, with :func:`table_lever_arm`'s lever
+    arm."""
+    position, _, _ = tabletop_columns(tuple(demos[0].channels))
     lever = table_lever_arm(arrays, position)
-    normalizer = DifferenceNormalizer("lever", lever).fit(list(demos))
-    xy = [np.asarray(a, dtype=float)[:, position[:2]] for a in arrays]
-    steps = np.concatenate([np.diff(a, axis=0) for a in xy])
-    scale = normalizer.scale_.copy()
-    if not {0, 1} <= _still_columns(xy):  # the horizontal plane moves
-        scale[position[:2]] = float(np.sqrt(np.mean(steps**2)))
-    if quaternion:
-        still = _still_columns([np.asarray(a, dtype=float)[:, position] for a in arrays])
-        moving = [position[i] for i in range(3) if i not in still]
-        if moving:
-            scale[quaternion] = float(np.sqrt(np.mean(scale[moving] ** 2))) / (2.0 * lever)
-    normalizer.scale_ = scale
-    return normalizer
-
-
-def _still_columns(arrays: Sequence[np.ndarray]) -> set[int]:
-    """Columns whose first differences do not vary (:class:`DifferenceNormalizer`'s rule for
-    a constant channel, which gets the placeholder scale 1), round-off jitter included."""
-    data = [np.asarray(a, dtype=float) for a in arrays]
-    steps = np.concatenate([np.diff(a, axis=0) for a in data], axis=0)
-    if steps.shape[0] == 0:
-        return set(range(data[0].shape[1]))
-    level = np.max(np.abs(np.concatenate(data, axis=0)), axis=0)
-    still = steps.std(axis=0) <= _ZERO_SPREAD * np.maximum(level, 1.0)
-    return {int(c) for c in np.flatnonzero(still)}
+    return DifferenceNormalizer("lever", lever, shared_xy=True).fit(list(demos))
 
 
 def spline_resample_rows(values: np.ndarray, n: int, columns: Sequence[int]) -> np.ndarray:
@@ -128,11 +108,7 @@ def spline_resample_rows(values: np.ndarray, n: int, columns: Sequence[int]) -> 
         return values.copy()
     out = resample_rows(values, n)
     cols = list(columns)
-    grid = np.linspace(0.0, t - 1.0, n)
-    if t < 4:
-        out[:, cols] = np.column_stack([np.interp(grid, np.arange(t), values[:, c]) for c in cols])
-    else:
-        out[:, cols] = CubicSpline(np.arange(t), values[:, cols], axis=0)(grid)
+    out[:, cols] = CubicSpline(np.arange(t), values[:, cols], axis=0)(np.linspace(0.0, t - 1, n))
     return out
 
 
@@ -206,19 +182,13 @@ class TabletopNormalizer:
             No demonstration, one that is not a :class:`Demonstration`, channels that differ
             between them, or no ``x y z`` channels.
         """
-        if not demos:
-            raise InvalidDemonstrationError("TabletopNormalizer.fit needs demonstrations")
         for i, demo in enumerate(demos):
             if not isinstance(demo, Demonstration):
                 raise InvalidDemonstrationError(
                     f"demos[{i}]: the tabletop view needs Demonstration objects (channel names); "
                     f"got {type(demo).__name__}"
                 )
-            if tuple(demo.channels) != tuple(demos[0].channels):
-                raise InvalidDemonstrationError(
-                    f"demos[{i}] ({demo.name or 'unnamed'}) has channels "
-                    f"({' '.join(demo.channels)}); demos[0] has ({' '.join(demos[0].channels)})"
-                )
+        check_same_channels(demos)
         return self.fit_arrays([np.asarray(d.values) for d in demos], demos[0].channels)
 
     def fit_arrays(
@@ -263,17 +233,12 @@ class TabletopNormalizer:
     ) -> DifferenceNormalizer:
         """The angular speed scaled like the linear speeds that move (the lever-arm rule; a
         still one keeps the placeholder scale 1, which says nothing), centred again."""
-        if not self.quaternion_columns_:
+        moving = [c for c in (1, 2) if not normalizer.constant_[c]]
+        if not self.quaternion_columns_ or not moving:
             return normalizer
-        moving = [c for c in (1, 2) if c not in _still_columns(views)]
-        if not moving:
-            return normalizer
-        scale = normalizer.scale_.copy()
-        scale[3] = float(np.sqrt(np.mean(scale[moving] ** 2)))
-        pooled = np.concatenate(views, axis=0) / scale
-        return DifferenceNormalizer.from_dict(
-            {"scale": scale.tolist(), "mean": pooled.mean(axis=0).tolist(), "orientation": "paper"}
-        )
+        normalizer.scale_[3] = float(np.sqrt(np.mean(normalizer.scale_[moving] ** 2)))
+        normalizer.mean_ = (np.concatenate(views, axis=0) / normalizer.scale_).mean(axis=0)
+        return normalizer
 
     def transform(self, values: np.ndarray) -> np.ndarray:
         """Recorded ``values`` (T, n_input_dims_) -> the normalised view (T, n_dims_)."""
@@ -286,12 +251,6 @@ class TabletopNormalizer:
         """The view's channel scales (as :attr:`DifferenceNormalizer.scale_`)."""
         self._check_fitted()
         return self.scale_normalizer_.scale_
-
-    @property
-    def mean_(self) -> np.ndarray:
-        """The view's channel means after scaling (as :attr:`DifferenceNormalizer.mean_`)."""
-        self._check_fitted()
-        return self.scale_normalizer_.mean_
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "n_input_dims_"):
@@ -361,6 +320,18 @@ def normalizer_from_dict(data: Mapping[str, Any]) -> DifferenceNormalizer | Tabl
             "a DifferenceNormalizer)"
         )
     return DifferenceNormalizer.from_dict(data)
+
+
+def check_reads(normalizer: Any, channels: Sequence[str]) -> None:
+    """Raise when ``normalizer`` reads other recorded channels than ``channels`` (a
+    :class:`TabletopNormalizer` finds the pose by name; a :class:`DifferenceNormalizer` has no
+    names to check)."""
+    reads = getattr(normalizer, "input_channels_", None)
+    if reads is not None and tuple(reads) != tuple(channels):
+        raise InvalidDemonstrationError(
+            f"the normaliser reads the channels ({' '.join(reads)}); expected "
+            f"({' '.join(channels)})"
+        )
 
 
 def input_dims(normalizer: Any) -> int:

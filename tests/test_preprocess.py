@@ -398,3 +398,35 @@ def test_cartesian_from_joints_uses_joint_trajectory_and_checks_output():
 
     with pytest.raises(DemoskillError, match="non-unit quaternion"):
         cartesian_from_joints(demo, Broken())
+
+
+def test_shared_xy_scales_do_not_change_when_each_sequence_is_turned_about_z():
+    """``shared_xy``: x and y share the root mean square of the horizontal steps, so turning
+    each sequence about the vertical on its own leaves every scale as it was (the quaternions'
+    lever-rule scale included); per-axis scales change."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(7)
+    demos = []
+    for _ in range(3):
+        t = np.arange(50) / 10.0
+        xyz = np.c_[0.3 * t + 0.02 * np.sin(3 * t), 0.05 * t**2, 0.1 + 0.02 * t]  # open paths
+        q = Rotation.from_rotvec(np.outer(0.2 * t, [0.0, 0.0, 1.0])).as_quat()
+        values = np.c_[xyz + rng.normal(0, 1e-3, xyz.shape), q, np.zeros(len(t))]
+        demos.append(Demonstration(t, values, CARTESIAN_CHANNELS))
+
+    def turned(demo, yaw):
+        turn = Rotation.from_euler("z", yaw)
+        values = demo.values.copy()
+        values[:, :3] = turn.apply(values[:, :3])
+        values[:, 3:7] = (turn * Rotation.from_quat(values[:, 3:7])).as_quat()
+        return demo.replace(values=values)
+
+    moved = [turned(d, 0.9 * i) for i, d in enumerate(demos)]
+    shared = [
+        DifferenceNormalizer("lever", 0.8, shared_xy=True).fit(x).scale_ for x in (demos, moved)
+    ]
+    np.testing.assert_allclose(shared[1], shared[0], rtol=1e-12)
+    assert shared[0][0] == shared[0][1]
+    per_axis = [DifferenceNormalizer("lever", 0.8).fit(x).scale_ for x in (demos, moved)]
+    assert np.abs(per_axis[1][:2] / per_axis[0][:2] - 1).max() > 0.05
